@@ -1,0 +1,96 @@
+"""``vtpc-agent --id K``: one robot (or several hosted: ``--id 0-63``, ``--id 0,3,5``)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+import zenoh
+
+from protocol import keys
+from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+
+
+def parse_ids(text: str) -> list[int]:
+    """``"3"`` -> [3]; ``"0-3"`` -> [0,1,2,3]; ``"0,3,5-6"`` -> [0,3,5,6]. Raises ValueError."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        lo, sep, hi = part.partition("-")
+        try:
+            if sep:
+                a, b = int(lo), int(hi)
+                if b < a:
+                    raise ValueError
+                out.extend(range(a, b + 1))
+            else:
+                out.append(int(part))
+        except ValueError:
+            raise ValueError(f"--id {text!r}: expected K, A-B or a comma list of them") from None
+    for i in out:
+        keys.check_robot(i)
+    if len(set(out)) != len(out):
+        raise ValueError(f"--id {text!r}: an id is listed twice")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="vtpc-agent", description=__doc__)
+    p.add_argument("--id", required=True, dest="ids", help="robot id(s): K, A-B, or K,L,...")
+    p.add_argument("--world", default="default")
+    p.add_argument("--planner", help="override the scenario's planner for these robots")
+    p.add_argument("--world-timeout", type=float, default=10.0, metavar="S",
+                   help="wait for the world's token, and exit when it is gone this long [s]")
+    p.add_argument("--no-trace", action="store_true", help="do not publish PlanTrace")
+    p.add_argument("-v", "--verbose", action="store_true")
+    add_zenoh_args(p, role="connect")
+    args = p.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s vtpc-agent %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    try:
+        ids = parse_ids(args.ids)
+        keys.check_world(args.world)
+        conf = config_from_args(args)
+        if not args.world_timeout > 0:
+            raise ValueError(f"--world-timeout must be positive, got {args.world_timeout}")
+    except ValueError as e:
+        print(f"vtpc-agent: {e}", file=sys.stderr)
+        return 2
+
+    from agents.node import AgentConfig, AgentStartError, run_agents
+
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        session = zenoh.open(conf)
+    except Exception as e:
+        print(f"vtpc-agent: cannot open the Zenoh session: {e}", file=sys.stderr)
+        return 1
+    try:
+        return run_agents(
+            session,
+            ids,
+            AgentConfig(
+                world=args.world,
+                planner=args.planner,
+                world_timeout=args.world_timeout,
+                trace=not args.no_trace,
+            ),
+            stop,
+        )
+    except AgentStartError as e:
+        print(f"vtpc-agent: {e}", file=sys.stderr)
+        return e.code
+    finally:
+        session.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

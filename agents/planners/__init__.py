@@ -1,0 +1,78 @@
+"""Planner registry: every planner an agent can run, by name (``vtpc-agent --planner NAME``).
+
+A planner sees only what the agent knows — its ``Task`` (start, goal, robot and sonar
+parameters) and each ``Scan`` — and returns wheel speeds plus a ``PlanResult`` for the
+trace. ``register`` refuses duplicate names (the registry is the only module-level
+mutable state, as in ir-sim's behaviour registry).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from agents import fuzzy, vtpc
+from protocol.messages import Task
+
+
+class Planner(Protocol):
+    name: str
+
+    def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
+        """pose (3,) x y theta; ranges (S,) [m] -> (v_right [m/s], v_left [m/s], trace)."""
+        ...
+
+
+Factory = Callable[[Task], Planner]
+REGISTRY: dict[str, Factory] = {}
+
+
+def register(name: str) -> Callable[[Factory], Factory]:
+    def deco(factory: Factory) -> Factory:
+        if name in REGISTRY:
+            raise ValueError(f"planner {name!r} is already registered")
+        REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def make(name: str, task: Task) -> Planner:
+    try:
+        factory = REGISTRY[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown planner {name!r}; known planners: {', '.join(sorted(REGISTRY))}"
+        ) from None
+    return factory(task)
+
+
+@register("vtpc")
+class VtpcPlanner:
+    """The paper's two levels: VTPC way-point (agents/vtpc.py) + Sugeno wheel speeds
+    (agents/fuzzy.py)."""
+
+    name = "vtpc"
+
+    def __init__(self, task: Task) -> None:
+        p = task.params
+        self.goal = np.array(task.goal, dtype=float)
+        self.sonar_poses = np.array(task.sonar_poses, dtype=float).reshape(-1, 3)
+        self.max_range = float(task.sonar_range)
+        self.tol = float(task.goal_tolerance)
+        self.params = vtpc.VtpcParams(
+            perception_radius=p.perception_radius,
+            k_attr=p.k_attr,
+            lookahead=p.lookahead,
+            mode=p.mode,
+        )
+        self.controller = fuzzy.FuzzyController(task.max_wheel_speed)
+
+    def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
+        res = vtpc.plan(pose, self.goal, ranges, self.sonar_poses, self.max_range, self.params)
+        if np.hypot(*(self.goal - pose[:2])) <= self.tol:
+            return 0.0, 0.0, res
+        vr, vl = self.controller.control(pose, res.waypoint)
+        return vr, vl, res

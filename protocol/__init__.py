@@ -1,0 +1,1 @@
+"""The wire contract between vtpc processes: messages, key expressions, Zenoh flags."""

@@ -1,0 +1,185 @@
+"""Wire messages (DESIGN.md, "Messages"): msgspec Structs, msgpack on the wire.
+
+Schema evolution follows msgspec's rules: new fields only at the end, with defaults.
+One Encoder and one Decoder per type are built once at import (they hold no I/O and no
+state beyond msgspec's compiled schema). ``decode`` turns every failure into
+``BadMessage`` with a short *kind* so shells can count rejections per kind.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, TypeVar
+
+import msgspec
+
+Pose = tuple[float, float, float]  # x [m], y [m], theta [rad]
+Point = tuple[float, float]  # x [m], y [m]
+
+MAX_PAYLOAD = 1 << 20  # [bytes] anything larger is dropped unread
+
+
+class Scan(msgspec.Struct, frozen=True, array_like=True):
+    """World -> agent K, once per tick: perfect odometry and 16 sonar ranges."""
+
+    tick: int
+    t: float  # [s] sim time
+    pose: Pose
+    ranges: list[float]  # [m] one per sonar; == max range means no echo
+
+
+class Command(msgspec.Struct, frozen=True, array_like=True):
+    """Agent K -> world: the answer to scan ``tick``."""
+
+    tick: int
+    v_right: float  # [m/s]
+    v_left: float  # [m/s]
+    waypoint: Point
+    compute_s: float  # [s] wall time of planner + controller for this pulse
+
+
+class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Planner knobs the world hands to the agent (VTPC's; baselines read what they need)."""
+
+    perception_radius: float = 4.0  # [m] Rf; defaults to the sonar range
+    k_attr: float = 5.0  # eq. (7) gain for Ra < 1 m
+    lookahead: float = 0.6  # [m] way-point distance ahead
+    mode: str = "sum"  # "sum" of relevant echoes or "closest" only
+
+
+class Task(msgspec.Struct, frozen=True):
+    """Everything an agent may know, answered by the world on ``srv/task/K``."""
+
+    robot: int
+    start: Pose
+    goal: Point
+    radius: float  # [m]
+    wheel_base: float  # [m]
+    max_wheel_speed: float  # [m/s]
+    sonar_poses: list[Pose]  # body frame: x [m], y [m], heading [rad]
+    sonar_range: float  # [m]
+    dt: float  # [s] control pulse
+    goal_tolerance: float  # [m]
+    scenario: str
+    planner: str = "vtpc"
+    params: PlannerParams = PlannerParams()
+
+
+class RobotState(msgspec.Struct, frozen=True, array_like=True):
+    id: int
+    pose: Pose
+    v: float  # [m/s] linear speed applied this tick
+    omega: float  # [rad/s]
+    status: str  # "waiting" | "driving" | "reached" | "collided" | "lost"
+
+
+class WorldState(msgspec.Struct, frozen=True):
+    """World -> viz/tests: ground truth after each tick."""
+
+    tick: int
+    t: float  # [s]
+    robots: list[RobotState]
+    movers: list[Point] = []
+
+
+class PlanTrace(msgspec.Struct, frozen=True):
+    """Agent K -> viz: what the planner saw and decided this pulse (Nav2 DWB's idea)."""
+
+    tick: int
+    t: float  # [s]
+    pose: Pose
+    goal: Point
+    waypoint: Point
+    points: list[Point]  # every echo point, world frame
+    relevant: list[bool]  # same length: inside both circles
+    f_att: Point
+    f_rep: Point
+    f_total: Point
+    perception_radius: float  # [m]
+    v_right: float = 0.0
+    v_left: float = 0.0
+    compute_s: float = 0.0
+    planner: str = "vtpc"
+
+
+# --- events: a tagged union -------------------------------------------------------------
+
+
+class Started(msgspec.Struct, frozen=True, tag=True):
+    tick: int
+    t: float
+    robots: list[int]
+
+
+class Reached(msgspec.Struct, frozen=True, tag=True):
+    tick: int
+    t: float
+    robot: int
+
+
+class Collided(msgspec.Struct, frozen=True, tag=True):
+    tick: int
+    t: float
+    robot: int
+    with_: str = msgspec.field(name="with", default="")
+
+
+class AgentLost(msgspec.Struct, frozen=True, tag=True):
+    tick: int
+    t: float
+    robot: int
+
+
+class AgentJoined(msgspec.Struct, frozen=True, tag=True):
+    tick: int
+    t: float
+    robot: int
+
+
+class Finished(msgspec.Struct, frozen=True, tag=True):
+    tick: int
+    t: float
+    all_reached: bool
+    reason: str  # "all_done" | "max_time" | "interrupted"
+
+
+Event = Started | Reached | Collided | AgentLost | AgentJoined | Finished
+
+
+# --- codecs -------------------------------------------------------------------------------
+
+T = TypeVar("T")
+
+
+class BadMessage(ValueError):
+    """A payload that was refused; ``kind`` names the reason for per-kind counters."""
+
+    def __init__(self, kind: str, detail: str) -> None:
+        super().__init__(f"{kind}: {detail}")
+        self.kind = kind
+
+
+_ENC = msgspec.msgpack.Encoder()
+_DECODERS: dict[Any, msgspec.msgpack.Decoder[Any]] = {
+    t: msgspec.msgpack.Decoder(t) for t in (Scan, Command, Task, WorldState, PlanTrace, Event)
+}
+
+
+def encode(msg: msgspec.Struct) -> bytes:
+    return _ENC.encode(msg)
+
+
+def decode(data: bytes | bytearray | memoryview, typ: type[T] | Any) -> T:
+    """Decode ``data`` as ``typ`` or raise ``BadMessage(kind=...)``."""
+    if len(data) > MAX_PAYLOAD:
+        raise BadMessage("oversized", f"{len(data)} bytes > {MAX_PAYLOAD}")
+    try:
+        return _DECODERS[typ].decode(data)  # type: ignore[no-any-return]
+    except msgspec.ValidationError as e:
+        raise BadMessage("wrong_shape", str(e)) from None
+    except msgspec.DecodeError as e:
+        raise BadMessage("undecodable", str(e)) from None
+
+
+def finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)

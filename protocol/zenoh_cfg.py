@@ -1,0 +1,89 @@
+"""Shared Zenoh CLI flags -> ``zenoh.Config`` (zenoh-python's examples/common/common.py idea).
+
+Every vtpc process takes ``--mode --connect --listen --zenoh-config --cfg KEY:VALUE``.
+Multicast scouting is off unless a config file turns it on: endpoints are explicit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import zenoh
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+ENV_CONFIG = "VTPC_ZENOH_CONFIG"
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, *, role: str) -> None:
+    """Add the shared flags. ``role`` is "listen" (the world: listens on the default
+    endpoint) or "connect" (agents, viz: connect to it)."""
+    g = parser.add_argument_group("zenoh")
+    g.add_argument(
+        "--mode",
+        choices=("peer", "client", "router"),
+        default="peer",
+        help="Zenoh session mode (default: peer)",
+    )
+    g.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"endpoint to connect to (repeatable; agents default to {DEFAULT_ENDPOINT})",
+    )
+    g.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on (repeatable; the world defaults to {DEFAULT_ENDPOINT})",
+    )
+    g.add_argument(
+        "--zenoh-config",
+        metavar="FILE.json5",
+        default=os.environ.get(ENV_CONFIG),
+        help=f"Zenoh config file (also ${ENV_CONFIG}); flags override it",
+    )
+    g.add_argument(
+        "--cfg",
+        action="append",
+        metavar="KEY:VALUE",
+        default=[],
+        help="insert a JSON5 value into the config, e.g. --cfg 'transport/shared_memory/enabled:false'",
+    )
+    parser.set_defaults(_zenoh_role=role)
+
+
+def config_from_args(args: argparse.Namespace) -> zenoh.Config:
+    """Build the session config; raises ValueError with a one-line reason on bad input."""
+    if args.zenoh_config:
+        try:
+            conf = zenoh.Config.from_file(args.zenoh_config)
+        except Exception as e:  # zenoh raises its own ZError; we want one clear line
+            raise ValueError(f"--zenoh-config {args.zenoh_config}: {e}") from None
+    else:
+        conf = zenoh.Config()
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("mode", json.dumps(args.mode))
+    connect = args.connect
+    listen = args.listen
+    if not args.zenoh_config:
+        if args._zenoh_role == "listen" and listen is None and connect is None:
+            listen = [DEFAULT_ENDPOINT]
+        if args._zenoh_role == "connect" and connect is None and listen is None:
+            connect = [DEFAULT_ENDPOINT]
+    try:
+        if connect:
+            conf.insert_json5("connect/endpoints", json.dumps(connect))
+        if listen:
+            conf.insert_json5("listen/endpoints", json.dumps(listen))
+        for item in args.cfg:
+            key, sep, value = item.partition(":")
+            if not sep:
+                raise ValueError(f"--cfg {item!r}: expected KEY:VALUE")
+            conf.insert_json5(key, value)
+    except ValueError:
+        raise
+    except Exception as e:
+        raise ValueError(f"invalid Zenoh setting: {e}") from None
+    return conf

@@ -1,0 +1,1 @@
+"""Tools around the runtime: launcher, plotting, benchmarks, the Rerun bridge."""

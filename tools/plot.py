@@ -1,0 +1,108 @@
+"""Run figures in the paper's style (§V): start orange, goal green, static obstacles black,
+movers' trajectories red, each robot's path in its own colour (the first green, as in the
+paper). Drawn with Pillow so the figure needs nothing beyond what rerun-sdk brings."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from world import shapes
+from world.scenario import Scenario
+
+ROBOT_COLOURS = [(0, 160, 0), (30, 80, 230), (200, 0, 200), (0, 170, 190), (150, 90, 0),
+                 (90, 90, 90), (240, 120, 0), (120, 0, 240)]
+ORANGE, GREEN, BLACK, RED = (255, 140, 0), (0, 200, 0), (0, 0, 0), (220, 0, 0)
+
+
+def read_paths(run_dir: Path) -> tuple[dict[int, np.ndarray], list[np.ndarray]]:
+    """Robot id -> (T,2) path and per-mover (T,2) tracks from a run's trajectory.jsonl."""
+    paths: dict[int, list[tuple[float, float]]] = {}
+    movers: list[list[tuple[float, float]]] = []
+    with (run_dir / "trajectory.jsonl").open() as f:
+        for line in f:
+            if not line.strip():
+                continue
+            rec = json.loads(line)
+            for r in rec["robots"]:
+                paths.setdefault(r["id"], []).append((r["pose"][0], r["pose"][1]))
+            for k, (x, y) in enumerate(rec.get("movers", [])):
+                while len(movers) <= k:
+                    movers.append([])
+                movers[k].append((x, y))
+    return ({k: np.array(v) for k, v in paths.items()}, [np.array(v) for v in movers])
+
+
+def draw(
+    sc: Scenario,
+    out: Path,
+    paths: dict[int, np.ndarray] | None = None,
+    mover_tracks: Sequence[np.ndarray] = (),
+    title: str = "",
+    px_per_m: float = 40.0,
+) -> Path:
+    x0, y0, x1, y1 = sc.bounds
+    margin = 50
+    w = int((x1 - x0) * px_per_m) + 2 * margin
+    h = int((y1 - y0) * px_per_m) + 2 * margin
+    img = Image.new("RGB", (w, h), "white")
+    d = ImageDraw.Draw(img)
+    font = ImageFont.load_default()
+
+    def px(x: float, y: float) -> tuple[float, float]:  # y up, as in the paper's figures
+        return (margin + (x - x0) * px_per_m, h - margin - (y - y0) * px_per_m)
+
+    # grid and axis ticks every metre (labels every 2 or 5 m)
+    step = 2 if (x1 - x0) <= 30 else 5
+    for gx in range(math.ceil(x0), math.floor(x1) + 1):
+        d.line([px(gx, y0), px(gx, y1)], fill=(235, 235, 235))
+        if gx % step == 0:
+            d.text((px(gx, y0)[0] - 4, h - margin + 6), str(gx), fill=BLACK, font=font)
+    for gy in range(math.ceil(y0), math.floor(y1) + 1):
+        d.line([px(x0, gy), px(x1, gy)], fill=(235, 235, 235))
+        if gy % step == 0:
+            d.text((margin - 24, px(x0, gy)[1] - 6), str(gy), fill=BLACK, font=font)
+    d.rectangle([px(x0, y1), px(x1, y0)], outline=BLACK, width=3)
+    smap = shapes.build_static_map(
+        sc.bounds,
+        [(r.center, r.size, r.angle) for r in sc.rects],
+        [(wl.points, wl.thickness) for wl in sc.walls],
+        [(c.center, c.radius) for c in sc.circles],
+    )
+    for poly in smap.polygons:
+        d.polygon([px(float(a), float(b)) for a, b in poly], fill=BLACK, outline=BLACK)
+    for cx, cy, r in smap.circles:
+        d.ellipse([px(cx - r, cy + r), px(cx + r, cy - r)], fill=BLACK)
+    for track in mover_tracks:
+        if len(track) > 1:
+            d.line([px(*p) for p in track.tolist()], fill=RED, width=2)
+    for mv in sc.movers:
+        cx, cy = mv.start
+        r = mv.radius
+        d.ellipse([px(cx - r, cy + r), px(cx + r, cy - r)], outline=RED, width=2)
+    for k, rob in enumerate(sc.robots):
+        colour = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
+        if paths and rob.id in paths and len(paths[rob.id]) > 1:
+            d.line([px(*p) for p in paths[rob.id].tolist()], fill=colour, width=3)
+        r = rob.radius
+        sx, sy = rob.start[0], rob.start[1]
+        gx, gy = rob.goal
+        d.ellipse([px(sx - r, sy + r), px(sx + r, sy - r)], fill=ORANGE, outline=BLACK)
+        d.ellipse([px(gx - r, gy + r), px(gx + r, gy - r)], fill=GREEN, outline=BLACK)
+        d.text((px(sx, sy)[0] + 10, px(sx, sy)[1] - 16), f"R{rob.id}", fill=colour, font=font)
+    d.text((margin, 15), title or sc.name, fill=BLACK, font=font)
+    d.text((w // 2 - 20, h - 20), "x [m]", fill=BLACK, font=font)
+    d.text((5, 25), "y [m]", fill=BLACK, font=font)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(out)
+    return out
+
+
+def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
+    paths, movers = read_paths(run_dir)
+    return draw(sc, out, paths, movers, title=title)

@@ -1,0 +1,89 @@
+"""Child processes in their own session, stopped by process group (zenoh-python's
+examples_check.py pattern). Used by ``vtpc-run``, the benchmarks and the tests."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def script(name: str) -> str:
+    """The console script ``name`` installed beside this interpreter (the venv's bin/)."""
+    cand = Path(sys.executable).with_name(name)
+    if cand.exists():
+        return str(cand)
+    raise FileNotFoundError(f"{name} is not installed next to {sys.executable}")
+
+
+class Proc:
+    """A started command; ``stop`` sends SIGTERM to its group, then SIGKILL after ``grace``."""
+
+    def __init__(self, name: str, argv: Sequence[str], log: IO[bytes] | int | None = None) -> None:
+        self.name = name
+        self.argv = list(argv)
+        self.p = subprocess.Popen(
+            self.argv,
+            start_new_session=True,
+            stdin=subprocess.DEVNULL,
+            stdout=log if log is not None else subprocess.DEVNULL,
+            stderr=subprocess.STDOUT if log is not None else subprocess.DEVNULL,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.p.pid
+
+    def poll(self) -> int | None:
+        return self.p.poll()
+
+    def wait(self, timeout: float | None = None) -> int:
+        return self.p.wait(timeout)
+
+    def signal(self, sig: int) -> None:
+        if self.p.poll() is None:
+            try:
+                os.killpg(self.p.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, grace: float = 3.0) -> int:
+        """End the process group; returns the exit code."""
+        if self.p.poll() is None:
+            self.signal(signal.SIGTERM)
+            try:
+                return self.p.wait(grace)
+            except subprocess.TimeoutExpired:
+                self.signal(signal.SIGKILL)
+        code = self.p.wait(5)
+        # the group may hold children of ours even after the leader exited
+        try:
+            os.killpg(self.p.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        return code
+
+
+def wait_all(procs: Sequence[Proc], timeout: float) -> bool:
+    """True if every process exited within ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    for pr in procs:
+        left = deadline - time.monotonic()
+        try:
+            pr.wait(max(0.0, left))
+        except subprocess.TimeoutExpired:
+            return False
+    return True

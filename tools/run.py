@@ -1,0 +1,170 @@
+"""``vtpc-run SCENARIO``: one world and one agent process per robot on this machine.
+
+Starts ``vtpc-world`` listening on a free loopback port and a ``vtpc-agent`` process per
+robot connected to it, waits for the world to finish, prints the per-robot table (the
+paper's Table IV columns plus reached, time to goal, clearance, collisions) and writes
+``paths.png`` in the run folder. Exits non-zero if any robot did not reach its goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from tools.procs import Proc, free_port, script, wait_all
+from world.scenario import ScenarioError, load
+
+
+def run_scenario(
+    scenario: str,
+    out: Path,
+    *,
+    planner: str | None = None,
+    world: str = "default",
+    timeout: float | None = None,
+    hosts_per_process: int = 1,
+    stop: threading.Event | None = None,
+    extra_world_args: list[str] | None = None,
+) -> dict[str, Any]:
+    """Run one scenario through the distributed runtime; returns metrics.json as a dict.
+    Raises RuntimeError if the world failed. Every process started is ended on return."""
+    sc = load(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    logs = (out / "logs").resolve()
+    logs.mkdir(exist_ok=True)
+    scen_arg = scenario if not Path(scenario).exists() else str(Path(scenario).resolve())
+    wargs = [script("vtpc-world"), "--scenario", scen_arg, "--world", world, "--listen", ep,
+             "--record", str(out.resolve())]
+    if planner:
+        wargs += ["--planner", planner]
+    wargs += extra_world_args or []
+    procs: list[Proc] = []
+    files = []
+    try:
+        wlog = (logs / "world.log").open("wb")
+        files.append(wlog)
+        world_p = Proc("world", wargs, wlog)
+        procs.append(world_p)
+        ids = [r.id for r in sc.robots]
+        groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
+        for g in groups:
+            name = f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}"
+            f = (logs / f"{name}.log").open("wb")
+            files.append(f)
+            aargs = [script("vtpc-agent"), "--id", ",".join(map(str, g)), "--world", world,
+                     "--connect", ep]
+            if planner:
+                aargs += ["--planner", planner]
+            procs.append(Proc(name, aargs, f))
+        limit = timeout if timeout is not None else sc.max_time * 20 + 60
+        t0 = time.monotonic()
+        while world_p.poll() is None:
+            if stop is not None and stop.is_set():
+                world_p.signal(signal.SIGTERM)
+                break
+            if time.monotonic() - t0 > limit:
+                raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
+            time.sleep(0.05)
+        code = world_p.wait(10)
+        if not wait_all(procs[1:], 5.0):
+            print("vtpc-run: some agents did not exit after the world finished; stopping them",
+                  file=sys.stderr)
+        mpath = out / "metrics.json"
+        if not mpath.exists():
+            raise RuntimeError(
+                f"{sc.name}: the world exited with {code} and wrote no metrics; see {logs}/world.log"
+            )
+        metrics: dict[str, Any] = json.loads(mpath.read_text())
+        metrics["_world_exit"] = code
+        return metrics
+    finally:
+        for pr in reversed(procs):
+            pr.stop()
+        for f in files:
+            f.close()
+
+
+def table(metrics: dict[str, Any]) -> str:
+    head = (
+        f"{'robot':>5} {'planner':>7} {'reached':>7} {'path[m]':>8} {'CT[s]':>7} {'PT[ms]':>7} "
+        f"{'PT p50':>7} {'PT p99':>7} {'goal[s]':>8} {'clear[m]':>8} {'coll':>4} {'miss':>4}"
+    )
+    lines = [head, "-" * len(head)]
+    for r in metrics["robots"]:
+        ttg = r["time_to_goal_s"]
+        clear = r["min_clearance_m"]
+        lines.append(
+            f"{r['id']:>5} {r['planner']:>7} {'yes' if r['reached'] else 'NO':>7} "
+            f"{r['path_length_m']:>8.3f} {r['computational_time_s']:>7.4f} "
+            f"{r['pulse_time_ms']:>7.4f} {r['pulse_time_p50_ms']:>7.4f} "
+            f"{r['pulse_time_p99_ms']:>7.4f} "
+            f"{(f'{ttg:.2f}' if ttg is not None else '-'):>8} "
+            f"{(f'{clear:.3f}' if clear is not None else '-'):>8} "
+            f"{r['collisions']:>4} {r['missed_ticks']:>4}"
+        )
+    lat = metrics["loop_latency_ms"]
+    lines.append(
+        f"{metrics['scenario']}: {metrics['ticks']} ticks, {metrics['sim_time_s']:.2f} s sim in "
+        f"{metrics['wall_time_s']:.2f} s wall ({metrics['finish_reason']}); "
+        f"loop latency scan->cmd p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="vtpc-run", description=__doc__)
+    p.add_argument("scenario", help="built-in name or TOML file")
+    p.add_argument("--out", type=Path, help="run folder (default runs/NAME-YYYYmmdd-HHMMSS)")
+    p.add_argument("--planner", help="planner for every robot (default: the scenario's)")
+    p.add_argument("--world", default="default")
+    p.add_argument("--hosts-per-process", type=int, default=1, metavar="K",
+                   help="robots hosted per agent process (default 1: one process per robot)")
+    p.add_argument("--timeout", type=float, help="wall-clock limit for the run [s]")
+    args = p.parse_args(argv)
+    try:
+        sc = load(args.scenario)
+    except ScenarioError as e:
+        print(f"vtpc-run: {e}", file=sys.stderr)
+        return 2
+    if args.hosts_per_process < 1:
+        print("vtpc-run: --hosts-per-process must be >= 1", file=sys.stderr)
+        return 2
+    out = args.out or Path("runs") / f"{sc.name}-{datetime.now():%Y%m%d-%H%M%S}"
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        metrics = run_scenario(
+            args.scenario,
+            out,
+            planner=args.planner,
+            world=args.world,
+            timeout=args.timeout,
+            hosts_per_process=args.hosts_per_process,
+            stop=stop,
+        )
+    except (RuntimeError, ScenarioError, FileNotFoundError) as e:
+        print(f"vtpc-run: {e}", file=sys.stderr)
+        return 1
+    from tools.plot import draw_run
+
+    png = draw_run(sc, out, out / "paths.png", title=f"{sc.name} ({metrics['finish_reason']})")
+    print(table(metrics))
+    print(f"run folder: {out}  (metrics.json, trajectory.jsonl, {png.name}, logs/)")
+    if stop.is_set():
+        return 130
+    ok = all(r["reached"] and r["collisions"] == 0 for r in metrics["robots"])
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""World process: pure simulation cores (kinematics, sonar, shapes, ...) and the Zenoh shell."""

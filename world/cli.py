@@ -1,0 +1,84 @@
+"""``vtpc-world --scenario NAME|FILE``: the only process that knows the map."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from protocol import keys
+from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+from world.scenario import ScenarioError, load
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="vtpc-world", description=__doc__)
+    p.add_argument("--scenario", required=True, help="built-in name or TOML file")
+    p.add_argument("--world", default="default", help="world name in every key (default: default)")
+    p.add_argument("--clock", choices=("lockstep",), default="lockstep")
+    p.add_argument("--step-timeout", type=float, default=2.0, metavar="S",
+                   help="lockstep: longest wait for one tick's commands [s] (default 2)")
+    p.add_argument("--agent-timeout", type=float, default=30.0, metavar="S",
+                   help="wait this long for every agent before tick 0 [s] (default 30)")
+    p.add_argument("--record", type=Path, metavar="DIR",
+                   help="write scenario.toml, trajectory.jsonl and metrics.json here")
+    p.add_argument("--planner", help="override every robot's planner")
+    p.add_argument("-v", "--verbose", action="store_true")
+    add_zenoh_args(p, role="listen")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s vtpc-world %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    log = logging.getLogger("vtpc.world")
+    try:
+        keys.check_world(args.world)
+        sc = load(args.scenario)
+        conf = config_from_args(args)
+        for name, v in (("--step-timeout", args.step_timeout),
+                        ("--agent-timeout", args.agent_timeout)):
+            if not v > 0:
+                raise ValueError(f"{name} must be positive, got {v}")
+    except (ScenarioError, ValueError) as e:
+        print(f"vtpc-world: {e}", file=sys.stderr)
+        return 2
+
+    import threading
+
+    import zenoh
+
+    from world.server import ServerConfig, WorldServer, install_signal_handlers
+
+    stop = threading.Event()
+    install_signal_handlers(stop)
+    server = WorldServer(
+        sc,
+        ServerConfig(
+            world=args.world,
+            clock=args.clock,
+            step_timeout=args.step_timeout,
+            agent_timeout=args.agent_timeout,
+            record=args.record,
+            planner_override=args.planner,
+        ),
+    )
+    server.stop = stop
+    try:
+        session = zenoh.open(conf)
+    except Exception as e:
+        log.error("cannot open the Zenoh session: %s", e)
+        return 1
+    try:
+        return server.run(session)
+    finally:
+        session.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

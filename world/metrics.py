@@ -1,0 +1,97 @@
+"""Run metrics (DESIGN.md, "Run record and metrics"): accumulated per tick, written once.
+
+``computational_time_s`` and ``pulse_time_ms`` are the paper's Table III columns: the sum
+and the mean of the agent's per-pulse ``compute_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _pct(xs: list[float], q: float) -> float:
+    return float(np.percentile(xs, q)) if xs else 0.0
+
+
+@dataclass
+class RobotMetrics:
+    id: int
+    planner: str
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    path_length_m: float = 0.0
+    min_clearance_m: float = math.inf
+    reached: bool = False
+    time_to_goal_s: float | None = None
+    collisions: int = 0
+    compute_s: list[float] = field(default_factory=list)
+    missed_ticks: int = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        c = self.compute_s
+        return {
+            "id": self.id,
+            "planner": self.planner,
+            "reached": self.reached,
+            "time_to_goal_s": self.time_to_goal_s,
+            "path_length_m": round(self.path_length_m, 6),
+            "straight_line_m": round(math.dist(self.start, self.goal), 6),
+            "min_clearance_m": round(self.min_clearance_m, 6)
+            if math.isfinite(self.min_clearance_m)
+            else None,
+            "collisions": self.collisions,
+            "computational_time_s": round(float(sum(c)), 6),
+            "pulse_time_ms": round(1e3 * float(np.mean(c)), 6) if c else 0.0,
+            "pulse_time_p50_ms": round(1e3 * _pct(c, 50), 6),
+            "pulse_time_p99_ms": round(1e3 * _pct(c, 99), 6),
+            "planner_calls": len(c),
+            "missed_ticks": self.missed_ticks,
+        }
+
+
+@dataclass
+class RunMetrics:
+    scenario: str
+    clock: str
+    dt: float
+    seed: int
+    robots: list[RobotMetrics]
+    ticks: int = 0
+    latency_s: list[float] = field(default_factory=list)
+    step_s: list[float] = field(default_factory=list)
+    rejected: dict[str, int] = field(default_factory=dict)
+
+    def reject(self, kind: str) -> bool:
+        """Count a rejected message; True the first time this kind is seen (log it once)."""
+        n = self.rejected.get(kind, 0)
+        self.rejected[kind] = n + 1
+        return n == 0
+
+    def as_dict(self, wall_time_s: float, finish_reason: str) -> dict[str, Any]:
+        lat = self.latency_s
+        return {
+            "scenario": self.scenario,
+            "clock": self.clock,
+            "dt": self.dt,
+            "seed": self.seed,
+            "ticks": self.ticks,
+            "sim_time_s": round(self.ticks * self.dt, 6),
+            "wall_time_s": round(wall_time_s, 3),
+            "all_reached": all(r.reached for r in self.robots),
+            "collisions": sum(r.collisions for r in self.robots),
+            "finish_reason": finish_reason,
+            "loop_latency_ms": {
+                "p50": round(1e3 * _pct(lat, 50), 4),
+                "p99": round(1e3 * _pct(lat, 99), 4),
+            },
+            "world_step_ms": {
+                "p50": round(1e3 * _pct(self.step_s, 50), 4),
+                "p99": round(1e3 * _pct(self.step_s, 99), 4),
+            },
+            "rejected": dict(sorted(self.rejected.items())),
+            "robots": [r.as_dict() for r in self.robots],
+        }

@@ -1,0 +1,290 @@
+"""Scenario files (DESIGN.md, "Scenario files"): TOML decoded into msgspec Structs.
+
+Every error names the file, the field path and the problem, e.g.
+``fig13.toml: $.robots[1].goal: Object missing required field `goal```. Decoding uses
+``forbid_unknown_fields`` so a typo (``goall = ...``) fails loudly instead of being ignored.
+Units: metres, radians, seconds.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+import msgspec
+import numpy as np
+
+from world import shapes
+
+_NAME = re.compile(r"[A-Za-z0-9_-]+")
+Vec2 = tuple[float, float]
+Pose = tuple[float, float, float]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run; the message is one line per problem, each naming
+    the file and the field path."""
+
+
+class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    radius: float = 0.25  # [m] Pioneer 3-DX as a disc
+    wheel_base: float = 0.33  # [m] wheel separation L
+    max_wheel_speed: float = 1.2  # [m/s]
+    sonar_range: float = 4.0  # [m] the paper's 4 m
+    goal_tolerance: float = 0.01  # [m] the paper stops within 0.01 m
+    planner: str = "vtpc"
+
+
+class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    id: int
+    start: Pose
+    goal: Vec2
+    planner: str | None = None
+    radius: float | None = None
+    wheel_base: float | None = None
+    max_wheel_speed: float | None = None
+    sonar_range: float | None = None
+    goal_tolerance: float | None = None
+
+
+class Robot(msgspec.Struct, frozen=True):
+    """A robot with the defaults filled in."""
+
+    id: int
+    start: Pose
+    goal: Vec2
+    planner: str
+    radius: float
+    wheel_base: float
+    max_wheel_speed: float
+    sonar_range: float
+    goal_tolerance: float
+
+
+class Rect(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    center: Vec2
+    size: Vec2  # [m] width, height
+    angle: float = 0.0  # [rad]
+
+
+class Wall(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    points: list[Vec2]
+    thickness: float = 0.1  # [m]
+
+
+class Circle(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    center: Vec2
+    radius: float
+
+
+class Mover(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    radius: float
+    start: Vec2
+    max_speed: float  # [m/s]; the only thing an agent may be told about movers
+    motion: Literal["random", "waypoints"] = "random"
+    area: tuple[float, float, float, float] | None = None  # xmin ymin xmax ymax
+    waypoints: list[Vec2] = []
+    loop: bool = True
+
+
+class ScenarioFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    name: str
+    robots: list[RobotSpec]
+    bounds: tuple[float, float, float, float]
+    description: str = ""
+    dt: float = 0.05  # [s]
+    max_time: float = 120.0  # [s]
+    seed: int = 0
+    robot: RobotDefaults = RobotDefaults()
+    rects: list[Rect] = []
+    walls: list[Wall] = []
+    circles: list[Circle] = []
+    movers: list[Mover] = []
+
+
+class Scenario(msgspec.Struct, frozen=True):
+    """A validated scenario: what the world runs."""
+
+    name: str
+    description: str
+    dt: float
+    max_time: float
+    seed: int
+    bounds: tuple[float, float, float, float]
+    robots: list[Robot]
+    rects: list[Rect]
+    walls: list[Wall]
+    circles: list[Circle]
+    movers: list[Mover]
+    source: str = ""  # the TOML text it was read from
+
+
+def builtin_dir() -> Path:
+    return Path(str(importlib.resources.files("world.scenarios")))
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in builtin_dir().glob("*.toml"))
+
+
+def resolve(name_or_file: str) -> Path:
+    """A built-in scenario name or a path to a TOML file."""
+    p = Path(name_or_file)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    cand = builtin_dir() / f"{name_or_file}.toml"
+    if cand.exists():
+        return cand
+    raise ScenarioError(
+        f"{name_or_file}: no such scenario file or built-in (built-ins: "
+        f"{', '.join(builtin_names())})"
+    )
+
+
+def load(name_or_file: str) -> Scenario:
+    path = resolve(name_or_file)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read: {e.strerror or e}") from None
+    return loads(text, str(path))
+
+
+def loads(text: str, filename: str = "<string>") -> Scenario:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{filename}: not valid TOML: {e}") from None
+    try:
+        spec = msgspec.convert(raw, ScenarioFile, strict=True)
+    except msgspec.ValidationError as e:
+        raise ScenarioError(f"{filename}: {_path_first(str(e))}") from None
+    sc = _fill(spec, text)
+    problems = validate(sc)
+    if problems:
+        raise ScenarioError("\n".join(f"{filename}: {p}" for p in problems))
+    return sc
+
+
+def _path_first(msg: str) -> str:
+    # msgspec: "Expected `float`, got `str` - at `$.robots[0].start[1]`" -> path first.
+    head, sep, where = msg.rpartition(" - at ")
+    if sep:
+        return f"{where.strip('`')}: {head}"
+    return f"$: {msg}"
+
+
+def _fill(spec: ScenarioFile, text: str) -> Scenario:
+    d = spec.robot
+    robots = [
+        Robot(
+            id=r.id,
+            start=r.start,
+            goal=r.goal,
+            planner=r.planner if r.planner is not None else d.planner,
+            radius=r.radius if r.radius is not None else d.radius,
+            wheel_base=r.wheel_base if r.wheel_base is not None else d.wheel_base,
+            max_wheel_speed=r.max_wheel_speed
+            if r.max_wheel_speed is not None
+            else d.max_wheel_speed,
+            sonar_range=r.sonar_range if r.sonar_range is not None else d.sonar_range,
+            goal_tolerance=r.goal_tolerance if r.goal_tolerance is not None else d.goal_tolerance,
+        )
+        for r in spec.robots
+    ]
+    return Scenario(
+        name=spec.name,
+        description=spec.description,
+        dt=spec.dt,
+        max_time=spec.max_time,
+        seed=spec.seed,
+        bounds=spec.bounds,
+        robots=robots,
+        rects=spec.rects,
+        walls=spec.walls,
+        circles=spec.circles,
+        movers=spec.movers,
+        source=text,
+    )
+
+
+def _finite(*xs: float) -> bool:
+    return all(math.isfinite(x) for x in xs)
+
+
+def validate(sc: Scenario) -> list[str]:
+    """Semantic checks the type system cannot express; each message starts with its path."""
+    out: list[str] = []
+    if not _NAME.fullmatch(sc.name):
+        out.append(f"$.name: {sc.name!r} must match [A-Za-z0-9_-]+")
+    if not (sc.dt > 0 and _finite(sc.dt)):
+        out.append(f"$.dt: must be a positive number of seconds, got {sc.dt}")
+    if not (sc.max_time > 0 and _finite(sc.max_time)):
+        out.append(f"$.max_time: must be positive, got {sc.max_time}")
+    x0, y0, x1, y1 = sc.bounds
+    if not (_finite(x0, y0, x1, y1) and x1 > x0 and y1 > y0):
+        out.append(f"$.bounds: need xmin < xmax and ymin < ymax, got {list(sc.bounds)}")
+        return out
+    if not sc.robots:
+        out.append("$.robots: a scenario needs at least one robot")
+    seen: dict[int, int] = {}
+    smap = shapes.build_static_map(
+        sc.bounds,
+        [(r.center, r.size, r.angle) for r in sc.rects],
+        [(w.points, w.thickness) for w in sc.walls],
+        [(c.center, c.radius) for c in sc.circles],
+    )
+    for i, r in enumerate(sc.robots):
+        at = f"$.robots[{i}]"
+        if r.id < 0:
+            out.append(f"{at}.id: must be >= 0, got {r.id}")
+        if r.id in seen:
+            out.append(f"{at}.id: id {r.id} is already used by $.robots[{seen[r.id]}]")
+        seen.setdefault(r.id, i)
+        for field, val in (
+            ("radius", r.radius),
+            ("wheel_base", r.wheel_base),
+            ("max_wheel_speed", r.max_wheel_speed),
+            ("sonar_range", r.sonar_range),
+            ("goal_tolerance", r.goal_tolerance),
+        ):
+            if not (val > 0 and _finite(val)):
+                out.append(f"{at}.{field}: must be positive, got {val}")
+        if not _finite(*r.start, *r.goal):
+            out.append(f"{at}: start and goal must be finite numbers")
+            continue
+        for field, (px, py) in (("start", r.start[:2]), ("goal", r.goal)):
+            if not (x0 < px < x1 and y0 < py < y1):
+                out.append(f"{at}.{field}: ({px}, {py}) is outside the bounds {list(sc.bounds)}")
+        if r.radius > 0:
+            gap = shapes.clearance(
+                np.array([r.start[:2]]),
+                np.array([r.radius]),
+                smap,
+                np.zeros((0, 3)),
+                np.zeros(0, dtype=int),
+            )[0]
+            if gap < 0:
+                out.append(f"{at}.start: the robot starts inside an obstacle (overlap {-gap:.3f} m)")
+    for i, ri in enumerate(sc.robots):
+        for j in range(i + 1, len(sc.robots)):
+            rj = sc.robots[j]
+            d = math.dist(ri.start[:2], rj.start[:2])
+            if d < ri.radius + rj.radius:
+                out.append(f"$.robots[{j}].start: overlaps robot {ri.id} at the start")
+    for i, m in enumerate(sc.movers):
+        at = f"$.movers[{i}]"
+        if not (m.radius > 0 and m.max_speed >= 0):
+            out.append(f"{at}: radius must be > 0 and max_speed >= 0")
+        if m.motion == "random" and m.area is None:
+            out.append(f"{at}.area: required when motion = 'random'")
+        if m.motion == "waypoints" and len(m.waypoints) < 1:
+            out.append(f"{at}.waypoints: required when motion = 'waypoints'")
+    for i, w in enumerate(sc.walls):
+        if len(w.points) < 2:
+            out.append(f"$.walls[{i}].points: a wall needs at least two points")
+    return out

@@ -1,0 +1,422 @@
+"""``vtpc-world``: the Zenoh shell around the pure ``world.sim.World``.
+
+One inbox (a ``queue.Queue``) is fed by minimal Zenoh callbacks that only copy bytes and
+enqueue — no Zenoh call ever happens inside a callback — and drained by the main loop,
+which also answers queries (the ``Query`` objects are replied from the loop).
+
+Lockstep (DESIGN.md, "Clocks"): publish scan k to every driving robot, wait for cmd k from
+every live agent (bounded by ``step_timeout``), integrate one dt, publish state and events,
+append the tick to ``trajectory.jsonl``. Deterministic: nothing here reads the wall clock
+to decide what a robot does.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import queue
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import zenoh
+
+from protocol import keys
+from protocol import messages as m
+from world.metrics import RobotMetrics, RunMetrics
+from world.scenario import Scenario
+from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
+
+log = logging.getLogger("vtpc.world")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    world: str = "default"
+    clock: str = "lockstep"
+    step_timeout: float = 2.0  # [s] lockstep: longest wait for one tick's commands
+    agent_timeout: float = 30.0  # [s] wait for every agent before tick 0
+    record: Path | None = None
+    planner_override: str | None = None
+
+
+class WorldServer:
+    def __init__(self, sc: Scenario, cfg: ServerConfig) -> None:
+        self.sc = sc
+        self.cfg = cfg
+        self.world = World(sc)
+        self.inbox: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self.stop = threading.Event()
+        self.alive: set[int] = set()  # robot indices whose agent token is up
+        self.metrics = RunMetrics(
+            scenario=sc.name,
+            clock=cfg.clock,
+            dt=sc.dt,
+            seed=sc.seed,
+            robots=[
+                RobotMetrics(
+                    id=r.id,
+                    planner=cfg.planner_override or r.planner,
+                    start=(r.start[0], r.start[1]),
+                    goal=r.goal,
+                )
+                for r in sc.robots
+            ],
+        )
+        self._traj: IO[str] | None = None
+        self._last_cmd: dict[int, m.Command] = {}
+
+    # --- wiring --------------------------------------------------------------------------
+
+    def _on_cmd(self, s: zenoh.Sample) -> None:
+        self.inbox.put(("cmd", str(s.key_expr), s.payload.to_bytes(), time.perf_counter()))
+
+    def _on_live(self, s: zenoh.Sample) -> None:
+        self.inbox.put(("live", str(s.key_expr), s.kind == zenoh.SampleKind.PUT))
+
+    def _on_query(self, q: zenoh.Query) -> None:
+        self.inbox.put(("query", q))
+
+    def run(self, session: zenoh.Session) -> int:
+        w = self.cfg.world
+        self._session = session
+        rt = dict(priority=zenoh.Priority.REAL_TIME, express=True)
+        self.scan_pubs = [
+            session.declare_publisher(
+                keys.scan(w, rid), congestion_control=zenoh.CongestionControl.DROP, **rt
+            )
+            for rid in self.world.ids
+        ]
+        self.state_pub = session.declare_publisher(
+            keys.state(w),
+            priority=zenoh.Priority.DATA,
+            congestion_control=zenoh.CongestionControl.DROP,
+        )
+        self.event_pub = session.declare_publisher(
+            keys.events(w),
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+        )
+        subs = [
+            session.declare_subscriber(keys.all_cmds(w), self._on_cmd),
+            session.liveliness().declare_subscriber(
+                keys.all_agent_tokens(w), self._on_live, history=True
+            ),
+        ]
+        qbls = [
+            session.declare_queryable(keys.all_tasks(w), self._on_query),
+            session.declare_queryable(keys.scenario(w), self._on_query),
+        ]
+        token = session.liveliness().declare_token(keys.world_token(w))
+        if self.cfg.record:
+            self._open_record(self.cfg.record)
+        log.info(
+            "world %r up: scenario %s, %d robots (ids %s), clock %s",
+            w,
+            self.sc.name,
+            self.world.n,
+            _ids(self.world.ids),
+            self.cfg.clock,
+        )
+        t0 = time.perf_counter()
+        try:
+            code, reason = self._lockstep()
+        finally:
+            wall = time.perf_counter() - t0
+            if self._traj is not None:
+                self._traj.close()
+        self._finish(reason, wall)
+        token.undeclare()
+        for s in subs:
+            s.undeclare()
+        for q in qbls:
+            q.undeclare()
+        return code
+
+    # --- inbox ---------------------------------------------------------------------------
+
+    def _drain(self, timeout: float, cmds: dict[int, m.Command] | None) -> None:
+        """Handle inbox items for up to ``timeout`` seconds (returns after the first item)."""
+        try:
+            item = self.inbox.get(timeout=max(0.0, timeout))
+        except queue.Empty:
+            return
+        while True:
+            kind = item[0]
+            if kind == "cmd":
+                self._handle_cmd(item[1], item[2], item[3], cmds)
+            elif kind == "live":
+                self._handle_live(item[1], item[2])
+            elif kind == "query":
+                self._handle_query(item[1])
+            try:
+                item = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+
+    def _reject(self, kind: str, detail: str) -> None:
+        if self.metrics.reject(kind):
+            log.warning("dropped a message: %s (%s); further ones of this kind are only counted",
+                        kind, detail)
+
+    def _handle_cmd(
+        self, key: str, data: bytes, t_recv: float, cmds: dict[int, m.Command] | None
+    ) -> None:
+        rid = keys.robot_of(key)
+        i = self.world.index.get(rid) if rid is not None else None
+        if i is None:
+            self._reject("unknown_robot", key)
+            return
+        try:
+            c = m.decode(data, m.Command)
+        except m.BadMessage as e:
+            self._reject(e.kind, str(e))
+            return
+        if not m.finite(c.v_right, c.v_left, c.compute_s):
+            self._reject("non_finite", f"robot {rid}")
+            return
+        if cmds is None or c.tick != self.world.tick:
+            self._reject("stale_tick" if c.tick < self.world.tick else "future_tick",
+                         f"robot {rid} tick {c.tick} at world tick {self.world.tick}")
+            return
+        if i in cmds:
+            self._reject("duplicate", f"robot {rid} tick {c.tick}")
+            return
+        cmds[i] = c
+        self.metrics.latency_s.append(t_recv - self._t_pub)
+        if 0.0 <= c.compute_s < 10.0:
+            self.metrics.robots[i].compute_s.append(c.compute_s)
+
+    def _handle_live(self, key: str, up: bool) -> None:
+        rid = keys.robot_of(key)
+        i = self.world.index.get(rid) if rid is not None else None
+        if i is None:
+            return
+        if up and i not in self.alive:
+            self.alive.add(i)
+            log.info("agent %d is up", rid)
+            if self._started:
+                self._event(m.AgentJoined(self.world.tick, self.world.t, rid))
+        elif not up and i in self.alive:
+            self.alive.discard(i)
+            log.warning("agent %d lost at tick %d: its robot stops", rid, self.world.tick)
+            self._event(m.AgentLost(self.world.tick, self.world.t, rid))
+
+    def _handle_query(self, q: zenoh.Query) -> None:
+        key = str(q.key_expr)
+        try:
+            if key == keys.scenario(self.cfg.world):
+                q.reply(q.key_expr, self.sc.source.encode())
+                return
+            rid = keys.robot_of(key)
+            i = self.world.index.get(rid) if rid is not None else None
+            if i is None:
+                q.reply_err(
+                    f"no robot {rid} in scenario {self.sc.name}; it has ids "
+                    f"{_ids(self.world.ids)}".encode()
+                )
+                return
+            q.reply(q.key_expr, m.encode(self._task(i)))
+        except Exception as e:  # a broken query must not stop the world
+            self._reject("bad_query", f"{key}: {e}")
+
+    def _task(self, i: int) -> m.Task:
+        r = self.sc.robots[i]
+        return m.Task(
+            robot=r.id,
+            start=r.start,
+            goal=r.goal,
+            radius=r.radius,
+            wheel_base=r.wheel_base,
+            max_wheel_speed=r.max_wheel_speed,
+            sonar_poses=[tuple(p) for p in self.world.sonar_poses.tolist()],  # type: ignore[misc]
+            sonar_range=r.sonar_range,
+            dt=self.sc.dt,
+            goal_tolerance=r.goal_tolerance,
+            scenario=self.sc.name,
+            planner=self.cfg.planner_override or r.planner,
+            params=m.PlannerParams(perception_radius=r.sonar_range),
+        )
+
+    def _event(self, ev: m.Event) -> None:
+        self.event_pub.put(m.encode(ev))
+
+    # --- the clock -----------------------------------------------------------------------
+
+    _started = False
+    _t_pub = 0.0
+
+    def _wait_for_agents(self) -> bool:
+        deadline = time.monotonic() + self.cfg.agent_timeout
+        while len(self.alive) < self.world.n:
+            if self.stop.is_set():
+                return False
+            left = deadline - time.monotonic()
+            if left <= 0:
+                missing = [self.world.ids[i] for i in range(self.world.n) if i not in self.alive]
+                log.error(
+                    "agents missing after %.1f s (--agent-timeout): ids %s",
+                    self.cfg.agent_timeout,
+                    _ids(missing),
+                )
+                return False
+            self._drain(min(left, 0.05), None)
+        return True
+
+    def _lockstep(self) -> tuple[int, str]:
+        w = self.world
+        if not self._wait_for_agents():
+            return (130 if self.stop.is_set() else 1), (
+                "interrupted" if self.stop.is_set() else "agents_missing"
+            )
+        self._started = True
+        self._event(m.Started(w.tick, w.t, list(w.ids)))
+        self._record_tick()
+        max_ticks = int(math.floor(self.sc.max_time / self.sc.dt + 1e-9))
+        vr = np.zeros(w.n)
+        vl = np.zeros(w.n)
+        while True:
+            if self.stop.is_set():
+                return 130, "interrupted"
+            if w.done():
+                return 0, "all_done"
+            if w.tick >= max_ticks:
+                return 0, "max_time"
+            ranges = w.scans()
+            self._t_pub = time.perf_counter()
+            driving = np.flatnonzero(w.status == DRIVING)
+            for i in driving:
+                p = w.poses[i]
+                self.scan_pubs[i].put(
+                    m.encode(
+                        m.Scan(w.tick, w.t, (float(p[0]), float(p[1]), float(p[2])),
+                               ranges[i].tolist())
+                    )
+                )
+            cmds: dict[int, m.Command] = {}
+            deadline = self._t_pub + self.cfg.step_timeout
+            while not self.stop.is_set():
+                waiting = [i for i in driving if i in self.alive and i not in cmds]
+                if not waiting:
+                    break
+                left = deadline - time.perf_counter()
+                if left <= 0:
+                    for i in waiting:
+                        self.metrics.robots[i].missed_ticks += 1
+                    break
+                self._drain(min(left, 0.05), cmds)
+            t_step = time.perf_counter()
+            vr[:] = 0.0
+            vl[:] = 0.0
+            for i, c in cmds.items():
+                vr[i], vl[i] = c.v_right, c.v_left
+            before = w.poses[:, :2].copy()
+            ev = w.step(vr, vl)
+            self.metrics.step_s.append(time.perf_counter() - t_step)
+            self.metrics.ticks = w.tick
+            self._account(before)
+            for i in ev.reached:
+                log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
+                self._event(m.Reached(w.tick, w.t, w.ids[i]))
+            for i, what in ev.collided:
+                log.warning("robot %d collided with %s at t=%.2f s", w.ids[i], what, w.t)
+                self._event(m.Collided(w.tick, w.t, w.ids[i], what))
+            self._publish_state()
+            self._record_tick(cmds)
+
+    def _account(self, before: np.ndarray) -> None:
+        w = self.world
+        step = np.hypot(*(w.poses[:, :2] - before).T)
+        for i, rm in enumerate(self.metrics.robots):
+            rm.path_length_m += float(step[i])
+            rm.min_clearance_m = min(rm.min_clearance_m, float(w.last_clearance[i]))
+            if w.status[i] == REACHED and not rm.reached:
+                rm.reached = True
+                rm.time_to_goal_s = round(w.t, 6)
+            if w.status[i] == COLLIDED and rm.collisions == 0:
+                rm.collisions = 1
+
+    def _robot_states(self) -> list[m.RobotState]:
+        w = self.world
+        return [
+            m.RobotState(
+                rid,
+                (float(w.poses[i, 0]), float(w.poses[i, 1]), float(w.poses[i, 2])),
+                float(w.v[i]),
+                float(w.omega[i]),
+                STATUS_NAMES[w.status[i]] if (i in self.alive or w.status[i] != DRIVING)
+                else "lost",
+            )
+            for i, rid in enumerate(w.ids)
+        ]
+
+    def _publish_state(self) -> None:
+        w = self.world
+        movers = [(float(x), float(y)) for x, y, _ in w.movers.positions.tolist()]
+        self.state_pub.put(m.encode(m.WorldState(w.tick, w.t, self._robot_states(), movers)))
+
+    # --- record --------------------------------------------------------------------------
+
+    def _open_record(self, out: Path) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "scenario.toml").write_text(self.sc.source)
+        self._traj = (out / "trajectory.jsonl").open("w")
+
+    def _record_tick(self, cmds: dict[int, m.Command] | None = None) -> None:
+        if self._traj is None:
+            return
+        w = self.world
+        line = {
+            "tick": w.tick,
+            "t": round(w.t, 9),
+            "robots": [
+                {
+                    "id": s.id,
+                    "pose": list(s.pose),
+                    "status": s.status,
+                    "cmd": [cmds[i].v_right, cmds[i].v_left] if cmds and i in cmds else None,
+                    "waypoint": list(cmds[i].waypoint) if cmds and i in cmds else None,
+                }
+                for i, s in enumerate(self._robot_states())
+            ],
+            "movers": w.movers.positions[:, :2].tolist(),
+        }
+        self._traj.write(json.dumps(line) + "\n")
+        self._traj.flush()
+
+    def _finish(self, reason: str, wall: float) -> None:
+        w = self.world
+        all_reached = bool(np.all(w.status == REACHED))
+        try:
+            self._event(m.Finished(w.tick, w.t, all_reached, reason))
+        except Exception as e:  # the session may already be closing
+            log.warning("could not publish Finished: %s", e)
+        md = self.metrics.as_dict(wall, reason)
+        if self.cfg.record:
+            (self.cfg.record / "metrics.json").write_text(json.dumps(md, indent=1) + "\n")
+        log.info(
+            "finished (%s) at tick %d, t=%.2f s: %s",
+            reason,
+            w.tick,
+            w.t,
+            ", ".join(f"robot {r['id']} {'reached' if r['reached'] else 'NOT reached'}"
+                      for r in md["robots"]),
+        )
+
+
+def _ids(ids: list[int]) -> str:
+    return ",".join(str(i) for i in ids)
+
+
+def install_signal_handlers(stop: threading.Event) -> None:
+    def handler(signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)

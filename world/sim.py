@@ -1,0 +1,127 @@
+"""The pure world: every robot, the static map and the movers, stepped one ``dt`` at a time.
+
+No I/O and no clock: ``server.py`` decides *when* to step and with which commands; this
+module decides *what happens*. Vectorised over robots (kinematics, sonar, clearance).
+A robot's status goes ``driving`` -> ``reached`` (within its goal tolerance) or
+``collided`` (its disc overlapped anything); both are final, and the robot stays where it
+stopped, an obstacle for the others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from world import kinematics, shapes, sonar
+from world.movers import Movers
+from world.scenario import Scenario
+
+DRIVING, REACHED, COLLIDED = 0, 1, 2
+STATUS_NAMES = ("driving", "reached", "collided")
+
+
+@dataclass(frozen=True)
+class StepEvents:
+    reached: list[int]  # robot indices that reached this step
+    collided: list[tuple[int, str]]  # (robot index, what it hit)
+
+
+class World:
+    """Ground truth. Robots are addressed by *index* (0..N-1); ``ids`` maps to scenario ids."""
+
+    def __init__(self, sc: Scenario) -> None:
+        self.scenario = sc
+        self.dt = sc.dt
+        self.ids = [r.id for r in sc.robots]
+        self.index = {rid: i for i, rid in enumerate(self.ids)}
+        self.poses = np.array([r.start for r in sc.robots], dtype=float).reshape(-1, 3)
+        self.goals = np.array([r.goal for r in sc.robots], dtype=float).reshape(-1, 2)
+        self.radii = np.array([r.radius for r in sc.robots], dtype=float)
+        self.wheel_base = np.array([r.wheel_base for r in sc.robots], dtype=float)
+        self.vmax = np.array([r.max_wheel_speed for r in sc.robots], dtype=float)
+        self.tol = np.array([r.goal_tolerance for r in sc.robots], dtype=float)
+        self.sonar_range = np.array([r.sonar_range for r in sc.robots], dtype=float)
+        self.sonar_poses = sonar.P3DX_SONAR
+        self.status = np.full(len(self.ids), DRIVING, dtype=np.int8)
+        self.v = np.zeros(len(self.ids))
+        self.omega = np.zeros(len(self.ids))
+        self.map = shapes.build_static_map(
+            sc.bounds,
+            [(r.center, r.size, r.angle) for r in sc.rects],
+            [(w.points, w.thickness) for w in sc.walls],
+            [(c.center, c.radius) for c in sc.circles],
+        )
+        self.movers = Movers(sc.movers, self.map, sc.seed)
+        self.tick = 0
+        self._owner = np.concatenate(
+            [np.arange(len(self.ids)), np.full(len(self.movers), -1)]
+        ).astype(int)
+        self.last_clearance = self.clearance()
+
+    @property
+    def t(self) -> float:
+        """[s] sim time of the current tick."""
+        return self.tick * self.dt
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    def discs(self) -> np.ndarray:
+        """(N+K, 3) x y r: every robot then every mover."""
+        robots = np.column_stack([self.poses[:, :2], self.radii])
+        return np.vstack([robots, self.movers.positions]) if len(self.movers) else robots
+
+    def scans(self) -> np.ndarray:
+        """(N, S) ranges [m] for every robot at the current tick."""
+        ranges = sonar.scan(
+            self.poses,
+            self.radii,
+            self.sonar_poses,
+            self.map,
+            self.movers.positions,
+            float(self.sonar_range.max()),
+        )
+        return np.minimum(ranges, self.sonar_range[:, None])
+
+    def clearance(self) -> np.ndarray:
+        """(N,) smallest gap [m] between each robot's disc and anything else."""
+        return shapes.clearance(self.poses[:, :2], self.radii, self.map, self.discs(), self._owner)
+
+    def step(self, v_right: np.ndarray, v_left: np.ndarray) -> StepEvents:
+        """Integrate one ``dt`` with the given wheel speeds (N,) [m/s]; clamps to each robot's
+        limit, ignores robots that are no longer driving, moves the movers."""
+        vr = np.clip(np.nan_to_num(v_right, nan=0.0), -self.vmax, self.vmax)
+        vl = np.clip(np.nan_to_num(v_left, nan=0.0), -self.vmax, self.vmax)
+        frozen = self.status != DRIVING
+        vr = np.where(frozen, 0.0, vr)
+        vl = np.where(frozen, 0.0, vl)
+        self.v, self.omega = kinematics.wheel_to_body(vr, vl, self.wheel_base)
+        self.poses = kinematics.step(self.poses, vr, vl, self.wheel_base, self.dt)
+        self.movers.step(self.dt)
+        self.tick += 1
+        gap = self.clearance()
+        self.last_clearance = gap
+        driving = self.status == DRIVING
+        collided_now = np.flatnonzero(driving & (gap < 0))
+        dist = np.hypot(*(self.goals - self.poses[:, :2]).T)
+        reached_now = np.flatnonzero(driving & (gap >= 0) & (dist <= self.tol))
+        self.status[collided_now] = COLLIDED
+        self.status[reached_now] = REACHED
+        return StepEvents(
+            reached=reached_now.tolist(),
+            collided=[(int(i), self._what_hit(int(i))) for i in collided_now],
+        )
+
+    def _what_hit(self, i: int) -> str:
+        discs = self.discs()
+        d = np.hypot(*(discs[:, :2] - self.poses[i, :2]).T) - discs[:, 2] - self.radii[i]
+        d[i] = np.inf
+        if d.size and d.min() < 0:
+            j = int(np.argmin(d))
+            return f"robot {self.ids[j]}" if j < self.n else f"mover {j - self.n}"
+        return "static obstacle"
+
+    def done(self) -> bool:
+        return bool(np.all(self.status != DRIVING))
