@@ -32,15 +32,16 @@ def script(name: str) -> str:
 class Proc:
     """A started command; ``stop`` sends SIGTERM to its group, then SIGKILL after ``grace``."""
 
-    def __init__(self, name: str, argv: Sequence[str], log: IO[bytes] | int | None = None) -> None:
+    def __init__(self, name: str, argv: Sequence[str], log: Path | None = None) -> None:
         self.name = name
         self.argv = list(argv)
+        self._log: IO[bytes] | None = log.open("wb") if log is not None else None
         self.p = subprocess.Popen(
             self.argv,
             start_new_session=True,
             stdin=subprocess.DEVNULL,
-            stdout=log if log is not None else subprocess.DEVNULL,
-            stderr=subprocess.STDOUT if log is not None else subprocess.DEVNULL,
+            stdout=self._log if self._log is not None else subprocess.DEVNULL,
+            stderr=subprocess.STDOUT if self._log is not None else subprocess.DEVNULL,
         )
 
     @property
@@ -74,6 +75,8 @@ class Proc:
             os.killpg(self.p.pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
+        if self._log is not None:
+            self._log.close()
         return code
 
 

@@ -48,23 +48,18 @@ def run_scenario(
         wargs += ["--planner", planner]
     wargs += extra_world_args or []
     procs: list[Proc] = []
-    files = []
     try:
-        wlog = (logs / "world.log").open("wb")
-        files.append(wlog)
-        world_p = Proc("world", wargs, wlog)
+        world_p = Proc("world", wargs, logs / "world.log")
         procs.append(world_p)
         ids = [r.id for r in sc.robots]
         groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
         for g in groups:
             name = f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}"
-            f = (logs / f"{name}.log").open("wb")
-            files.append(f)
             aargs = [script("vtpc-agent"), "--id", ",".join(map(str, g)), "--world", world,
                      "--connect", ep]
             if planner:
                 aargs += ["--planner", planner]
-            procs.append(Proc(name, aargs, f))
+            procs.append(Proc(name, aargs, logs / f"{name}.log"))
         limit = timeout if timeout is not None else sc.max_time * 20 + 60
         t0 = time.monotonic()
         while world_p.poll() is None:
@@ -89,8 +84,6 @@ def run_scenario(
     finally:
         for pr in reversed(procs):
             pr.stop()
-        for f in files:
-            f.close()
 
 
 def table(metrics: dict[str, Any]) -> str:

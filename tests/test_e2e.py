@@ -1,0 +1,107 @@
+"""The distributed system itself: real vtpc-world and vtpc-agent processes over Zenoh on a
+loopback port (no mocks). Fig. 13, the paper's two-robot crossing."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import Launcher
+from tools.procs import wait_all
+
+
+def _run_fig13(la: Launcher, out: Path) -> dict:
+    world = la.world("fig13_crossing", record=out)
+    a0 = la.agent("0")
+    a1 = la.agent("1")
+    assert world.wait(120) == 0, la.log("world")
+    # agents exit by themselves when they see Finished
+    assert wait_all([a0, a1], 5.0), "agents did not exit after the world finished"
+    assert a0.wait() == 0 and a1.wait() == 0
+    return json.loads((out / "metrics.json").read_text())
+
+
+def _trajectory(out: Path) -> list[str]:
+    return (out / "trajectory.jsonl").read_text().splitlines()
+
+
+def test_fig13_two_agent_processes_reach_without_collision(launcher: Launcher, tmp_path: Path):
+    m = _run_fig13(launcher, tmp_path / "run")
+    assert m["all_reached"] and m["collisions"] == 0
+    assert m["finish_reason"] == "all_done"
+    for r in m["robots"]:
+        assert r["reached"] and r["collisions"] == 0
+        assert r["min_clearance_m"] > 0
+        assert r["missed_ticks"] == 0
+        # path no shorter than the straight line, and not absurdly longer
+        assert r["straight_line_m"] <= r["path_length_m"] < 1.5 * r["straight_line_m"]
+        assert r["planner_calls"] > 0 and r["computational_time_s"] > 0
+    # the final pose is within the paper's 0.01 m of each goal
+    last = json.loads(_trajectory(tmp_path / "run")[-1])
+    goals = {0: (17.5, 17.5), 1: (17.0, 3.0)}
+    for rob in last["robots"]:
+        gx, gy = goals[rob["id"]]
+        x, y, _ = rob["pose"]
+        assert ((x - gx) ** 2 + (y - gy) ** 2) ** 0.5 <= 0.01
+        assert rob["status"] == "reached"
+    lines = _trajectory(tmp_path / "run")
+    assert len(lines) == m["ticks"] + 1  # tick 0 (the start) .. the last tick
+    assert (tmp_path / "run" / "scenario.toml").read_text().startswith('name = "fig13_crossing"')
+
+
+def test_lockstep_is_deterministic(tmp_path: Path):
+    runs = []
+    for k in range(2):
+        la = Launcher(tmp_path / f"l{k}")
+        (tmp_path / f"l{k}").mkdir()
+        try:
+            _run_fig13(la, tmp_path / f"run{k}")
+        finally:
+            la.stop_all()
+        runs.append(
+            [
+                {key: v for key, v in json.loads(line).items() if key != "wall"}
+                for line in _trajectory(tmp_path / f"run{k}")
+            ]
+        )
+    assert len(runs[0]) == len(runs[1])
+    assert runs[0] == runs[1]  # bit-identical poses, commands and way-points, tick by tick
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signals_end_every_process_within_2s(launcher: Launcher, tmp_path: Path, sig: int):
+    out = tmp_path / "run"
+    world = launcher.world("fig13_crossing", record=out)
+    a0 = launcher.agent("0")
+    a1 = launcher.agent("1")
+    # wait until the run is under way (a tick recorded), not for a fixed time
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        traj = out / "trajectory.jsonl"
+        if traj.exists() and traj.read_text().count("\n") >= 5:
+            break
+        time.sleep(0.02)
+    else:
+        pytest.fail("the run never started:\n" + launcher.log("world"))
+    for pr in (a1, world, a0):
+        t0 = time.monotonic()
+        pr.signal(sig)
+        pr.wait(2.0)
+        assert time.monotonic() - t0 < 2.0
+    # the world wrote its metrics on the way out
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["finish_reason"] == "interrupted"
+
+
+def test_agents_wait_for_a_late_world_and_a_missing_agent_is_named(launcher: Launcher,
+                                                                   tmp_path: Path):
+    # the agent starts first and waits for the world's token
+    a1 = launcher.agent("1")
+    world = launcher.world("fig13_crossing", "--agent-timeout", "1.5", record=tmp_path / "r")
+    assert world.wait(15) == 1
+    assert "agents missing" in launcher.log("world") and "ids 0" in launcher.log("world")
+    assert a1.wait(15) in (0, 1)  # the world went away: the agent ends by itself

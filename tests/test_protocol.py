@@ -1,0 +1,103 @@
+"""Keys and messages: names validated before they enter a key; codecs round-trip; bad
+bytes become a counted ``BadMessage`` kind, never an exception of another type."""
+
+from __future__ import annotations
+
+import argparse
+
+import msgspec
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from protocol import keys
+from protocol import messages as m
+from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+
+
+def test_keys_follow_design():
+    assert keys.scan("default", 3) == "vtpc/@v1/default/robot/3/scan"
+    assert keys.cmd("w-1", 0) == "vtpc/@v1/w-1/robot/0/cmd"
+    assert keys.trace("w", 12) == "vtpc/@v1/w/robot/12/trace"
+    assert keys.state("w") == "vtpc/@v1/w/state"
+    assert keys.events("w") == "vtpc/@v1/w/events"
+    assert keys.task("w", 5) == "vtpc/@v1/w/srv/task/5"
+    assert keys.scenario("w") == "vtpc/@v1/w/srv/scenario"
+    assert keys.world_token("w") == "@vtpc/w/world"
+    assert keys.agent_token("w", 7) == "@vtpc/w/agent/7"
+
+
+@pytest.mark.parametrize("bad", ["*", "**", "a/b", "$x", "", "a b", "w*"])
+def test_world_names_are_never_wildcards(bad: str):
+    with pytest.raises(keys.InvalidName):
+        keys.scan(bad, 0)
+
+
+@pytest.mark.parametrize("bad", [-1, True, 1.5, "3"])
+def test_robot_ids_are_validated(bad: object):
+    with pytest.raises(keys.InvalidName):
+        keys.cmd("w", bad)  # type: ignore[arg-type]
+
+
+def test_robot_of_parses_only_digits():
+    assert keys.robot_of("vtpc/@v1/w/robot/42/cmd") == 42
+    assert keys.robot_of("vtpc/@v1/w/srv/task/3") == 3
+    assert keys.robot_of("@vtpc/w/agent/9") == 9
+    assert keys.robot_of("vtpc/@v1/w/robot/x/cmd") is None
+    assert keys.robot_of("vtpc/@v1/w/robot/-1/cmd") is None
+    assert keys.robot_of("vtpc/@v1/w/state") is None
+
+
+def test_messages_round_trip():
+    s = m.Scan(7, 0.35, (1.0, 2.0, 0.5), [4.0] * 16)
+    assert m.decode(m.encode(s), m.Scan) == s
+    c = m.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4)
+    assert m.decode(m.encode(c), m.Command) == c
+    for ev in (m.Started(0, 0.0, [0, 1]), m.Reached(3, 0.15, 1), m.Collided(2, 0.1, 0, "robot 1"),
+               m.AgentLost(1, 0.05, 0), m.Finished(9, 0.45, True, "all_done")):
+        assert m.decode(m.encode(ev), m.Event) == ev
+
+
+def test_scan_with_numpy_floats_must_be_converted():
+    # msgspec cannot encode numpy arrays: the shells convert with .tolist()
+    import numpy as np
+
+    with pytest.raises(TypeError):
+        m.encode(m.Scan(0, 0.0, (0.0, 0.0, 0.0), np.zeros(16)))  # type: ignore[arg-type]
+
+
+@given(st.binary(max_size=512))
+def test_random_bytes_are_a_bad_message(data: bytes):
+    for typ in (m.Scan, m.Command, m.Task, m.Event):
+        try:
+            m.decode(data, typ)
+        except m.BadMessage as e:
+            assert e.kind in ("undecodable", "wrong_shape")
+
+
+def test_wrong_shape_and_oversize_kinds():
+    with pytest.raises(m.BadMessage) as e:
+        m.decode(msgspec.msgpack.encode({"tick": 1}), m.Command)
+    assert e.value.kind == "wrong_shape"
+    with pytest.raises(m.BadMessage) as e:
+        m.decode(b"\x00" * (m.MAX_PAYLOAD + 1), m.Command)
+    assert e.value.kind == "oversized"
+
+
+def _args(role: str, *argv: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    add_zenoh_args(p, role=role)
+    return p.parse_args(list(argv))
+
+
+def test_zenoh_flags_defaults_and_overrides():
+    world = config_from_args(_args("listen"))
+    assert world.get_json("listen/endpoints") == '["tcp/127.0.0.1:7447"]'
+    assert world.get_json("scouting/multicast/enabled") == "false"
+    agent = config_from_args(_args("connect"))
+    assert agent.get_json("connect/endpoints") == '["tcp/127.0.0.1:7447"]'
+    c = config_from_args(_args("connect", "--mode", "client", "--connect", "tcp/127.0.0.1:9000"))
+    assert c.get_json("mode") == '"client"'
+    assert c.get_json("connect/endpoints") == '["tcp/127.0.0.1:9000"]'
+    with pytest.raises(ValueError, match="KEY:VALUE"):
+        config_from_args(_args("connect", "--cfg", "novalue"))
