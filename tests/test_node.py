@@ -1,0 +1,89 @@
+"""Node logic without a transport (dora's MockNode idea): scripted scans in, commands out."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.cli import parse_ids
+from agents.node import AgentCore
+from protocol import messages as m
+from world.sonar import P3DX_SONAR
+
+
+def _task(goal=(5.0, 0.0), planner="vtpc") -> m.Task:
+    return m.Task(
+        robot=0,
+        start=(0.0, 0.0, 0.0),
+        goal=goal,
+        radius=0.25,
+        wheel_base=0.33,
+        max_wheel_speed=0.5,
+        sonar_poses=[tuple(p) for p in P3DX_SONAR.tolist()],  # type: ignore[misc]
+        sonar_range=4.0,
+        dt=0.05,
+        goal_tolerance=0.01,
+        scenario="t",
+        planner=planner,
+    )
+
+
+def test_free_space_drives_straight_at_full_speed():
+    core = AgentCore(_task())
+    out = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16))
+    assert out is not None
+    cmd, trace = out
+    assert cmd.tick == 0
+    # goal dead ahead, no echo: Δθ = 0 and R = 0.6 m (BG): both wheels at max speed
+    assert cmd.v_right == pytest.approx(0.5) and cmd.v_left == pytest.approx(0.5)
+    # the way-point sits 0.6 m (the lookahead) along +x
+    assert cmd.waypoint == pytest.approx((0.6, 0.0))
+    assert trace.points == [] and trace.f_rep == (0.0, 0.0)
+    assert cmd.compute_s > 0
+
+
+def test_goal_to_the_left_turns_left():
+    core = AgentCore(_task(goal=(0.0, 5.0)))
+    cmd, _ = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)) or (None, None)
+    assert cmd is not None and cmd.v_right > cmd.v_left  # counter-clockwise turn
+
+
+def test_stale_duplicate_and_malformed_scans_send_nothing():
+    core = AgentCore(_task())
+    assert core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16)) is not None
+    assert core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # duplicate
+    assert core.on_scan(m.Scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
+    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 15)) is None  # 15 ranges
+    assert core.on_scan(m.Scan(5, 0.25, (math.nan, 0.0, 0.0), [4.0] * 16)) is None
+
+
+def test_an_echo_ahead_pushes_the_waypoint_away():
+    core = AgentCore(_task())
+    ranges = [4.0] * 16
+    ranges[4] = 0.5  # sonar 4 (heading -10°, right of the nose) sees something close
+    cmd, trace = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), ranges)) or (None, None)
+    assert cmd is not None and trace is not None
+    assert trace.relevant == [True]
+    assert cmd.waypoint[1] > 0  # pushed to the left, away from the echo on the right
+    assert np.hypot(*cmd.waypoint) == pytest.approx(0.6)
+
+
+def test_unknown_planner_is_a_clear_error():
+    with pytest.raises(ValueError, match="known planners: .*vtpc"):
+        AgentCore(_task(planner="nope"))
+
+
+@pytest.mark.parametrize(
+    ("text", "ids"),
+    [("3", [3]), ("0-3", [0, 1, 2, 3]), ("0,3,5-6", [0, 3, 5, 6])],
+)
+def test_parse_ids(text: str, ids: list[int]):
+    assert parse_ids(text) == ids
+
+
+@pytest.mark.parametrize("bad", ["", "a", "3-1", "1,1", "-2", "*"])
+def test_parse_ids_rejects(bad: str):
+    with pytest.raises(ValueError):
+        parse_ids(bad)

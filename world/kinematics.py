@@ -1,0 +1,77 @@
+"""Differential-drive kinematics of the paper's eq. (2)-(4), vectorised over robots.
+
+Model: each robot is a unicycle driven by two wheels on a common axle of separation L;
+the body velocities are v = (vR + vL) / 2 and omega = (vR - vL) / L (DESIGN.md; the paper's
+eq. (3) writes the second row with 1/(2D), which only matches if D is the half separation).
+Wheel speeds are held constant over a step, so the pose moves along an exact circular arc
+(a straight line when omega = 0): there is no Euler integration error, and two half steps
+equal one full step.
+
+Not modelled: wheel slip, acceleration limits, motor dynamics, odometry noise, wheel-speed
+saturation (the caller clips to `max_wheel_speed`), and the offset d between the axle centre
+and the centre of mass (eq. (1)): the pose is the axle centre, point A of the paper's Fig. 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def wrap_angle(theta: ArrayLike) -> FloatArray:
+    """Wrap angles [rad] to [-pi, pi).
+
+    theta: any shape, float. Returns a new float array of the same shape.
+    """
+    t = np.asarray(theta, dtype=np.float64)
+    wrapped = np.mod(t + np.pi, 2.0 * np.pi) - np.pi
+    # np.mod of a tiny negative number rounds up to exactly 2*pi, which would give +pi.
+    return np.where(wrapped >= np.pi, wrapped - 2.0 * np.pi, wrapped)
+
+
+def wheel_to_body(
+    v_right: ArrayLike, v_left: ArrayLike, wheel_base: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Wheel speeds to body velocities, eq. (3): v = (vR + vL) / 2, omega = (vR - vL) / L.
+
+    v_right, v_left: (N,) or float [m/s]; wheel_base: (N,) or float [m], > 0.
+    Returns (v (N,) [m/s], omega (N,) [rad/s]) broadcast to a common shape (0-d for floats).
+    """
+    vr = np.asarray(v_right, dtype=np.float64)
+    vl = np.asarray(v_left, dtype=np.float64)
+    base = np.asarray(wheel_base, dtype=np.float64)
+    return 0.5 * (vr + vl), (vr - vl) / base
+
+
+def step(
+    poses: ArrayLike,
+    v_right: ArrayLike,
+    v_left: ArrayLike,
+    wheel_base: ArrayLike,
+    dt: float,
+) -> FloatArray:
+    """Advance every robot by one time step of constant wheel speeds, integrating eq. (4) exactly.
+
+    poses: (N, 3) float [x m, y m, theta rad]; v_right, v_left: (N,) or float [m/s];
+    wheel_base: (N,) or float [m], > 0; dt: [s], >= 0.
+    Returns new poses (N, 3) with theta wrapped to [-pi, pi); the inputs are not modified.
+
+    The arc is written as its chord: the robot moves 2 R sin(dtheta/2) = v dt sinc(dtheta/2)
+    along the mean heading theta + dtheta/2. This is exact for every omega and needs no
+    special case (and no division by omega) in the straight-line limit.
+    """
+    p = np.asarray(poses, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"poses must have shape (N, 3), got {p.shape}")
+    v, omega = wheel_to_body(v_right, v_left, wheel_base)
+    dtheta = omega * dt
+    # np.sinc(x) = sin(pi x) / (pi x), so np.sinc(dtheta / (2 pi)) = sin(dtheta/2) / (dtheta/2).
+    chord = v * dt * np.sinc(dtheta / (2.0 * np.pi))
+    heading = p[:, 2] + 0.5 * dtheta
+    out = np.empty_like(p)
+    out[:, 0] = p[:, 0] + chord * np.cos(heading)
+    out[:, 1] = p[:, 1] + chord * np.sin(heading)
+    out[:, 2] = wrap_angle(p[:, 2] + dtheta)
+    return out
