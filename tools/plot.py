@@ -76,6 +76,8 @@ def draw(
     )
     for poly in smap.polygons:
         d.polygon([px(float(a), float(b)) for a, b in poly], fill=BLACK, outline=BLACK)
+    for sx0, sy0, sx1, sy1 in smap.segments:  # zero-thickness walls live only here
+        d.line([px(float(sx0), float(sy0)), px(float(sx1), float(sy1))], fill=BLACK, width=3)
     for cx, cy, r in smap.circles:
         d.ellipse([px(cx - r, cy + r), px(cx + r, cy - r)], fill=BLACK)
     for track in mover_tracks:
