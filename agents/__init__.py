@@ -1,0 +1,1 @@
+"""Per-robot agent: pure planning/control cores (vtpc, fuzzy) and the Zenoh shell around them."""

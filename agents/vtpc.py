@@ -1,0 +1,210 @@
+"""VTPC reactive planner: the next way-point from sonar echoes (the paper's §IV, Algorithm 1).
+
+Osmic, Velagic & Tahirovic, "Mobile Robot Motion Planning Based on a Concept of Attractive
+and Repulsive Forces and Variable Target and Robot Perception Circles". Every control pulse:
+the sonar echoes are turned into world points; only those inside both the robot perception
+circle (radius Rf around the robot) and the variable target circle (the circle whose diameter
+is the robot-target segment, Fig. 8) are relevant; each relevant point pushes the robot away
+with 1/Rob² (eqs. 8-9), the final target pulls it with eq. (7) on Ra (eq. 6); the sum
+F = Fa + Fr points to the new intermediate target (way-point), which the fuzzy controller
+(agents/fuzzy.py) then drives to.
+
+What the paper leaves unspecified, and what we chose:
+
+- How far along F the way-point lies. Algorithm 1 re-plans when a way-point is reached;
+  Table III's computational time / pulse time gives the number of planner iterations:
+  0.317 s / 8.241 ms = 38 for the 22.0 m of Fig. 9, 0.4354 s / 12.293 ms = 35 for 32.4 m
+  (Fig. 10), 30 for 16.1 m, 25 for 11.2 m, i.e. way-points 0.45-0.9 m apart. We re-plan
+  every pulse (DESIGN.md) and put the way-point `lookahead` = 0.6 m along F, that spacing,
+  never farther than the goal (min(lookahead, Ra)). 0.6 m also exceeds the fuzzy
+  controller's slow-down radius (0.3 m), so the robot cruises between re-plans. With no
+  relevant echo and the goal within the look-ahead, the way-point is exactly the goal, so
+  the fuzzy controller converges on it.
+- "Sum" or "closest". §IV says both: "the currently closest relevant obstacle is
+  considered" and, for Fig. 8 and Algorithm 1 (line 9), the repulsive forces of all relevant
+  obstacles are summed. Both are available (`mode`); the default is "sum" (Algorithm 1).
+  Each sonar echo is one obstacle point (§V: "each of them can detect one point").
+- Perception radius Rf = 4 m, the sonar range of §IV; k = 5 (eq. 7).
+- Eq. (7) at exactly Ra = 1 m (the paper has < 1 and > 1): we use Fa = Ra there.
+- The target circle includes its boundary, (x - p)·(x - t) <= 0 (Thales: the points that
+  see the robot-target segment at >= 90°), and the perception circle includes its rim.
+- Degenerate sums. An echo at the robot centre (Rob = 0, no direction) is ignored; a sonar
+  sits on the body, so a real echo never lands there. If F vanishes (repulsion cancels
+  attraction exactly, a symmetric trap) the way-point is a sideways step, Fa turned 90°
+  to the left: stopping there would repeat the same F forever in a static world, while the
+  step breaks the symmetry deterministically. At the goal itself (Ra = 0) the way-point is
+  the goal.
+
+Not done here: no memory of past echoes or map building (the planner is purely reactive, as
+in the paper), no local-minimum escape beyond the F = 0 rule, no robot-radius inflation
+(repulsion grows as 1/Rob² near obstacles instead).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+RepulsionMode = Literal["sum", "closest"]
+
+_EPS_FORCE = 1e-12  # [-] |F| below this fraction of |Fa| + |Fr| counts as F = 0
+
+
+@dataclass(frozen=True)
+class VtpcParams:
+    """Planner parameters (see the module docstring for where each comes from)."""
+
+    perception_radius: float = 4.0  # [m] Rf, the robot perception circle (sonar range)
+    k_attr: float = 5.0  # [-] k of eq. (7), gain of Fa when Ra < 1 m
+    lookahead: float = 0.6  # [m] way-point distance along F
+    mode: RepulsionMode = "sum"  # "sum" over relevant echoes, or only the "closest"
+
+    def __post_init__(self) -> None:
+        if not self.perception_radius > 0.0:
+            raise ValueError(f"perception_radius must be > 0 m, got {self.perception_radius}")
+        if not self.k_attr > 0.0:
+            raise ValueError(f"k_attr must be > 0, got {self.k_attr}")
+        if not self.lookahead > 0.0:
+            raise ValueError(f"lookahead must be > 0 m, got {self.lookahead}")
+        if self.mode not in ("sum", "closest"):
+            raise ValueError(f"mode must be 'sum' or 'closest', got {self.mode!r}")
+
+
+@dataclass(frozen=True, eq=False)  # eq=False: fields are arrays, == would be ambiguous
+class PlanResult:
+    """One planning pulse, everything the Rerun bridge draws (world frame, [m])."""
+
+    waypoint: FloatArray  # (2,) the new intermediate target
+    f_att: FloatArray  # (2,) Fa, eq. (7)
+    f_rep: FloatArray  # (2,) Fr, sum (or closest) of eq. (8) over relevant points
+    f_total: FloatArray  # (2,) F = Fa + Fr
+    points: FloatArray  # (E, 2) every echo point of this scan
+    relevant: BoolArray  # (E,) which points are inside both circles
+
+
+def echo_points(
+    pose: npt.ArrayLike,
+    ranges: npt.ArrayLike,
+    sonar_poses: npt.ArrayLike,
+    max_range: float,
+) -> FloatArray:
+    """(E, 2) world-frame echo points [m] of the beams that returned an echo.
+
+    pose: (3,) robot x y θ [m, m, rad]; ranges: (S,) [m], a range >= `max_range` [m] (or
+    NaN) means no echo; sonar_poses: (S, 3) body-frame x y heading [m, m, rad] of each sonar.
+    Points come out in beam order.
+    """
+    x, y, theta = np.asarray(pose, dtype=float).reshape(3).tolist()
+    r = np.asarray(ranges, dtype=float)
+    sonars = np.asarray(sonar_poses, dtype=float)
+    hit = r < max_range
+    r, sonars = r[hit], sonars[hit]
+    c, s = math.cos(theta), math.sin(theta)
+    bx, by, heading = sonars[:, 0], sonars[:, 1], sonars[:, 2] + theta
+    out = np.empty((r.shape[0], 2))
+    out[:, 0] = x + c * bx - s * by + r * np.cos(heading)
+    out[:, 1] = y + s * bx + c * by + r * np.sin(heading)
+    return out
+
+
+def relevant_mask(
+    points: npt.ArrayLike,
+    pos: npt.ArrayLike,
+    target: npt.ArrayLike,
+    perception_radius: float,
+) -> BoolArray:
+    """(E,) True for `points` (E, 2) [m] inside the VTPC intersection (Fig. 8).
+
+    Inside the robot perception circle, |x - p| <= `perception_radius` [m], and inside the
+    variable target circle with diameter p-t, (x - p)·(x - t) <= 0; both rims included.
+    pos: (2,) robot position p [m]; target: (2,) final target t [m].
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    p = np.asarray(pos, dtype=float).reshape(2)
+    t = np.asarray(target, dtype=float).reshape(2)
+    to_p = pts - p
+    to_t = pts - t
+    in_perception = (to_p * to_p).sum(axis=1) <= perception_radius * perception_radius
+    in_target = (to_p * to_t).sum(axis=1) <= 0.0
+    mask: BoolArray = in_perception & in_target
+    return mask
+
+
+def attractive(pos: npt.ArrayLike, target: npt.ArrayLike, k: float = 5.0) -> FloatArray:
+    """(2,) Fa: from `pos` (2,) [m] towards `target` (2,) [m], magnitude eq. (7) on Ra (eq. 6):
+    k·Ra if Ra < 1 m, else Ra ([m], as in the paper). Zero at the target."""
+    p = np.asarray(pos, dtype=float).reshape(2)
+    d = np.asarray(target, dtype=float).reshape(2) - p
+    ra = math.hypot(d[0], d[1])
+    if ra == 0.0:
+        return np.zeros(2)
+    magnitude = k * ra if ra < 1.0 else ra
+    result: FloatArray = d * (magnitude / ra)
+    return result
+
+
+def repulsive(points: npt.ArrayLike, pos: npt.ArrayLike, mode: RepulsionMode = "sum") -> FloatArray:
+    """(2,) Fr of `points` (E, 2) [m] on the robot at `pos` (2,) [m], eqs. (8)-(9).
+
+    Each point pushes along point -> robot with magnitude 1/Rob² [1/m²], Rob the distance from
+    the robot centre; "sum" adds all points, "closest" keeps only the nearest. Points at the
+    robot centre (no direction) are ignored; no points -> zero.
+    """
+    if mode not in ("sum", "closest"):
+        raise ValueError(f"mode must be 'sum' or 'closest', got {mode!r}")
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    away = np.asarray(pos, dtype=float).reshape(2) - pts  # (E, 2) point -> robot
+    dist2 = (away * away).sum(axis=1)  # Rob², eq. (9)
+    # Per point |unit(away)| / Rob² = 1 / Rob³ (eq. 8); a point at the centre weighs 0.
+    weight = np.divide(1.0, dist2 * np.sqrt(dist2), out=np.zeros_like(dist2), where=dist2 > 0.0)
+    if mode == "closest" and weight.size:
+        i = int(np.argmax(weight))  # the nearest point has the largest weight
+        closest: FloatArray = away[i] * weight[i]
+        return closest
+    summed: FloatArray = weight @ away  # (E,) @ (E, 2); zero when E = 0
+    return summed
+
+
+def plan(
+    pose: npt.ArrayLike,
+    goal: npt.ArrayLike,
+    ranges: npt.ArrayLike,
+    sonar_poses: npt.ArrayLike,
+    max_range: float,
+    params: VtpcParams = VtpcParams(),
+) -> PlanResult:
+    """One pulse of Algorithm 1: the way-point for the robot at `pose` (3,) x y θ [m, m, rad]
+    heading for `goal` (2,) [m], given this pulse's sonar `ranges` (S,) [m] from
+    `sonar_poses` (S, 3) body-frame x y heading [m, m, rad], `max_range` [m] = no echo."""
+    p = np.asarray(pose, dtype=float).reshape(3)[:2]
+    g = np.asarray(goal, dtype=float).reshape(2)
+    points = echo_points(pose, ranges, sonar_poses, max_range)
+    relevant = relevant_mask(points, p, g, params.perception_radius)
+    f_att = attractive(p, g, params.k_attr)
+    f_rep = repulsive(points[relevant], p, params.mode)
+    f_total = f_att + f_rep
+    (px, py), (gx, gy) = p.tolist(), g.tolist()
+    ra = math.hypot(gx - px, gy - py)
+    if ra == 0.0 or (ra <= params.lookahead and not relevant.any()):
+        waypoint = np.array([gx, gy])
+    else:
+        (fx, fy), (ax, ay), (rx, ry) = f_total.tolist(), f_att.tolist(), f_rep.tolist()
+        norm = math.hypot(fx, fy)
+        if norm <= _EPS_FORCE * (math.hypot(ax, ay) + math.hypot(rx, ry)):
+            fx, fy, norm = -ay, ax, math.hypot(ax, ay)  # F = 0: Fa turned 90° left
+        step = min(params.lookahead, ra) / norm
+        waypoint = np.array([px + step * fx, py + step * fy])
+    return PlanResult(
+        waypoint=waypoint,
+        f_att=f_att,
+        f_rep=f_rep,
+        f_total=f_total,
+        points=points,
+        relevant=relevant,
+    )
