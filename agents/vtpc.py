@@ -106,10 +106,12 @@ def echo_points(
     hit = r < max_range
     r, sonars = r[hit], sonars[hit]
     c, s = math.cos(theta), math.sin(theta)
-    bx, by, heading = sonars[:, 0], sonars[:, 1], sonars[:, 2] + theta
-    out = np.empty((r.shape[0], 2))
-    out[:, 0] = x + c * bx - s * by + r * np.cos(heading)
-    out[:, 1] = y + s * bx + c * by + r * np.sin(heading)
+    # sensor position + range along the sensor heading, both rotated by θ in one matmul
+    local = np.empty((r.shape[0], 2))
+    local[:, 0] = sonars[:, 0] + r * np.cos(sonars[:, 2])
+    local[:, 1] = sonars[:, 1] + r * np.sin(sonars[:, 2])
+    out: FloatArray = local @ np.array([[c, s], [-s, c]])
+    out += (x, y)
     return out
 
 
