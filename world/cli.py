@@ -16,7 +16,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="vtpc-world", description=__doc__)
     p.add_argument("--scenario", required=True, help="built-in name or TOML file")
     p.add_argument("--world", default="default", help="world name in every key (default: default)")
-    p.add_argument("--clock", choices=("lockstep",), default="lockstep")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep (deterministic, default) or realtime (wall-clock pacing)")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="realtime: ticks per wall second (default 1/dt: real time)")
+    p.add_argument("--watchdog", type=float, default=0.5, metavar="S",
+                   help="realtime: stop a robot whose newest command is older than this [s]")
     p.add_argument("--step-timeout", type=float, default=2.0, metavar="S",
                    help="lockstep: longest wait for one tick's commands [s] (default 2)")
     p.add_argument("--agent-timeout", type=float, default=30.0, metavar="S",
@@ -42,7 +47,9 @@ def main(argv: list[str] | None = None) -> int:
         sc = load(args.scenario)
         conf = config_from_args(args)
         for name, v in (("--step-timeout", args.step_timeout),
-                        ("--agent-timeout", args.agent_timeout)):
+                        ("--agent-timeout", args.agent_timeout),
+                        ("--watchdog", args.watchdog),
+                        ("--rate", args.rate if args.rate is not None else 1.0)):
             if not v > 0:
                 raise ValueError(f"{name} must be positive, got {v}")
     except (ScenarioError, ValueError) as e:
@@ -64,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
             clock=args.clock,
             step_timeout=args.step_timeout,
             agent_timeout=args.agent_timeout,
+            rate=args.rate,
+            watchdog=args.watchdog,
             record=args.record,
             planner_override=args.planner,
         ),

@@ -64,6 +64,8 @@ class RunMetrics:
     latency_s: list[float] = field(default_factory=list)
     step_s: list[float] = field(default_factory=list)
     rejected: dict[str, int] = field(default_factory=dict)
+    cmd_age_s: list[float] = field(default_factory=list)  # realtime: age of applied commands
+    missed_deadlines: int = 0  # realtime: ticks the world itself started late
 
     def reject(self, kind: str) -> bool:
         """Count a rejected message; True the first time this kind is seen (log it once)."""
@@ -92,6 +94,11 @@ class RunMetrics:
                 "p50": round(1e3 * _pct(self.step_s, 50), 4),
                 "p99": round(1e3 * _pct(self.step_s, 99), 4),
             },
+            "command_age_ms": {
+                "p50": round(1e3 * _pct(self.cmd_age_s, 50), 4),
+                "p99": round(1e3 * _pct(self.cmd_age_s, 99), 4),
+            },
+            "missed_deadlines": self.missed_deadlines,
             "rejected": dict(sorted(self.rejected.items())),
             "robots": [r.as_dict() for r in self.robots],
         }

@@ -41,6 +41,8 @@ class ServerConfig:
     clock: str = "lockstep"
     step_timeout: float = 2.0  # [s] lockstep: longest wait for one tick's commands
     agent_timeout: float = 30.0  # [s] wait for every agent before tick 0
+    rate: float | None = None  # [Hz] realtime: ticks per wall second (default 1/dt)
+    watchdog: float = 0.5  # [s] realtime: stop a robot whose newest command is older
     record: Path | None = None
     planner_override: str | None = None
 
@@ -69,7 +71,9 @@ class WorldServer:
             ],
         )
         self._traj: IO[str] | None = None
-        self._last_cmd: dict[int, m.Command] = {}
+        self._pub_times: dict[int, float] = {}  # tick -> perf_counter when its scans went out
+        self._latest: dict[int, tuple[m.Command, float]] = {}  # realtime: newest cmd, t_recv
+        self._watchdog_tripped: set[int] = set()
 
     # --- wiring --------------------------------------------------------------------------
 
@@ -126,7 +130,7 @@ class WorldServer:
         )
         t0 = time.perf_counter()
         try:
-            code, reason = self._lockstep()
+            code, reason = self._run_clock()
         finally:
             wall = time.perf_counter() - t0
             if self._traj is not None:
@@ -181,15 +185,27 @@ class WorldServer:
         if not m.finite(c.v_right, c.v_left, c.compute_s):
             self._reject("non_finite", f"robot {rid}")
             return
-        if cmds is None or c.tick != self.world.tick:
-            self._reject("stale_tick" if c.tick < self.world.tick else "future_tick",
+        if cmds is None or c.tick > self.world.tick:
+            self._reject("future_tick" if cmds is not None else "not_running",
                          f"robot {rid} tick {c.tick} at world tick {self.world.tick}")
             return
-        if i in cmds:
-            self._reject("duplicate", f"robot {rid} tick {c.tick}")
-            return
+        if self.cfg.clock == "lockstep":
+            if c.tick != self.world.tick:
+                self._reject("stale_tick", f"robot {rid} tick {c.tick} at {self.world.tick}")
+                return
+            if i in cmds:
+                self._reject("duplicate", f"robot {rid} tick {c.tick}")
+                return
+        else:  # realtime: the newest command per robot wins
+            prev = self._latest.get(i)
+            if prev is not None and c.tick <= prev[0].tick:
+                self._reject("stale_tick", f"robot {rid} tick {c.tick} after {prev[0].tick}")
+                return
+            self._latest[i] = (c, t_recv)
         cmds[i] = c
-        self.metrics.latency_s.append(t_recv - self._t_pub)
+        t_pub = self._pub_times.get(c.tick)
+        if t_pub is not None:
+            self.metrics.latency_s.append(t_recv - t_pub)
         if 0.0 <= c.compute_s < 10.0:
             self.metrics.robots[i].compute_s.append(c.compute_s)
 
@@ -250,7 +266,6 @@ class WorldServer:
     # --- the clock -----------------------------------------------------------------------
 
     _started = False
-    _t_pub = 0.0
 
     def _wait_for_agents(self) -> bool:
         deadline = time.monotonic() + self.cfg.agent_timeout
@@ -269,7 +284,7 @@ class WorldServer:
             self._drain(min(left, 0.05), None)
         return True
 
-    def _lockstep(self) -> tuple[int, str]:
+    def _run_clock(self) -> tuple[int, str]:
         w = self.world
         if not self._wait_for_agents():
             return (130 if self.stop.is_set() else 1), (
@@ -279,8 +294,8 @@ class WorldServer:
         self._event(m.Started(w.tick, w.t, list(w.ids)))
         self._record_tick()
         max_ticks = int(math.floor(self.sc.max_time / self.sc.dt + 1e-9))
-        vr = np.zeros(w.n)
-        vl = np.zeros(w.n)
+        period = 1.0 / self.cfg.rate if self.cfg.rate else self.sc.dt  # [s] wall per tick
+        next_t = time.perf_counter()
         while True:
             if self.stop.is_set():
                 return 130, "interrupted"
@@ -288,47 +303,97 @@ class WorldServer:
                 return 0, "all_done"
             if w.tick >= max_ticks:
                 return 0, "max_time"
-            ranges = w.scans()
-            self._t_pub = time.perf_counter()
             driving = np.flatnonzero(w.status == DRIVING)
-            for i in driving:
-                p = w.poses[i]
-                self.scan_pubs[i].put(
-                    m.encode(
-                        m.Scan(w.tick, w.t, (float(p[0]), float(p[1]), float(p[2])),
-                               ranges[i].tolist())
-                    )
-                )
+            self._publish_scans(driving)
             cmds: dict[int, m.Command] = {}
-            deadline = self._t_pub + self.cfg.step_timeout
-            while not self.stop.is_set():
-                waiting = [i for i in driving if i in self.alive and i not in cmds]
-                if not waiting:
-                    break
-                left = deadline - time.perf_counter()
-                if left <= 0:
-                    for i in waiting:
-                        self.metrics.robots[i].missed_ticks += 1
-                    break
-                self._drain(min(left, 0.05), cmds)
-            t_step = time.perf_counter()
-            vr[:] = 0.0
-            vl[:] = 0.0
-            for i, c in cmds.items():
-                vr[i], vl[i] = c.v_right, c.v_left
-            before = w.poses[:, :2].copy()
-            ev = w.step(vr, vl)
-            self.metrics.step_s.append(time.perf_counter() - t_step)
-            self.metrics.ticks = w.tick
-            self._account(before)
-            for i in ev.reached:
-                log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
-                self._event(m.Reached(w.tick, w.t, w.ids[i]))
-            for i, what in ev.collided:
-                log.warning("robot %d collided with %s at t=%.2f s", w.ids[i], what, w.t)
-                self._event(m.Collided(w.tick, w.t, w.ids[i], what))
-            self._publish_state()
-            self._record_tick(cmds)
+            if self.cfg.clock == "lockstep":
+                self._collect_lockstep(driving, cmds)
+            else:
+                next_t += period
+                late = time.perf_counter() - next_t
+                if late > period:  # the world itself missed a deadline: resynchronise
+                    self.metrics.missed_deadlines += 1
+                    next_t = time.perf_counter()
+                while not self.stop.is_set():
+                    left = next_t - time.perf_counter()
+                    if left <= 0:
+                        break
+                    self._drain(left, cmds)
+                cmds = self._fresh_commands(driving)
+            self._advance(cmds)
+
+    def _publish_scans(self, driving: np.ndarray) -> None:
+        w = self.world
+        ranges = w.scans()
+        t_pub = time.perf_counter()
+        self._pub_times[w.tick] = t_pub
+        self._pub_times.pop(w.tick - 256, None)
+        for i in driving:
+            p = w.poses[i]
+            self.scan_pubs[i].put(
+                m.encode(
+                    m.Scan(w.tick, w.t, (float(p[0]), float(p[1]), float(p[2])),
+                           ranges[i].tolist())
+                )
+            )
+
+    def _collect_lockstep(self, driving: np.ndarray, cmds: dict[int, m.Command]) -> None:
+        """Wait for cmd k from every live agent of a driving robot, up to step_timeout."""
+        deadline = self._pub_times[self.world.tick] + self.cfg.step_timeout
+        while not self.stop.is_set():
+            waiting = [i for i in driving if i in self.alive and i not in cmds]
+            if not waiting:
+                return
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                for i in waiting:
+                    self.metrics.robots[i].missed_ticks += 1
+                return
+            self._drain(min(left, 0.05), cmds)
+
+    def _fresh_commands(self, driving: np.ndarray) -> dict[int, m.Command]:
+        """Realtime: each driving robot's newest command, unless older than the watchdog."""
+        now = time.perf_counter()
+        out: dict[int, m.Command] = {}
+        for i in driving:
+            latest = self._latest.get(int(i))
+            if latest is None:
+                self.metrics.robots[i].missed_ticks += 1
+                continue
+            age = now - latest[1]
+            self.metrics.cmd_age_s.append(age)
+            if age <= self.cfg.watchdog:
+                out[int(i)] = latest[0]
+            else:
+                self.metrics.robots[i].missed_ticks += 1
+                if i not in self._watchdog_tripped:
+                    self._watchdog_tripped.add(int(i))
+                    log.warning("robot %d: no command for %.2f s (--watchdog): stopped",
+                                self.world.ids[i], age)
+        self._watchdog_tripped -= set(out)  # a fresh command re-arms the warning
+        return out
+
+    def _advance(self, cmds: dict[int, m.Command]) -> None:
+        """Integrate one dt with ``cmds`` (robots without one get zero speeds)."""
+        w = self.world
+        t_step = time.perf_counter()
+        vr = np.zeros(w.n)
+        vl = np.zeros(w.n)
+        for i, c in cmds.items():
+            vr[i], vl[i] = c.v_right, c.v_left
+        before = w.poses[:, :2].copy()
+        ev = w.step(vr, vl)
+        self.metrics.step_s.append(time.perf_counter() - t_step)
+        self.metrics.ticks = w.tick
+        self._account(before)
+        for i in ev.reached:
+            log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
+            self._event(m.Reached(w.tick, w.t, w.ids[i]))
+        for i, what in ev.collided:
+            log.warning("robot %d collided with %s at t=%.2f s", w.ids[i], what, w.t)
+            self._event(m.Collided(w.tick, w.t, w.ids[i], what))
+        self._publish_state()
+        self._record_tick(cmds)
 
     def _account(self, before: np.ndarray) -> None:
         w = self.world
