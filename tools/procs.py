@@ -62,22 +62,23 @@ class Proc:
                 pass
 
     def stop(self, grace: float = 3.0) -> int:
-        """End the process group; returns the exit code."""
-        if self.p.poll() is None:
-            self.signal(signal.SIGTERM)
-            try:
-                return self.p.wait(grace)
-            except subprocess.TimeoutExpired:
-                self.signal(signal.SIGKILL)
-        code = self.p.wait(5)
-        # the group may hold children of ours even after the leader exited
+        """End the process group (SIGTERM, then SIGKILL after ``grace``); the exit code."""
         try:
-            os.killpg(self.p.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        if self._log is not None:
-            self._log.close()
-        return code
+            if self.p.poll() is None:
+                self.signal(signal.SIGTERM)
+                try:
+                    return self.p.wait(grace)
+                except subprocess.TimeoutExpired:
+                    self.signal(signal.SIGKILL)
+            return self.p.wait(5)
+        finally:
+            # the group may hold children of ours even after the leader exited
+            try:
+                os.killpg(self.p.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            if self._log is not None:
+                self._log.close()
 
 
 def wait_all(procs: Sequence[Proc], timeout: float) -> bool:

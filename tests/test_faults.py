@@ -1,0 +1,94 @@
+"""Faults with the real processes: an agent killed mid-run, restarted, duplicated, unknown."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import Launcher
+
+
+def _wait_lines(path: Path, n: int, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and path.read_text().count("\n") >= n:
+            return
+        time.sleep(0.01)
+    pytest.fail(f"{path} never reached {n} lines")
+
+
+def _wait_log(la: Launcher, name: str, needle: str, timeout: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if needle in la.log(name):
+            return
+        time.sleep(0.02)
+    pytest.fail(f"{needle!r} never appeared in {name}.log:\n{la.log(name)}")
+
+
+def test_killed_agent_stops_its_robot_and_a_restart_rejoins(launcher: Launcher, tmp_path: Path):
+    out = tmp_path / "run"
+    world = launcher.world("fig13_crossing", record=out)
+    a0 = launcher.agent("0")
+    launcher.agent("1")
+    _wait_lines(out / "trajectory.jsonl", 100)
+    a0.signal(signal.SIGKILL)
+    a0.wait(5)
+    _wait_log(launcher, "world", "agent 0 lost")
+    # robot 0 holds still while its agent is away; robot 1 keeps driving
+    n0 = (out / "trajectory.jsonl").read_text().count("\n")
+    _wait_lines(out / "trajectory.jsonl", n0 + 60)
+    recs = [json.loads(x) for x in (out / "trajectory.jsonl").read_text().splitlines()[n0:]]
+    poses0 = {tuple(r["robots"][0]["pose"]) for r in recs}
+    assert len(poses0) == 1, "robot 0 moved without its agent"
+    assert len({tuple(r["robots"][1]["pose"]) for r in recs}) > 1
+    assert {r["robots"][0]["status"] for r in recs} == {"lost"}
+    launcher.start("agent-0b", "vtpc-agent", "--id", "0", "--connect", launcher.endpoint)
+    assert world.wait(60) == 0, launcher.log("world")
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["all_reached"] and m["collisions"] == 0
+    assert "agent 0 is up" in launcher.log("world").split("agent 0 lost")[1]
+
+
+def test_duplicate_agent_is_refused_and_the_first_is_untouched(launcher: Launcher,
+                                                                tmp_path: Path):
+    out = tmp_path / "run"
+    world = launcher.world("fig13_crossing", record=out)
+    launcher.agent("0")
+    _wait_log(launcher, "agent-0", "up in world")
+    dup = launcher.start("dup", "vtpc-agent", "--id", "0", "--connect", launcher.endpoint)
+    assert dup.wait(15) == 3
+    assert "already running" in launcher.log("dup")
+    launcher.agent("1")
+    assert world.wait(60) == 0
+    assert json.loads((out / "metrics.json").read_text())["all_reached"]
+
+
+def test_unknown_id_lists_the_ids_the_scenario_has(launcher: Launcher, tmp_path: Path):
+    launcher.world("fig13_crossing", record=tmp_path / "run")
+    bad = launcher.start("bad", "vtpc-agent", "--id", "7", "--connect", launcher.endpoint)
+    assert bad.wait(15) == 2
+    log = launcher.log("bad")
+    assert "no robot 7" in log and "ids 0,1" in log and "Traceback" not in log
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["vtpc-world", "--scenario", "nope"], "no such scenario"),
+        (["vtpc-world", "--scenario", "fig13_crossing", "--world", "**"], "invalid world name"),
+        (["vtpc-world", "--scenario", "fig13_crossing", "--step-timeout", "0"], "positive"),
+        (["vtpc-agent", "--id", "x"], "--id"),
+        (["vtpc-agent", "--id", "0", "--world", "a/b"], "invalid world name"),
+        (["vtpc-run", "nope"], "no such scenario"),
+    ],
+)
+def test_bad_flags_give_one_clear_line(launcher: Launcher, argv: list[str], needle: str):
+    pr = launcher.start("cli", *argv)
+    assert pr.wait(20) == 2
+    log = launcher.log("cli")
+    assert needle in log and "Traceback" not in log
