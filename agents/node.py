@@ -112,9 +112,10 @@ def _fetch_task(session: zenoh.Session, world: str, rid: int, stop: threading.Ev
                 except m.BadMessage as e:
                     raise AgentStartError(EXIT_ERROR, f"robot {rid}: bad task from world: {e}")
             if reply.err is not None:
-                raise AgentStartError(
-                    EXIT_USAGE, f"robot {rid}: {reply.err.payload.to_bytes().decode(errors='replace')}"
-                )
+                text = reply.err.payload.to_bytes().decode(errors="replace")
+                if text.startswith("no robot"):  # the world's answer, final
+                    raise AgentStartError(EXIT_USAGE, f"robot {rid}: {text}")
+                log.warning("robot %d: task query failed (%s); retrying", rid, text)
     raise AgentStartError(EXIT_ERROR, f"robot {rid}: the world did not answer the task query")
 
 
@@ -227,7 +228,10 @@ def run_agents(
             elif kind == "world":
                 if item[1]:
                     if world_gone_at is not None:
+                        # a restarted (resumed) world counts ticks from its checkpoint again
                         log.info("world is back")
+                        for core in cores.values():
+                            core.last_tick = -1
                     world_gone_at = None
                 else:
                     log.warning("world token lost; waiting up to %.1f s", cfg.world_timeout)

@@ -92,3 +92,43 @@ def test_bad_flags_give_one_clear_line(launcher: Launcher, argv: list[str], need
     assert pr.wait(20) == 2
     log = launcher.log("cli")
     assert needle in log and "Traceback" not in log
+
+
+def _ticks(path: Path) -> list[dict]:
+    return [json.loads(x) for x in path.read_text().splitlines()]
+
+
+def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path):
+    # reference: an uninterrupted run
+    ref = Launcher(tmp_path / "ref")
+    (tmp_path / "ref").mkdir()
+    try:
+        w = ref.world("fig13_crossing", record=tmp_path / "ref-run")
+        ref.agent("0,1")
+        assert w.wait(60) == 0
+    finally:
+        ref.stop_all()
+    la = Launcher(tmp_path / "crash")
+    (tmp_path / "crash").mkdir()
+    out = tmp_path / "run"
+    try:
+        world = la.world("fig13_crossing", record=out)
+        agents = la.agent("0,1", "--world-timeout", "20")
+        _wait_lines(out / "trajectory.jsonl", 330)
+        world.signal(signal.SIGKILL)
+        world.wait(5)
+        # nothing recorded is lost: every line is whole, and a checkpoint is at most 1 s old
+        lines_at_crash = _ticks(out / "trajectory.jsonl")
+        ck = json.loads((out / "checkpoint.json").read_text())
+        assert lines_at_crash[-1]["tick"] - ck["tick"] <= 20  # 1 s of sim at dt = 0.05
+        resumed = la.start("world2", "vtpc-world", "--resume", str(out), "--listen", la.endpoint)
+        assert resumed.wait(60) == 0, la.log("world2")
+        assert agents.wait(10) == 0  # the same agent process, never restarted
+    finally:
+        la.stop_all()
+    got, want = _ticks(out / "trajectory.jsonl"), _ticks(tmp_path / "ref-run" / "trajectory.jsonl")
+    assert [r["tick"] for r in got] == list(range(len(got)))  # no gap, no duplicate tick
+    assert got == want  # lockstep: the resumed run is the uninterrupted one, tick by tick
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["all_reached"] and m["ticks"] == len(got) - 1
+    assert "resumed at tick" in la.log("world2")

@@ -14,7 +14,11 @@ from world.scenario import ScenarioError, load
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="vtpc-world", description=__doc__)
-    p.add_argument("--scenario", required=True, help="built-in name or TOML file")
+    p.add_argument("--scenario", help="built-in name or TOML file (required unless --resume)")
+    p.add_argument("--resume", type=Path, metavar="DIR",
+                   help="continue the run recorded in DIR from its last checkpoint")
+    p.add_argument("--checkpoint-every", type=float, default=1.0, metavar="S",
+                   help="sim seconds between checkpoints in the record (default 1)")
     p.add_argument("--world", default="default", help="world name in every key (default: default)")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
                    help="lockstep (deterministic, default) or realtime (wall-clock pacing)")
@@ -44,11 +48,22 @@ def main(argv: list[str] | None = None) -> int:
     log = logging.getLogger("vtpc.world")
     try:
         keys.check_world(args.world)
-        sc = load(args.scenario)
+        if args.resume is not None:
+            if args.record is not None and args.record != args.resume:
+                raise ValueError("--resume DIR records into DIR; drop --record")
+            args.record = args.resume
+            if not (args.resume / "checkpoint.json").exists():
+                raise ValueError(f"--resume {args.resume}: no checkpoint.json there")
+            sc = load(args.scenario or str(args.resume / "scenario.toml"))
+        elif args.scenario is None:
+            raise ValueError("--scenario is required (or --resume DIR)")
+        else:
+            sc = load(args.scenario)
         conf = config_from_args(args)
         for name, v in (("--step-timeout", args.step_timeout),
                         ("--agent-timeout", args.agent_timeout),
                         ("--watchdog", args.watchdog),
+                        ("--checkpoint-every", args.checkpoint_every),
                         ("--rate", args.rate if args.rate is not None else 1.0)):
             if not v > 0:
                 raise ValueError(f"{name} must be positive, got {v}")
@@ -73,11 +88,18 @@ def main(argv: list[str] | None = None) -> int:
             agent_timeout=args.agent_timeout,
             rate=args.rate,
             watchdog=args.watchdog,
+            checkpoint_every=args.checkpoint_every,
             record=args.record,
             planner_override=args.planner,
         ),
     )
     server.stop = stop
+    if args.resume is not None:
+        try:
+            server.resume(args.resume)
+        except (OSError, ValueError, KeyError) as e:
+            print(f"vtpc-world: cannot resume from {args.resume}: {e}", file=sys.stderr)
+            return 2
     try:
         session = zenoh.open(conf)
     except Exception as e:

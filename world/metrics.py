@@ -6,8 +6,9 @@ and the mean of the agent's per-pulse ``compute_s``.
 
 from __future__ import annotations
 
+import base64
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -102,3 +103,50 @@ class RunMetrics:
             "rejected": dict(sorted(self.rejected.items())),
             "robots": [r.as_dict() for r in self.robots],
         }
+
+
+def _pack(xs: list[float]) -> str:
+    return base64.b64encode(np.asarray(xs, dtype=np.float64).tobytes()).decode()
+
+
+def _unpack(text: str) -> list[float]:
+    return np.frombuffer(base64.b64decode(text), dtype=np.float64).tolist()
+
+
+_SERIES = ("compute_s", "latency_s", "step_s", "cmd_age_s")
+
+
+def to_state(rm: RunMetrics) -> dict[str, Any]:
+    """A JSON-able snapshot of the accumulators (long float series packed as base64)."""
+
+    def dump(obj: Any) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(obj):
+            v = getattr(obj, f.name)
+            if f.name in _SERIES:
+                out[f.name] = _pack(v)
+            elif f.name == "robots":
+                out[f.name] = [dump(r) for r in v]
+            elif isinstance(v, float) and not math.isfinite(v):
+                out[f.name] = None  # min_clearance before the first tick
+            else:
+                out[f.name] = v
+        return out
+
+    return dump(rm)
+
+
+def from_state(st: dict[str, Any]) -> RunMetrics:
+    def load_robot(d: dict[str, Any]) -> RobotMetrics:
+        d = dict(d)
+        d["compute_s"] = _unpack(d["compute_s"])
+        d["start"], d["goal"] = tuple(d["start"]), tuple(d["goal"])
+        if d["min_clearance_m"] is None:
+            d["min_clearance_m"] = math.inf
+        return RobotMetrics(**d)
+
+    d = dict(st)
+    d["robots"] = [load_robot(r) for r in d["robots"]]
+    for name in ("latency_s", "step_s", "cmd_age_s"):
+        d[name] = _unpack(d[name])
+    return RunMetrics(**d)

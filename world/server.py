@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import queue
 import signal
 import threading
@@ -28,7 +29,7 @@ import zenoh
 
 from protocol import keys
 from protocol import messages as m
-from world.metrics import RobotMetrics, RunMetrics
+from world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from world.scenario import Scenario
 from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
 
@@ -42,6 +43,7 @@ class ServerConfig:
     step_timeout: float = 2.0  # [s] lockstep: longest wait for one tick's commands
     agent_timeout: float = 30.0  # [s] wait for every agent before tick 0
     rate: float | None = None  # [Hz] realtime: ticks per wall second (default 1/dt)
+    checkpoint_every: float = 1.0  # [s] of sim time between checkpoints (with --record)
     watchdog: float = 0.5  # [s] realtime: stop a robot whose newest command is older
     record: Path | None = None
     planner_override: str | None = None
@@ -74,6 +76,50 @@ class WorldServer:
         self._pub_times: dict[int, float] = {}  # tick -> perf_counter when its scans went out
         self._latest: dict[int, tuple[m.Command, float]] = {}  # realtime: newest cmd, t_recv
         self._watchdog_tripped: set[int] = set()
+
+    # --- checkpoint / resume -------------------------------------------------------------
+
+    CHECKPOINT = "checkpoint.json"
+    _resumed = False
+
+    def write_checkpoint(self) -> None:
+        """Atomically replace DIR/checkpoint.json with the full world state at this tick
+        (trajectory.jsonl already holds this tick: it is written first)."""
+        if self.cfg.record is None:
+            return
+        st = {
+            "version": 1,
+            "scenario": self.sc.name,
+            "tick": self.world.tick,
+            "world": self.world.get_state(),
+            "metrics": to_state(self.metrics),
+        }
+        tmp = self.cfg.record / (self.CHECKPOINT + ".tmp")
+        tmp.write_text(json.dumps(st))
+        os.replace(tmp, self.cfg.record / self.CHECKPOINT)
+
+    def resume(self, out: Path) -> int:
+        """Continue from ``out/checkpoint.json``: restore the world and the metrics and cut
+        ``trajectory.jsonl`` back to the checkpoint's tick (no gap, no duplicate tick).
+        Returns the tick resumed from."""
+        st = json.loads((out / self.CHECKPOINT).read_text())
+        if st.get("scenario") != self.sc.name:
+            raise ValueError(f"{out}: checkpoint is of {st.get('scenario')!r}, not {self.sc.name!r}")
+        self.world.set_state(st["world"])
+        self.metrics = from_state(st["metrics"])
+        tick = int(st["tick"])
+        traj = out / "trajectory.jsonl"
+        kept = []
+        with traj.open() as f:
+            for line in f:
+                try:
+                    if json.loads(line)["tick"] <= tick:
+                        kept.append(line)
+                except (ValueError, KeyError):
+                    break  # a torn last line from the crash
+        traj.write_text("".join(kept))
+        self._resumed = True
+        return tick
 
     # --- wiring --------------------------------------------------------------------------
 
@@ -119,7 +165,7 @@ class WorldServer:
         ]
         token = session.liveliness().declare_token(keys.world_token(w))
         if self.cfg.record:
-            self._open_record(self.cfg.record)
+            self._open_record(self.cfg.record, append=self._resumed)
         log.info(
             "world %r up: scenario %s, %d robots (ids %s), clock %s",
             w,
@@ -269,12 +315,13 @@ class WorldServer:
 
     def _wait_for_agents(self) -> bool:
         deadline = time.monotonic() + self.cfg.agent_timeout
-        while len(self.alive) < self.world.n:
+        need = set(np.flatnonzero(self.world.status == DRIVING).tolist())
+        while not need <= self.alive:
             if self.stop.is_set():
                 return False
             left = deadline - time.monotonic()
             if left <= 0:
-                missing = [self.world.ids[i] for i in range(self.world.n) if i not in self.alive]
+                missing = [self.world.ids[i] for i in sorted(need - self.alive)]
                 log.error(
                     "agents missing after %.1f s (--agent-timeout): ids %s",
                     self.cfg.agent_timeout,
@@ -291,8 +338,13 @@ class WorldServer:
                 "interrupted" if self.stop.is_set() else "agents_missing"
             )
         self._started = True
-        self._event(m.Started(w.tick, w.t, list(w.ids)))
-        self._record_tick()
+        if self._resumed:
+            log.info("resumed at tick %d (t=%.2f s)", w.tick, w.t)
+        else:
+            self._event(m.Started(w.tick, w.t, list(w.ids)))
+            self._record_tick()
+            self.write_checkpoint()
+        every = max(1, round(self.cfg.checkpoint_every / self.sc.dt))
         max_ticks = int(math.floor(self.sc.max_time / self.sc.dt + 1e-9))
         period = 1.0 / self.cfg.rate if self.cfg.rate else self.sc.dt  # [s] wall per tick
         next_t = time.perf_counter()
@@ -304,6 +356,12 @@ class WorldServer:
             if w.tick >= max_ticks:
                 return 0, "max_time"
             driving = np.flatnonzero(w.status == DRIVING)
+            self._drain(0.0, {})  # queries, tokens, late commands: every tick, whatever the clock
+            if self.cfg.clock == "lockstep" and not any(i in self.alive for i in driving):
+                # lockstep time only advances with agents: hold until one rejoins
+                if not self._hold_for_agents(driving):
+                    return 1, "agents_lost"
+                continue
             self._publish_scans(driving)
             cmds: dict[int, m.Command] = {}
             if self.cfg.clock == "lockstep":
@@ -321,6 +379,19 @@ class WorldServer:
                     self._drain(left, cmds)
                 cmds = self._fresh_commands(driving)
             self._advance(cmds)
+            if w.tick % every == 0:
+                self.write_checkpoint()
+
+    def _hold_for_agents(self, driving: np.ndarray) -> bool:
+        """Lockstep with no live agent for any driving robot: wait up to agent_timeout."""
+        log.warning("no agent alive for the driving robots %s: holding the clock",
+                    _ids([self.world.ids[i] for i in driving]))
+        deadline = time.monotonic() + self.cfg.agent_timeout
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            if any(i in self.alive for i in driving):
+                return True
+            self._drain(0.05, None)
+        return self.stop.is_set()
 
     def _publish_scans(self, driving: np.ndarray) -> None:
         w = self.world
@@ -428,10 +499,11 @@ class WorldServer:
 
     # --- record --------------------------------------------------------------------------
 
-    def _open_record(self, out: Path) -> None:
+    def _open_record(self, out: Path, append: bool = False) -> None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "scenario.toml").write_text(self.sc.source)
-        self._traj = (out / "trajectory.jsonl").open("w")
+        if not append:
+            (out / "scenario.toml").write_text(self.sc.source)
+        self._traj = (out / "trajectory.jsonl").open("a" if append else "w")
 
     def _record_tick(self, cmds: dict[int, m.Command] | None = None) -> None:
         if self._traj is None:

@@ -10,6 +10,7 @@ stopped, an obstacle for the others.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -125,3 +126,27 @@ class World:
 
     def done(self) -> bool:
         return bool(np.all(self.status != DRIVING))
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything ``step`` depends on, JSON-able (the world's checkpoint)."""
+        return {
+            "tick": self.tick,
+            "poses": self.poses.tolist(),
+            "status": self.status.tolist(),
+            "v": self.v.tolist(),
+            "omega": self.omega.tolist(),
+            "movers": self.movers.get_state(),
+        }
+
+    def set_state(self, st: dict[str, Any]) -> None:
+        """Restore a ``get_state`` snapshot of the same scenario."""
+        poses = np.array(st["poses"], dtype=float).reshape(-1, 3)
+        if poses.shape[0] != self.n:
+            raise ValueError(f"checkpoint has {poses.shape[0]} robots, scenario has {self.n}")
+        self.tick = int(st["tick"])
+        self.poses = poses
+        self.status = np.array(st["status"], dtype=np.int8)
+        self.v = np.array(st["v"], dtype=float)
+        self.omega = np.array(st["omega"], dtype=float)
+        self.movers.set_state(st["movers"])
+        self.last_clearance = self.clearance()
