@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import secrets
 import threading
 import time
 from collections.abc import Sequence
@@ -32,14 +33,27 @@ EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DUPLICATE = 0, 1, 2, 3
 class AgentCore:
     """One robot's planning state. ``on_scan`` is the whole per-pulse pipeline."""
 
-    def __init__(self, task: m.Task, planner: str | None = None) -> None:
+    def __init__(self, task: m.Task, planner: str | None = None, nonce: int = 0) -> None:
         self.task = task
         self.planner = planners.make(planner or task.planner, task)
         self.n_sonars = len(task.sonar_poses)
         self.last_tick = -1
+        self.nonce = nonce
+        self._last: tuple[m.Command, m.PlanTrace] | None = None
+
+    def rebind(self, task: m.Task, nonce: int) -> None:
+        """A new world session (a resumed world): its nonce and tick count, same planner."""
+        self.task = task
+        self.nonce = nonce
+        self.last_tick = -1
+        self._last = None
 
     def on_scan(self, scan: m.Scan) -> tuple[m.Command, m.PlanTrace] | None:
         """Plan for one scan; None (and nothing sent) for a stale or malformed scan."""
+        if scan.nonce != self.task.world_nonce:
+            return None  # not from the world this agent was given its task by
+        if scan.tick == self.last_tick and self._last is not None:
+            return self._last  # the world re-sent it: our command was lost or late
         if scan.tick <= self.last_tick or len(scan.ranges) != self.n_sonars:
             return None
         if not m.finite(*scan.pose, *scan.ranges):
@@ -51,7 +65,7 @@ class AgentCore:
         vr, vl, res = self.planner.step(pose, ranges)
         compute_s = time.perf_counter() - t0
         wp = (float(res.waypoint[0]), float(res.waypoint[1]))
-        cmd = m.Command(scan.tick, float(vr), float(vl), wp, compute_s)
+        cmd = m.Command(scan.tick, float(vr), float(vl), wp, compute_s, self.nonce)
         trace = m.PlanTrace(
             tick=scan.tick,
             t=scan.t,
@@ -69,7 +83,8 @@ class AgentCore:
             compute_s=compute_s,
             planner=self.planner.name,
         )
-        return cmd, trace
+        self._last = (cmd, trace)
+        return self._last
 
 
 @dataclass(frozen=True)
@@ -101,11 +116,14 @@ def _wait_world(inbox: queue.Queue[tuple[Any, ...]], stop: threading.Event, time
     return False
 
 
-def _fetch_task(session: zenoh.Session, world: str, rid: int, stop: threading.Event) -> m.Task:
+def _fetch_task(
+    session: zenoh.Session, world: str, rid: int, nonce: int, stop: threading.Event
+) -> m.Task:
+    """Ask the world for robot ``rid``'s task, binding ``nonce`` to it."""
     for _attempt in range(5):
         if stop.is_set():
             break
-        for reply in session.get(keys.task(world, rid), timeout=1.0):
+        for reply in session.get(keys.task(world, rid), payload=str(nonce).encode(), timeout=1.0):
             if reply.ok is not None:
                 try:
                     return m.decode(reply.ok.payload.to_bytes(), m.Task)
@@ -115,6 +133,8 @@ def _fetch_task(session: zenoh.Session, world: str, rid: int, stop: threading.Ev
                 text = reply.err.payload.to_bytes().decode(errors="replace")
                 if text.startswith("no robot"):  # the world's answer, final
                     raise AgentStartError(EXIT_USAGE, f"robot {rid}: {text}")
+                if text.startswith("already running"):
+                    raise AgentStartError(EXIT_DUPLICATE, f"robot {rid}: {text}")
                 log.warning("robot %d: task query failed (%s); retrying", rid, text)
     raise AgentStartError(EXIT_ERROR, f"robot {rid}: the world did not answer the task query")
 
@@ -155,9 +175,10 @@ def run_agents(
             raise AgentStartError(
                 EXIT_DUPLICATE, f"an agent for robot {rid} is already running in world {w!r}"
             )
-        task = _fetch_task(session, w, rid, stop)
+        nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
+        task = _fetch_task(session, w, rid, nonce, stop)
         try:
-            cores[rid] = AgentCore(task, cfg.planner)
+            cores[rid] = AgentCore(task, cfg.planner, nonce)
         except ValueError as e:
             raise AgentStartError(EXIT_USAGE, str(e)) from None
 
@@ -222,16 +243,19 @@ def run_agents(
                     ev = m.decode(item[1], m.Event)
                 except m.BadMessage:
                     continue
-                if isinstance(ev, m.Finished):
+                if isinstance(ev, m.Finished) and ev.nonce in {
+                    c.task.world_nonce for c in cores.values()
+                }:
                     log.info("world finished (%s) at t=%.2f s", ev.reason, ev.t)
                     break
             elif kind == "world":
                 if item[1]:
                     if world_gone_at is not None:
-                        # a restarted (resumed) world counts ticks from its checkpoint again
-                        log.info("world is back")
-                        for core in cores.values():
-                            core.last_tick = -1
+                        # a restarted (resumed) world: new nonces, ticks from its checkpoint
+                        log.info("world is back: fetching the tasks again")
+                        for rid, core in list(cores.items()):
+                            nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
+                            core.rebind(_fetch_task(session, w, rid, nonce, stop), nonce)
                     world_gone_at = None
                 else:
                     log.warning("world token lost; waiting up to %.1f s", cfg.world_timeout)

@@ -26,6 +26,7 @@ class Scan(msgspec.Struct, frozen=True, array_like=True):
     t: float  # [s] sim time
     pose: Pose
     ranges: list[float]  # [m] one per sonar; == max range means no echo
+    nonce: int = 0  # the world's session nonce (Task.world_nonce): agents drop other scans
 
 
 class Command(msgspec.Struct, frozen=True, array_like=True):
@@ -36,6 +37,7 @@ class Command(msgspec.Struct, frozen=True, array_like=True):
     v_left: float  # [m/s]
     waypoint: Point
     compute_s: float  # [s] wall time of planner + controller for this pulse
+    nonce: int = 0  # the agent's nonce, bound by its task query: the world drops other cmds
 
 
 class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -63,6 +65,7 @@ class Task(msgspec.Struct, frozen=True):
     scenario: str
     planner: str = "vtpc"
     params: PlannerParams = PlannerParams()
+    world_nonce: int = 0  # stamped on this world's scans and Finished
 
 
 class RobotState(msgspec.Struct, frozen=True, array_like=True):
@@ -141,6 +144,7 @@ class Finished(msgspec.Struct, frozen=True, tag=True):
     t: float
     all_reached: bool
     reason: str  # "all_done" | "max_time" | "interrupted"
+    nonce: int = 0  # the world's nonce: agents end only on their own world's Finished
 
 
 Event = Started | Reached | Collided | AgentLost | AgentJoined | Finished
@@ -149,6 +153,9 @@ Event = Started | Reached | Collided | AgentLost | AgentJoined | Finished
 # --- codecs -------------------------------------------------------------------------------
 
 T = TypeVar("T")
+
+
+NONCE_BITS = 62  # nonces are random non-negative ints below 2**62 (fit msgpack's int64)
 
 
 class BadMessage(ValueError):

@@ -50,10 +50,14 @@ def test_goal_to_the_left_turns_left():
     assert cmd is not None and cmd.v_right > cmd.v_left  # counter-clockwise turn
 
 
-def test_stale_duplicate_and_malformed_scans_send_nothing():
+def test_repeated_stale_foreign_and_malformed_scans():
     core = AgentCore(_task())
-    assert core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16)) is not None
-    assert core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # duplicate
+    first = core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
+    assert first is not None
+    # the world re-sends a scan whose command it did not get: the same command, not recomputed
+    assert core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16)) is first
+    # a scan from another world session (wrong nonce) is ignored
+    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16, nonce=7)) is None
     assert core.on_scan(m.Scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
     assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 15)) is None  # 15 ranges
     assert core.on_scan(m.Scan(5, 0.25, (math.nan, 0.0, 0.0), [4.0] * 16)) is None

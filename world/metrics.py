@@ -67,6 +67,7 @@ class RunMetrics:
     rejected: dict[str, int] = field(default_factory=dict)
     cmd_age_s: list[float] = field(default_factory=list)  # realtime: age of applied commands
     missed_deadlines: int = 0  # realtime: ticks the world itself started late
+    resends: int = 0  # lockstep: scans sent again because their command was late
 
     def reject(self, kind: str) -> bool:
         """Count a rejected message; True the first time this kind is seen (log it once)."""
@@ -100,6 +101,7 @@ class RunMetrics:
                 "p99": round(1e3 * _pct(self.cmd_age_s, 99), 4),
             },
             "missed_deadlines": self.missed_deadlines,
+            "scan_resends": self.resends,
             "rejected": dict(sorted(self.rejected.items())),
             "robots": [r.as_dict() for r in self.robots],
         }

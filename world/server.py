@@ -17,6 +17,7 @@ import logging
 import math
 import os
 import queue
+import secrets
 import signal
 import threading
 import time
@@ -34,6 +35,8 @@ from world.scenario import Scenario
 from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
 
 log = logging.getLogger("vtpc.world")
+
+RESEND_S = 0.1  # [s] lockstep: re-send a scan whose command has not come back this long
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,13 @@ class WorldServer:
         self._pub_times: dict[int, float] = {}  # tick -> perf_counter when its scans went out
         self._latest: dict[int, tuple[m.Command, float]] = {}  # realtime: newest cmd, t_recv
         self._watchdog_tripped: set[int] = set()
+        # Session nonces: this world's (stamped on scans and Finished) and each robot's agent
+        # (bound by its task query, required on its commands). Not security — that is
+        # Zenoh's access control (deployments/secure) — but no other session's bytes, stray
+        # or hostile, can move a robot or end an agent. Random, so outside the sim's state.
+        self.nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
+        self._bound: dict[int, int] = {}
+        self._scan_bytes: dict[int, bytes] = {}  # this tick's encoded scans, for resends
 
     # --- checkpoint / resume -------------------------------------------------------------
 
@@ -228,6 +238,9 @@ class WorldServer:
         except m.BadMessage as e:
             self._reject(e.kind, str(e))
             return
+        if c.nonce != self._bound.get(i):
+            self._reject("wrong_sender", f"robot {rid}: a command without its agent's nonce")
+            return
         if not m.finite(c.v_right, c.v_left, c.compute_s):
             self._reject("non_finite", f"robot {rid}")
             return
@@ -271,6 +284,9 @@ class WorldServer:
             self._event(m.AgentLost(self.world.tick, self.world.t, rid))
 
     def _handle_query(self, q: zenoh.Query) -> None:
+        """``srv/scenario``: the TOML text. ``srv/task/K``: robot K's task; the query's
+        payload is the asking agent's nonce, bound to robot K unless K's agent is alive and
+        bound already (then the query is refused: a second agent, or another session)."""
         key = str(q.key_expr)
         try:
             if key == keys.scenario(self.cfg.world):
@@ -279,11 +295,26 @@ class WorldServer:
             rid = keys.robot_of(key)
             i = self.world.index.get(rid) if rid is not None else None
             if i is None:
+                self._reject("unknown_robot", key)
                 q.reply_err(
                     f"no robot {rid} in scenario {self.sc.name}; it has ids "
                     f"{_ids(self.world.ids)}".encode()
                 )
                 return
+            payload = q.payload.to_bytes() if q.payload is not None else b""
+            try:
+                nonce = int(payload.decode("ascii")) if payload else -1
+            except (UnicodeDecodeError, ValueError):
+                nonce = -1
+            if not 0 < nonce < 2**m.NONCE_BITS:
+                self._reject("bad_task_query", f"{key}: no valid nonce")
+                q.reply_err(b"a task query must carry the agent's nonce")
+                return
+            if i in self.alive and i in self._bound and self._bound[i] != nonce:
+                self._reject("task_refused", f"robot {rid} already has a live agent")
+                q.reply_err(f"already running: robot {rid} has a live agent".encode())
+                return
+            self._bound[i] = nonce
             q.reply(q.key_expr, m.encode(self._task(i)))
         except Exception as e:  # a broken query must not stop the world
             self._reject("bad_query", f"{key}: {e}")
@@ -304,6 +335,7 @@ class WorldServer:
             scenario=self.sc.name,
             planner=self.cfg.planner_override or r.planner,
             params=m.PlannerParams(perception_radius=r.sonar_range),
+            world_nonce=self.nonce,
         )
 
     def _event(self, ev: m.Event) -> None:
@@ -401,26 +433,35 @@ class WorldServer:
         self._pub_times.pop(w.tick - 256, None)
         for i in driving:
             p = w.poses[i]
-            self.scan_pubs[i].put(
-                m.encode(
-                    m.Scan(w.tick, w.t, (float(p[0]), float(p[1]), float(p[2])),
-                           ranges[i].tolist())
-                )
+            data = m.encode(
+                m.Scan(w.tick, w.t, (float(p[0]), float(p[1]), float(p[2])),
+                       ranges[i].tolist(), self.nonce)
             )
+            self._scan_bytes[i] = data
+            self.scan_pubs[i].put(data)
 
     def _collect_lockstep(self, driving: np.ndarray, cmds: dict[int, m.Command]) -> None:
         """Wait for cmd k from every live agent of a driving robot, up to step_timeout."""
-        deadline = self._pub_times[self.world.tick] + self.cfg.step_timeout
+        t_pub = self._pub_times[self.world.tick]
+        deadline = t_pub + self.cfg.step_timeout
+        next_resend = t_pub + RESEND_S
         while not self.stop.is_set():
             waiting = [i for i in driving if i in self.alive and i not in cmds]
             if not waiting:
                 return
-            left = deadline - time.perf_counter()
-            if left <= 0:
+            now = time.perf_counter()
+            if now >= deadline:
                 for i in waiting:
                     self.metrics.robots[i].missed_ticks += 1
                 return
-            self._drain(min(left, 0.05), cmds)
+            if now >= next_resend:
+                # scans and commands travel best-effort (DROP): a lost one is sent again;
+                # an agent answers a repeated scan with the command it already computed
+                for i in waiting:
+                    self.scan_pubs[i].put(self._scan_bytes[i])
+                    self.metrics.resends += 1
+                next_resend = now + RESEND_S
+            self._drain(min(deadline, next_resend) - now, cmds)
 
     def _fresh_commands(self, driving: np.ndarray) -> dict[int, m.Command]:
         """Realtime: each driving robot's newest command, unless older than the watchdog."""
@@ -531,7 +572,7 @@ class WorldServer:
         w = self.world
         all_reached = bool(np.all(w.status == REACHED))
         try:
-            self._event(m.Finished(w.tick, w.t, all_reached, reason))
+            self._event(m.Finished(w.tick, w.t, all_reached, reason, self.nonce))
         except Exception as e:  # the session may already be closing
             log.warning("could not publish Finished: %s", e)
         md = self.metrics.as_dict(wall, reason)
