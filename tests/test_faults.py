@@ -132,3 +132,41 @@ def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path):
     m = json.loads((out / "metrics.json").read_text())
     assert m["all_reached"] and m["ticks"] == len(got) - 1
     assert "resumed at tick" in la.log("world2")
+
+
+def test_interrupted_vtpc_run_stops_everything_it_started(launcher: Launcher, tmp_path: Path):
+    import psutil
+
+    out = tmp_path / "run"
+    run = launcher.start("run", "vtpc-run", "fig13_crossing", "--out", str(out))
+    _wait_lines(out / "trajectory.jsonl", 20)
+    children = psutil.Process(run.pid).children(recursive=True)
+    assert len(children) >= 3  # a world and two agents
+    t0 = time.monotonic()
+    run.signal(signal.SIGINT)
+    assert run.wait(5) == 130
+    assert time.monotonic() - t0 < 2.0
+    gone, alive = psutil.wait_procs(children, timeout=1.0)
+    assert not alive, f"left behind: {alive}"
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["finish_reason"] == "interrupted"  # the world wrote its metrics on the way out
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        ("name = [", "not valid TOML"),
+        ('name = "x"\nbounds = [0.0, 0.0, 1.0, 1.0]\nrobots = []\n', "at least one robot"),
+        (b"\xff\xfe\x00", "cannot read"),
+    ],
+)
+def test_malformed_or_unreadable_scenarios_are_one_line(launcher: Launcher, tmp_path: Path,
+                                                        content: str | bytes, needle: str):
+    f = tmp_path / "bad.toml"
+    f.write_bytes(content if isinstance(content, bytes) else content.encode())
+    for cmd in ("vtpc-world", "vtpc-run"):
+        args = ["--scenario", str(f)] if cmd == "vtpc-world" else [str(f)]
+        pr = launcher.start(cmd, cmd, *args)
+        assert pr.wait(20) == 2
+        log = launcher.log(cmd)
+        assert needle in log and str(f) in log and "Traceback" not in log

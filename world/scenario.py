@@ -151,6 +151,8 @@ def load(name_or_file: str) -> Scenario:
         text = path.read_text()
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: cannot read: not UTF-8 text ({e.reason})") from None
     return loads(text, str(path))
 
 
