@@ -42,8 +42,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--id", required=True, dest="ids", help="robot id(s): K, A-B, or K,L,...")
     p.add_argument("--world", default="default")
     p.add_argument("--planner", help="override the scenario's planner for these robots")
-    p.add_argument("--world-timeout", type=float, default=10.0, metavar="S",
-                   help="wait for the world's token, and exit when it is gone this long [s]")
+    p.add_argument(
+        "--world-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="wait for the world's token, and exit when it is gone this long [s]",
+    )
     p.add_argument("--no-trace", action="store_true", help="do not publish PlanTrace")
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role="connect")

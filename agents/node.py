@@ -128,7 +128,9 @@ def _fetch_task(
                 try:
                     return m.decode(reply.ok.payload.to_bytes(), m.Task)
                 except m.BadMessage as e:
-                    raise AgentStartError(EXIT_ERROR, f"robot {rid}: bad task from world: {e}")
+                    raise AgentStartError(
+                        EXIT_ERROR, f"robot {rid}: bad task from world: {e}"
+                    ) from None
             if reply.err is not None:
                 text = reply.err.payload.to_bytes().decode(errors="replace")
                 if text.startswith("no robot"):  # the world's answer, final
@@ -182,10 +184,12 @@ def run_agents(
         except ValueError as e:
             raise AgentStartError(EXIT_USAGE, str(e)) from None
 
-    rt = dict(priority=zenoh.Priority.REAL_TIME, express=True)
     cmd_pubs = {
         rid: session.declare_publisher(
-            keys.cmd(w, rid), congestion_control=zenoh.CongestionControl.DROP, **rt
+            keys.cmd(w, rid),
+            congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
         )
         for rid in ids
     }
@@ -214,17 +218,20 @@ def run_agents(
             try:
                 item = inbox.get(timeout=0.1)
             except queue.Empty:
-                if world_gone_at is not None and time.monotonic() - world_gone_at > cfg.world_timeout:
+                if (
+                    world_gone_at is not None
+                    and time.monotonic() - world_gone_at > cfg.world_timeout
+                ):
                     log.error("world %r gone for more than %.1f s: exiting", w, cfg.world_timeout)
                     code = EXIT_ERROR
                     break
                 continue
             kind = item[0]
             if kind == "scan":
-                rid = keys.robot_of(item[1])
-                core = cores.get(rid) if rid is not None else None
+                scan_rid = keys.robot_of(item[1])
+                core = cores.get(scan_rid) if scan_rid is not None else None
                 try:
-                    scan = m.decode(item[2], m.Scan)
+                    scan: m.Scan = m.decode(item[2], m.Scan)
                 except m.BadMessage as e:
                     if rejected.setdefault(e.kind, 0) == 0:
                         log.warning("dropped a scan: %s", e)
@@ -235,12 +242,12 @@ def run_agents(
                 out = core.on_scan(scan)
                 if out is None:
                     continue
-                cmd_pubs[rid].put(m.encode(out[0]))
+                cmd_pubs[core.task.robot].put(m.encode(out[0]))
                 if cfg.trace:
-                    trace_pubs[rid].put(m.encode(out[1]))
+                    trace_pubs[core.task.robot].put(m.encode(out[1]))
             elif kind == "event":
                 try:
-                    ev = m.decode(item[1], m.Event)
+                    ev: m.Event = m.decode(item[1], m.Event)
                 except m.BadMessage:
                     continue
                 if isinstance(ev, m.Finished) and ev.nonce in {

@@ -95,6 +95,13 @@ def all_agent_tokens(world: str) -> str:
     return f"@vtpc/{check_world(world)}/agent/*"
 
 
+def viz_token(world: str, name: str) -> str:
+    """Liveliness token of a Rerun bridge (``name``, e.g. its pid) watching ``world``."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise InvalidName(f"invalid viz name {name!r}: use letters, digits, '_' or '-'")
+    return f"@vtpc/{check_world(world)}/viz/{name}"
+
+
 def robot_of(key: str) -> int | None:
     """The robot id in a ``.../robot/K/...``, ``srv/task/K`` or ``agent/K`` key; None if absent
     or malformed (a key from a hostile session may hold anything)."""

@@ -9,7 +9,7 @@ state beyond msgspec's compiled schema). ``decode`` turns every failure into
 from __future__ import annotations
 
 import math
-from typing import Any, TypeVar
+from typing import Any, Literal
 
 import msgspec
 
@@ -46,7 +46,7 @@ class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     perception_radius: float = 4.0  # [m] Rf; defaults to the sonar range
     k_attr: float = 5.0  # eq. (7) gain for Ra < 1 m
     lookahead: float = 0.6  # [m] way-point distance ahead
-    mode: str = "sum"  # "sum" of relevant echoes or "closest" only
+    mode: Literal["sum", "closest"] = "sum"  # sum over relevant echoes, or the closest only
 
 
 class Task(msgspec.Struct, frozen=True):
@@ -152,9 +152,6 @@ Event = Started | Reached | Collided | AgentLost | AgentJoined | Finished
 
 # --- codecs -------------------------------------------------------------------------------
 
-T = TypeVar("T")
-
-
 NONCE_BITS = 62  # nonces are random non-negative ints below 2**62 (fit msgpack's int64)
 
 
@@ -176,12 +173,13 @@ def encode(msg: msgspec.Struct) -> bytes:
     return _ENC.encode(msg)
 
 
-def decode(data: bytes | bytearray | memoryview, typ: type[T] | Any) -> T:
-    """Decode ``data`` as ``typ`` or raise ``BadMessage(kind=...)``."""
+def decode(data: bytes | bytearray | memoryview, typ: Any) -> Any:
+    """Decode ``data`` as ``typ`` (a Struct or the ``Event`` union) or raise
+    ``BadMessage(kind=...)``. Callers annotate the result (unions are not ``type[T]``)."""
     if len(data) > MAX_PAYLOAD:
         raise BadMessage("oversized", f"{len(data)} bytes > {MAX_PAYLOAD}")
     try:
-        return _DECODERS[typ].decode(data)  # type: ignore[no-any-return]
+        return _DECODERS[typ].decode(data)
     except msgspec.ValidationError as e:
         raise BadMessage("wrong_shape", str(e)) from None
     except msgspec.DecodeError as e:

@@ -49,7 +49,8 @@ def add_zenoh_args(parser: argparse.ArgumentParser, *, role: str) -> None:
         action="append",
         metavar="KEY:VALUE",
         default=[],
-        help="insert a JSON5 value into the config, e.g. --cfg 'transport/shared_memory/enabled:false'",
+        help="insert a JSON5 value into the config, e.g. "
+        "--cfg 'transport/shared_memory/enabled:false'",
     )
     parser.set_defaults(_zenoh_role=role)
 

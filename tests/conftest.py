@@ -39,8 +39,9 @@ class Launcher:
         return self.start("world", *args)
 
     def agent(self, ids: str, *extra: str) -> Proc:
-        return self.start(f"agent-{ids}", "vtpc-agent", "--id", ids, "--connect", self.endpoint,
-                          *extra)
+        return self.start(
+            f"agent-{ids}", "vtpc-agent", "--id", ids, "--connect", self.endpoint, *extra
+        )
 
     def log(self, name: str) -> str:
         return (self.tmp / f"{name}.log").read_text(errors="replace")

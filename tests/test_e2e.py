@@ -97,8 +97,9 @@ def test_signals_end_every_process_within_2s(launcher: Launcher, tmp_path: Path,
     assert m["finish_reason"] == "interrupted"
 
 
-def test_agents_wait_for_a_late_world_and_a_missing_agent_is_named(launcher: Launcher,
-                                                                   tmp_path: Path):
+def test_agents_wait_for_a_late_world_and_a_missing_agent_is_named(
+    launcher: Launcher, tmp_path: Path
+):
     # the agent starts first and waits for the world's token
     a1 = launcher.agent("1")
     world = launcher.world("fig13_crossing", "--agent-timeout", "1.5", record=tmp_path / "r")

@@ -54,8 +54,7 @@ def test_killed_agent_stops_its_robot_and_a_restart_rejoins(launcher: Launcher, 
     assert "agent 0 is up" in launcher.log("world").split("agent 0 lost")[1]
 
 
-def test_duplicate_agent_is_refused_and_the_first_is_untouched(launcher: Launcher,
-                                                                tmp_path: Path):
+def test_duplicate_agent_is_refused_and_the_first_is_untouched(launcher: Launcher, tmp_path: Path):
     out = tmp_path / "run"
     world = launcher.world("fig13_crossing", record=out)
     launcher.agent("0")
@@ -146,7 +145,7 @@ def test_interrupted_vtpc_run_stops_everything_it_started(launcher: Launcher, tm
     run.signal(signal.SIGINT)
     assert run.wait(5) == 130
     assert time.monotonic() - t0 < 2.0
-    gone, alive = psutil.wait_procs(children, timeout=1.0)
+    _gone, alive = psutil.wait_procs(children, timeout=1.0)
     assert not alive, f"left behind: {alive}"
     m = json.loads((out / "metrics.json").read_text())
     assert m["finish_reason"] == "interrupted"  # the world wrote its metrics on the way out
@@ -160,8 +159,9 @@ def test_interrupted_vtpc_run_stops_everything_it_started(launcher: Launcher, tm
         (b"\xff\xfe\x00", "cannot read"),
     ],
 )
-def test_malformed_or_unreadable_scenarios_are_one_line(launcher: Launcher, tmp_path: Path,
-                                                        content: str | bytes, needle: str):
+def test_malformed_or_unreadable_scenarios_are_one_line(
+    launcher: Launcher, tmp_path: Path, content: str | bytes, needle: str
+):
     f = tmp_path / "bad.toml"
     f.write_bytes(content if isinstance(content, bytes) else content.encode())
     for cmd in ("vtpc-world", "vtpc-run"):

@@ -26,15 +26,25 @@ floats = st.one_of(
 )
 ticks = st.one_of(st.integers(-(2**63), 2**63 - 1), st.integers(-5, 3000))
 commands = st.builds(
-    m.Command, ticks, floats, floats, st.tuples(floats, floats), floats,
+    m.Command,
+    ticks,
+    floats,
+    floats,
+    st.tuples(floats, floats),
+    floats,
     st.integers(0, 2**62),
 ).map(m.encode)
 scans = st.builds(
-    m.Scan, ticks, floats, st.tuples(floats, floats, floats),
-    st.lists(floats, max_size=20), st.integers(0, 2**62),
+    m.Scan,
+    ticks,
+    floats,
+    st.tuples(floats, floats, floats),
+    st.lists(floats, max_size=20),
+    st.integers(0, 2**62),
 ).map(m.encode)
-finishes = st.builds(m.Finished, ticks, floats, st.booleans(), st.text(max_size=5),
-                     st.integers(0, 2**62)).map(m.encode)
+finishes = st.builds(
+    m.Finished, ticks, floats, st.booleans(), st.text(max_size=5), st.integers(0, 2**62)
+).map(m.encode)
 json_like = st.recursive(
     st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(),
     lambda c: st.lists(c, max_size=5) | st.dictionaries(st.text(max_size=5), c, max_size=5),
@@ -46,8 +56,12 @@ payloads = st.one_of(st.binary(max_size=256), json_like, commands, scans, finish
 def _collect(n_examples: int) -> list[bytes]:
     out: list[bytes] = []
 
-    @settings(max_examples=n_examples, database=None, deadline=None,
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=n_examples,
+        database=None,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+    )
     @given(st.lists(payloads, min_size=1, max_size=40))
     def collect(batch: list[bytes]) -> None:
         out.extend(batch)
@@ -68,9 +82,17 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
         conf.insert_json5("scouting/multicast/enabled", "false")
         conf.insert_json5("connect/endpoints", json.dumps([la.endpoint]))
         w = "default"
-        targets = [keys.cmd(w, 0), keys.cmd(w, 1), keys.cmd(w, 99), keys.scan(w, 0),
-                   keys.scan(w, 1), keys.events(w), keys.state(w), keys.trace(w, 0),
-                   "vtpc/@v1/default/robot/x/cmd"]
+        targets = [
+            keys.cmd(w, 0),
+            keys.cmd(w, 1),
+            keys.cmd(w, 99),
+            keys.scan(w, 0),
+            keys.scan(w, 1),
+            keys.events(w),
+            keys.state(w),
+            keys.trace(w, 0),
+            "vtpc/@v1/default/robot/x/cmd",
+        ]
         with zenoh.open(conf) as session:
             pubs = [session.declare_publisher(k) for k in targets]
             traj = out / "trajectory.jsonl"

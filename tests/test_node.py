@@ -75,7 +75,7 @@ def test_an_echo_ahead_pushes_the_waypoint_away():
 
 
 def test_unknown_planner_is_a_clear_error():
-    with pytest.raises(ValueError, match="known planners: .*vtpc"):
+    with pytest.raises(ValueError, match=r"known planners: .*vtpc"):
         AgentCore(_task(planner="nope"))
 
 

@@ -53,8 +53,13 @@ def test_messages_round_trip():
     assert m.decode(m.encode(s), m.Scan) == s
     c = m.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4)
     assert m.decode(m.encode(c), m.Command) == c
-    for ev in (m.Started(0, 0.0, [0, 1]), m.Reached(3, 0.15, 1), m.Collided(2, 0.1, 0, "robot 1"),
-               m.AgentLost(1, 0.05, 0), m.Finished(9, 0.45, True, "all_done")):
+    for ev in (
+        m.Started(0, 0.0, [0, 1]),
+        m.Reached(3, 0.15, 1),
+        m.Collided(2, 0.1, 0, "robot 1"),
+        m.AgentLost(1, 0.05, 0),
+        m.Finished(9, 0.45, True, "all_done"),
+    ):
         assert m.decode(m.encode(ev), m.Event) == ev
 
 

@@ -38,10 +38,14 @@ def test_defaults_fill_per_robot_overrides():
         (BASE + "goall = [1.0, 2.0]\n", "goall"),
         (BASE.replace("goal = [9.0, 9.0]\n", ""), "goal"),
         (BASE + "[[rects]]\ncenter = [1.0, 1.0]\nsize = [1.0, 1.0]\n", "$.robots[0].start"),
-        (BASE + "[[robots]]\nid = 0\nstart = [5.0, 5.0, 0.0]\ngoal = [2.0, 8.0]\n",
-         "$.robots[1].id"),
-        (BASE.replace("bounds = [0.0, 0.0, 10.0, 10.0]", "bounds = [0.0, 0.0, -1.0, 10.0]"),
-         "$.bounds"),
+        (
+            BASE + "[[robots]]\nid = 0\nstart = [5.0, 5.0, 0.0]\ngoal = [2.0, 8.0]\n",
+            "$.robots[1].id",
+        ),
+        (
+            BASE.replace("bounds = [0.0, 0.0, 10.0, 10.0]", "bounds = [0.0, 0.0, -1.0, 10.0]"),
+            "$.bounds",
+        ),
         (BASE.replace('name = "t"', 'name = "a/b"'), "$.name"),
         ("name = [", "not valid TOML"),
     ],
@@ -59,3 +63,28 @@ def test_missing_file_lists_builtins(tmp_path: Path):
         load("no_such_scenario")
     with pytest.raises(ScenarioError, match="cannot read"):
         load(str(tmp_path / "missing.toml"))
+
+
+@pytest.mark.parametrize(
+    ("mover", "needle"),
+    [
+        ("radius = 0.3\nstart = [5.0, 5.0]\nmax_speed = 0.3\n", "$.movers[0].area: required"),
+        (
+            'radius = 0.3\nstart = [5.0, 5.0]\nmax_speed = 0.3\nmotion = "waypoints"\n',
+            "$.movers[0].waypoints: required",
+        ),
+        (
+            'radius = 0.3\nstart = [5.0, 5.0]\nmax_speed = 0.3\nmotion = "orbit"\n',
+            "$.movers[0].motion",
+        ),
+        (
+            "radius = 0.3\nstart = [5.0, 5.0]\nmax_speed = -1.0\narea = [0.0, 0.0, 9.0, 9.0]\n",
+            "$.movers[0]: radius must be > 0 and max_speed >= 0",
+        ),
+    ],
+)
+def test_mover_errors_name_the_field(mover: str, needle: str):
+    with pytest.raises(ScenarioError) as e:
+        loads(BASE + "[[movers]]\n" + mover, "bad.toml")
+    assert str(e.value).startswith("bad.toml: ")
+    assert needle in str(e.value)

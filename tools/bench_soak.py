@@ -10,6 +10,7 @@ show as end >> start), and processes left behind after each run (must be zero).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import random
 import signal
@@ -17,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import psutil
+import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
 from tools.procs import Proc, free_port, script
 from world.scenario import load
@@ -39,13 +40,29 @@ def soak_run(scenario: str, out: Path, rng: random.Random, kill_every: float) ->
     restarts = 0
 
     def agent(rid: int, n: int) -> Proc:
-        pr = Proc(f"agent-{rid}-{n}", [script("vtpc-agent"), "--id", str(rid), "--connect", ep,
-                                       "--world-timeout", "15"], out / f"agent-{rid}-{n}.log")
+        pr = Proc(
+            f"agent-{rid}-{n}",
+            [script("vtpc-agent"), "--id", str(rid), "--connect", ep, "--world-timeout", "15"],
+            out / f"agent-{rid}-{n}.log",
+        )
         procs.append(pr)
         return pr
 
-    world = Proc("world", [script("vtpc-world"), "--scenario", scenario, "--listen", ep,
-                           "--record", str(out), "--agent-timeout", "30"], out / "world.log")
+    world = Proc(
+        "world",
+        [
+            script("vtpc-world"),
+            "--scenario",
+            scenario,
+            "--listen",
+            ep,
+            "--record",
+            str(out),
+            "--agent-timeout",
+            "30",
+        ],
+        out / "world.log",
+    )
     procs.append(world)
     agents = {r.id: agent(r.id, 0) for r in sc.robots}
     t_start = time.monotonic()
@@ -72,10 +89,8 @@ def soak_run(scenario: str, out: Path, rng: random.Random, kill_every: float) ->
             time.sleep(0.05)
         world.wait(30)
         for pr in agents.values():
-            try:
+            with contextlib.suppress(Exception):
                 pr.wait(10)
-            except Exception:
-                pass
     finally:
         pids = [pr.pid for pr in procs]
         for pr in procs:
@@ -90,8 +105,9 @@ def soak_run(scenario: str, out: Path, rng: random.Random, kill_every: float) ->
         # (first sample, last sample) [MB]: growth within a process shows as last >> first
         "rss_world_mb": (rss.get("world", [0.0])[0], rss.get("world", [0.0])[-1]),
         "rss_agent_mb": max((v[0] for k, v in rss.items() if k.startswith("agent")), default=0.0),
-        "rss_agent_peak_mb": max((v[-1] for k, v in rss.items() if k.startswith("agent")),
-                                 default=0.0),
+        "rss_agent_peak_mb": max(
+            (v[-1] for k, v in rss.items() if k.startswith("agent")), default=0.0
+        ),
         "left_behind": left,
     }
 
@@ -106,14 +122,18 @@ def cmd_soak(args: argparse.Namespace) -> int:
         rows.append(soak_run(args.scenario, out / f"run{k:03d}", rng, args.kill_every))
         k += 1
     total_left = sum(len(r["left_behind"]) for r in rows)
-    print(f"{'run':>4} {'done':>5} {'reached':>8} {'restarts':>8} {'world MB start/end':>20} "
-          f"{'agent MB start/end':>20} {'left':>4}")
+    print(
+        f"{'run':>4} {'done':>5} {'reached':>8} {'restarts':>8} {'world MB start/end':>20} "
+        f"{'agent MB start/end':>20} {'left':>4}"
+    )
     for i, r in enumerate(rows):
         w0, w1 = r["rss_world_mb"]
-        print(f"{i:>4} {'yes' if r['completed'] else 'NO':>5} {r['reached']:>4}/{r['robots']:<3} "
-              f"{r['restarts']:>8} {w0:>9.1f}/{w1:<10.1f} "
-              f"{r['rss_agent_mb']:>9.1f}/{r['rss_agent_peak_mb']:<10.1f} "
-              f"{len(r['left_behind']):>4}")
+        print(
+            f"{i:>4} {'yes' if r['completed'] else 'NO':>5} {r['reached']:>4}/{r['robots']:<3} "
+            f"{r['restarts']:>8} {w0:>9.1f}/{w1:<10.1f} "
+            f"{r['rss_agent_mb']:>9.1f}/{r['rss_agent_peak_mb']:<10.1f} "
+            f"{len(r['left_behind']):>4}"
+        )
     summary = {
         "runs": len(rows),
         "completed": sum(r["completed"] for r in rows),
@@ -136,7 +156,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--minutes", type=float, default=5.0)
     p.add_argument("--scenario", default="fig13_crossing")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--kill-every", type=float, default=1.5, metavar="S",
-                   help="mean seconds between agent kills (default 1.5)")
+    p.add_argument(
+        "--kill-every",
+        type=float,
+        default=1.5,
+        metavar="S",
+        help="mean seconds between agent kills (default 1.5)",
+    )
     p.add_argument("--out", type=Path, default=Path("runs/soak"))
     p.set_defaults(func=cmd_soak)

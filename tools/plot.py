@@ -15,8 +15,16 @@ from PIL import Image, ImageDraw, ImageFont
 from world import shapes
 from world.scenario import Scenario
 
-ROBOT_COLOURS = [(0, 160, 0), (30, 80, 230), (200, 0, 200), (0, 170, 190), (150, 90, 0),
-                 (90, 90, 90), (240, 120, 0), (120, 0, 240)]
+ROBOT_COLOURS = [
+    (0, 160, 0),
+    (30, 80, 230),
+    (200, 0, 200),
+    (0, 170, 190),
+    (150, 90, 0),
+    (90, 90, 90),
+    (240, 120, 0),
+    (120, 0, 240),
+]
 ORANGE, GREEN, BLACK, RED = (255, 140, 0), (0, 200, 0), (0, 0, 0), (220, 0, 0)
 
 
@@ -91,11 +99,11 @@ def draw(
         colour = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
         if paths and rob.id in paths and len(paths[rob.id]) > 1:
             d.line([px(*p) for p in paths[rob.id].tolist()], fill=colour, width=3)
-        r = rob.radius
+        rr = rob.radius
         sx, sy = rob.start[0], rob.start[1]
-        gx, gy = rob.goal
-        d.ellipse([px(sx - r, sy + r), px(sx + r, sy - r)], fill=ORANGE, outline=BLACK)
-        d.ellipse([px(gx - r, gy + r), px(gx + r, gy - r)], fill=GREEN, outline=BLACK)
+        ox, oy = rob.goal
+        d.ellipse([px(sx - rr, sy + rr), px(sx + rr, sy - rr)], fill=ORANGE, outline=BLACK)
+        d.ellipse([px(ox - rr, oy + rr), px(ox + rr, oy - rr)], fill=GREEN, outline=BLACK)
         d.text((px(sx, sy)[0] + 10, px(sx, sy)[1] - 16), f"R{rob.id}", fill=colour, font=font)
     d.text((margin, 15), title or sc.name, fill=BLACK, font=font)
     d.text((w // 2 - 20, h - 20), "x [m]", fill=BLACK, font=font)

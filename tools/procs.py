@@ -3,6 +3,7 @@ examples_check.py pattern). Used by ``vtpc-run``, the benchmarks and the tests."
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -56,10 +57,8 @@ class Proc:
 
     def signal(self, sig: int) -> None:
         if self.p.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.p.pid, sig)
-            except ProcessLookupError:
-                pass
 
     def stop(self, grace: float = 3.0) -> int:
         """End the process group (SIGTERM, then SIGKILL after ``grace``); the exit code."""
@@ -73,10 +72,8 @@ class Proc:
             return self.p.wait(5)
         finally:
             # the group may hold children of ours even after the leader exited
-            try:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(self.p.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
             if self._log is not None:
                 self._log.close()
 

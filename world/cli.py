@@ -15,23 +15,59 @@ from world.scenario import ScenarioError, load
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="vtpc-world", description=__doc__)
     p.add_argument("--scenario", help="built-in name or TOML file (required unless --resume)")
-    p.add_argument("--resume", type=Path, metavar="DIR",
-                   help="continue the run recorded in DIR from its last checkpoint")
-    p.add_argument("--checkpoint-every", type=float, default=1.0, metavar="S",
-                   help="sim seconds between checkpoints in the record (default 1)")
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the run recorded in DIR from its last checkpoint",
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="sim seconds between checkpoints in the record (default 1)",
+    )
     p.add_argument("--world", default="default", help="world name in every key (default: default)")
-    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
-                   help="lockstep (deterministic, default) or realtime (wall-clock pacing)")
-    p.add_argument("--rate", type=float, metavar="HZ",
-                   help="realtime: ticks per wall second (default 1/dt: real time)")
-    p.add_argument("--watchdog", type=float, default=0.5, metavar="S",
-                   help="realtime: stop a robot whose newest command is older than this [s]")
-    p.add_argument("--step-timeout", type=float, default=2.0, metavar="S",
-                   help="lockstep: longest wait for one tick's commands [s] (default 2)")
-    p.add_argument("--agent-timeout", type=float, default=30.0, metavar="S",
-                   help="wait this long for every agent before tick 0 [s] (default 30)")
-    p.add_argument("--record", type=Path, metavar="DIR",
-                   help="write scenario.toml, trajectory.jsonl and metrics.json here")
+    p.add_argument(
+        "--clock",
+        choices=("lockstep", "realtime"),
+        default="lockstep",
+        help="lockstep (deterministic, default) or realtime (wall-clock pacing)",
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="realtime: ticks per wall second (default 1/dt: real time)",
+    )
+    p.add_argument(
+        "--watchdog",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="realtime: stop a robot whose newest command is older than this [s]",
+    )
+    p.add_argument(
+        "--step-timeout",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="lockstep: longest wait for one tick's commands [s] (default 2)",
+    )
+    p.add_argument(
+        "--agent-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="wait this long for every agent before tick 0 [s] (default 30)",
+    )
+    p.add_argument(
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="write scenario.toml, trajectory.jsonl and metrics.json here",
+    )
     p.add_argument("--planner", help="override every robot's planner")
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role="listen")
@@ -60,11 +96,13 @@ def main(argv: list[str] | None = None) -> int:
         else:
             sc = load(args.scenario)
         conf = config_from_args(args)
-        for name, v in (("--step-timeout", args.step_timeout),
-                        ("--agent-timeout", args.agent_timeout),
-                        ("--watchdog", args.watchdog),
-                        ("--checkpoint-every", args.checkpoint_every),
-                        ("--rate", args.rate if args.rate is not None else 1.0)):
+        for name, v in (
+            ("--step-timeout", args.step_timeout),
+            ("--agent-timeout", args.agent_timeout),
+            ("--watchdog", args.watchdog),
+            ("--checkpoint-every", args.checkpoint_every),
+            ("--rate", args.rate if args.rate is not None else 1.0),
+        ):
             if not v > 0:
                 raise ValueError(f"{name} must be positive, got {v}")
     except (ScenarioError, ValueError) as e:

@@ -271,7 +271,9 @@ def validate(sc: Scenario) -> list[str]:
                 np.zeros(0, dtype=int),
             )[0]
             if gap < 0:
-                out.append(f"{at}.start: the robot starts inside an obstacle (overlap {-gap:.3f} m)")
+                out.append(
+                    f"{at}.start: the robot starts inside an obstacle (overlap {-gap:.3f} m)"
+                )
     for i, ri in enumerate(sc.robots):
         for j in range(i + 1, len(sc.robots)):
             rj = sc.robots[j]

@@ -114,7 +114,9 @@ class WorldServer:
         Returns the tick resumed from."""
         st = json.loads((out / self.CHECKPOINT).read_text())
         if st.get("scenario") != self.sc.name:
-            raise ValueError(f"{out}: checkpoint is of {st.get('scenario')!r}, not {self.sc.name!r}")
+            raise ValueError(
+                f"{out}: checkpoint is of {st.get('scenario')!r}, not {self.sc.name!r}"
+            )
         self.world.set_state(st["world"])
         self.metrics = from_state(st["metrics"])
         tick = int(st["tick"])
@@ -145,10 +147,12 @@ class WorldServer:
     def run(self, session: zenoh.Session) -> int:
         w = self.cfg.world
         self._session = session
-        rt = dict(priority=zenoh.Priority.REAL_TIME, express=True)
         self.scan_pubs = [
             session.declare_publisher(
-                keys.scan(w, rid), congestion_control=zenoh.CongestionControl.DROP, **rt
+                keys.scan(w, rid),
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
             )
             for rid in self.world.ids
         ]
@@ -222,8 +226,11 @@ class WorldServer:
 
     def _reject(self, kind: str, detail: str) -> None:
         if self.metrics.reject(kind):
-            log.warning("dropped a message: %s (%s); further ones of this kind are only counted",
-                        kind, detail)
+            log.warning(
+                "dropped a message: %s (%s); further ones of this kind are only counted",
+                kind,
+                detail,
+            )
 
     def _handle_cmd(
         self, key: str, data: bytes, t_recv: float, cmds: dict[int, m.Command] | None
@@ -245,8 +252,10 @@ class WorldServer:
             self._reject("non_finite", f"robot {rid}")
             return
         if cmds is None or c.tick > self.world.tick:
-            self._reject("future_tick" if cmds is not None else "not_running",
-                         f"robot {rid} tick {c.tick} at world tick {self.world.tick}")
+            self._reject(
+                "future_tick" if cmds is not None else "not_running",
+                f"robot {rid} tick {c.tick} at world tick {self.world.tick}",
+            )
             return
         if self.cfg.clock == "lockstep":
             if c.tick != self.world.tick:
@@ -277,11 +286,11 @@ class WorldServer:
             self.alive.add(i)
             log.info("agent %d is up", rid)
             if self._started:
-                self._event(m.AgentJoined(self.world.tick, self.world.t, rid))
+                self._event(m.AgentJoined(self.world.tick, self.world.t, self.world.ids[i]))
         elif not up and i in self.alive:
             self.alive.discard(i)
             log.warning("agent %d lost at tick %d: its robot stops", rid, self.world.tick)
-            self._event(m.AgentLost(self.world.tick, self.world.t, rid))
+            self._event(m.AgentLost(self.world.tick, self.world.t, self.world.ids[i]))
 
     def _handle_query(self, q: zenoh.Query) -> None:
         """``srv/scenario``: the TOML text. ``srv/task/K``: robot K's task; the query's
@@ -328,7 +337,7 @@ class WorldServer:
             radius=r.radius,
             wheel_base=r.wheel_base,
             max_wheel_speed=r.max_wheel_speed,
-            sonar_poses=[tuple(p) for p in self.world.sonar_poses.tolist()],  # type: ignore[misc]
+            sonar_poses=[(p[0], p[1], p[2]) for p in self.world.sonar_poses.tolist()],
             sonar_range=r.sonar_range,
             dt=self.sc.dt,
             goal_tolerance=r.goal_tolerance,
@@ -377,7 +386,7 @@ class WorldServer:
             self._record_tick()
             self.write_checkpoint()
         every = max(1, round(self.cfg.checkpoint_every / self.sc.dt))
-        max_ticks = int(math.floor(self.sc.max_time / self.sc.dt + 1e-9))
+        max_ticks = math.floor(self.sc.max_time / self.sc.dt + 1e-9)
         period = 1.0 / self.cfg.rate if self.cfg.rate else self.sc.dt  # [s] wall per tick
         next_t = time.perf_counter()
         while True:
@@ -416,8 +425,10 @@ class WorldServer:
 
     def _hold_for_agents(self, driving: np.ndarray) -> bool:
         """Lockstep with no live agent for any driving robot: wait up to agent_timeout."""
-        log.warning("no agent alive for the driving robots %s: holding the clock",
-                    _ids([self.world.ids[i] for i in driving]))
+        log.warning(
+            "no agent alive for the driving robots %s: holding the clock",
+            _ids([self.world.ids[i] for i in driving]),
+        )
         deadline = time.monotonic() + self.cfg.agent_timeout
         while not self.stop.is_set() and time.monotonic() < deadline:
             if any(i in self.alive for i in driving):
@@ -434,8 +445,13 @@ class WorldServer:
         for i in driving:
             p = w.poses[i]
             data = m.encode(
-                m.Scan(w.tick, w.t, (float(p[0]), float(p[1]), float(p[2])),
-                       ranges[i].tolist(), self.nonce)
+                m.Scan(
+                    w.tick,
+                    w.t,
+                    (float(p[0]), float(p[1]), float(p[2])),
+                    ranges[i].tolist(),
+                    self.nonce,
+                )
             )
             self._scan_bytes[i] = data
             self.scan_pubs[i].put(data)
@@ -480,8 +496,11 @@ class WorldServer:
                 self.metrics.robots[i].missed_ticks += 1
                 if i not in self._watchdog_tripped:
                     self._watchdog_tripped.add(int(i))
-                    log.warning("robot %d: no command for %.2f s (--watchdog): stopped",
-                                self.world.ids[i], age)
+                    log.warning(
+                        "robot %d: no command for %.2f s (--watchdog): stopped",
+                        self.world.ids[i],
+                        age,
+                    )
         self._watchdog_tripped -= set(out)  # a fresh command re-arms the warning
         return out
 
@@ -527,7 +546,8 @@ class WorldServer:
                 (float(w.poses[i, 0]), float(w.poses[i, 1]), float(w.poses[i, 2])),
                 float(w.v[i]),
                 float(w.omega[i]),
-                STATUS_NAMES[w.status[i]] if (i in self.alive or w.status[i] != DRIVING)
+                STATUS_NAMES[w.status[i]]
+                if (i in self.alive or w.status[i] != DRIVING)
                 else "lost",
             )
             for i, rid in enumerate(w.ids)
@@ -583,8 +603,10 @@ class WorldServer:
             reason,
             w.tick,
             w.t,
-            ", ".join(f"robot {r['id']} {'reached' if r['reached'] else 'NOT reached'}"
-                      for r in md["robots"]),
+            ", ".join(
+                f"robot {r['id']} {'reached' if r['reached'] else 'NOT reached'}"
+                for r in md["robots"]
+            ),
         )
 
 
