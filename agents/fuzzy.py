@@ -37,6 +37,13 @@ What the paper leaves unspecified, and what we chose:
   back by linear interpolation on those tables (skfuzzy's `control` API costs milliseconds
   a call). Beyond the R universe the tables hold their last value (SM = 0, BG = 1).
 
+- Target behind the robot. Δθ near ±π flips sign from one pulse to the next (a way-point
+  pushed straight back by repulsion), and the tables then alternate the left and the right
+  pivot, each of which carries the robot's centre forward. `control` (not the stateless
+  `wheel_speeds`) therefore latches the turn direction while |Δθ| > π/2 and releases it
+  once the target is in front again. Both sides are saturated NE/PO there, so the latch
+  changes which pivot, never how strong.
+
 Not done here: no obstacle avoidance (that is the VTPC planner's job), no acceleration
 limits (the world's kinematics clips wheel speeds), no stopping rule (the caller decides when
 the 0.01 m goal tolerance is met).
@@ -51,6 +58,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import skfuzzy  # type: ignore[import-untyped]  # skfuzzy ships no type stubs
+
+LATCH_ANGLE = math.pi / 2  # [rad] beyond it `control` keeps its turn direction
 
 # Output labels (Fig. 6) and their indices in the rule tables.
 SM, ME, BG = 0, 1, 2
@@ -131,6 +140,7 @@ class FuzzyController:
             raise ValueError(f"max_wheel_speed must be > 0 m/s, got {max_wheel_speed}")
         self.max_wheel_speed = float(max_wheel_speed)  # [m/s]
         self.params = params
+        self._turn = 0  # latched pivot direction (+1 left, -1 right, 0 none), see `control`
         r1, a1, a2, pi = params.r_slow, params.zero_angle, params.critical_angle, math.pi
 
         # R [m] (Fig. 4): SM falls over [0, r_slow], BG rises over it and then stays at 1.
@@ -197,5 +207,13 @@ class FuzzyController:
         tx, ty = np.asarray(target, dtype=float).reshape(2).tolist()
         dx, dy = tx - x, ty - y
         R = math.hypot(dx, dy)
-        dtheta = math.atan2(dy, dx) - theta if R > 0.0 else 0.0
+        dtheta = wrap_angle(math.atan2(dy, dx) - theta) if R > 0.0 else 0.0
+        # Turn-direction latch: with the target behind (|Δθ| > LATCH_ANGLE) keep pivoting
+        # the way we started, or Δθ flipping between +π and -π would alternate the pivots.
+        if abs(dtheta) > LATCH_ANGLE:
+            if self._turn == 0:
+                self._turn = 1 if dtheta >= 0.0 else -1
+            dtheta = self._turn * abs(dtheta)
+        else:
+            self._turn = 0
         return self.wheel_speeds(R, dtheta)

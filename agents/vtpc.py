@@ -183,30 +183,60 @@ def plan(
 ) -> PlanResult:
     """One pulse of Algorithm 1: the way-point for the robot at `pose` (3,) x y θ [m, m, rad]
     heading for `goal` (2,) [m], given this pulse's sonar `ranges` (S,) [m] from
-    `sonar_poses` (S, 3) body-frame x y heading [m, m, rad], `max_range` [m] = no echo."""
-    p = np.asarray(pose, dtype=float).reshape(3)[:2]
-    g = np.asarray(goal, dtype=float).reshape(2)
-    points = echo_points(pose, ranges, sonar_poses, max_range)
-    relevant = relevant_mask(points, p, g, params.perception_radius)
-    f_att = attractive(p, g, params.k_attr)
-    f_rep = repulsive(points[relevant], p, params.mode)
-    f_total = f_att + f_rep
-    (px, py), (gx, gy) = p.tolist(), g.tolist()
-    ra = math.hypot(gx - px, gy - py)
-    if ra == 0.0 or (ra <= params.lookahead and not relevant.any()):
-        waypoint = np.array([gx, gy])
+    `sonar_poses` (S, 3) body-frame x y heading [m, m, rad], `max_range` [m] = no echo.
+
+    The same arithmetic as `echo_points`, `relevant_mask`, `attractive` and `repulsive`
+    (tests/test_vtpc.py proves them equal), written as one scalar loop over the 16 echoes:
+    at this size numpy's per-call overhead is most of the cost, and a pulse that touches
+    less code is also faster when it runs cold, once every 50 ms.
+    """
+    x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
+    gx, gy = (float(v) for v in np.asarray(goal, dtype=float).reshape(2))
+    sonars = sonar_poses.tolist() if isinstance(sonar_poses, np.ndarray) else sonar_poses
+    rs = ranges.tolist() if isinstance(ranges, np.ndarray) else list(ranges)  # type: ignore[arg-type]
+    c, s = math.cos(theta), math.sin(theta)
+    rf2 = params.perception_radius * params.perception_radius
+    closest = params.mode == "closest"
+    points: list[tuple[float, float]] = []
+    relevant: list[bool] = []
+    rx = ry = 0.0
+    best = -1.0
+    for (bx, by, heading), r in zip(sonars, rs, strict=True):  # type: ignore[misc]
+        if not r < max_range:  # no echo (or NaN)
+            continue
+        lx, ly = bx + r * math.cos(heading), by + r * math.sin(heading)
+        ex, ey = x + c * lx - s * ly, y + s * lx + c * ly  # echo point, world frame
+        points.append((ex, ey))
+        dx, dy = ex - x, ey - y  # x - p
+        d2 = dx * dx + dy * dy  # Rob², eq. (9)
+        inside = d2 <= rf2 and dx * (ex - gx) + dy * (ey - gy) <= 0.0  # Fig. 8
+        relevant.append(inside)
+        if inside and d2 > 0.0:
+            w = 1.0 / (d2 * math.sqrt(d2))  # |unit(p - x)| / Rob², eq. (8)
+            if not closest:
+                rx -= dx * w
+                ry -= dy * w
+            elif w > best:
+                best, rx, ry = w, -dx * w, -dy * w
+    ax, ay = gx - x, gy - y
+    ra = math.hypot(ax, ay)  # eq. (6)
+    if ra > 0.0:
+        gain = params.k_attr if ra < 1.0 else 1.0  # eq. (7): k·Ra below 1 m, else Ra
+        ax, ay = ax * gain, ay * gain
+    fx, fy = ax + rx, ay + ry
+    if ra == 0.0 or (ra <= params.lookahead and not any(relevant)):
+        wx, wy = gx, gy
     else:
-        (fx, fy), (ax, ay), (rx, ry) = f_total.tolist(), f_att.tolist(), f_rep.tolist()
-        norm = math.hypot(fx, fy)
+        ux, uy, norm = fx, fy, math.hypot(fx, fy)  # the way-point direction
         if norm <= _EPS_FORCE * (math.hypot(ax, ay) + math.hypot(rx, ry)):
-            fx, fy, norm = -ay, ax, math.hypot(ax, ay)  # F = 0: Fa turned 90° left
+            ux, uy, norm = -ay, ax, math.hypot(ax, ay)  # F = 0: Fa turned 90° left
         step = min(params.lookahead, ra) / norm
-        waypoint = np.array([px + step * fx, py + step * fy])
+        wx, wy = x + step * ux, y + step * uy
     return PlanResult(
-        waypoint=waypoint,
-        f_att=f_att,
-        f_rep=f_rep,
-        f_total=f_total,
-        points=points,
-        relevant=relevant,
+        waypoint=np.array((wx, wy)),
+        f_att=np.array((ax, ay)),
+        f_rep=np.array((rx, ry)),
+        f_total=np.array((fx, fy)),
+        points=np.array(points, dtype=float).reshape(-1, 2),
+        relevant=np.array(relevant, dtype=bool),
     )

@@ -262,3 +262,23 @@ def test_plan_invariants(pose: np.ndarray, goal: np.ndarray, ranges: np.ndarray,
     assert result.points.shape == (int((ranges < MAX_RANGE).sum()), 2)
     assert result.relevant.shape == (result.points.shape[0],)
     assert result.f_total == pytest.approx(result.f_att + result.f_rep, abs=1e-9)
+
+
+@given(
+    st.tuples(st.floats(-10, 10), st.floats(-10, 10), st.floats(-4, 4)),
+    st.tuples(st.floats(-10, 10), st.floats(-10, 10)),
+    st.lists(st.floats(0.05, 4.0), min_size=16, max_size=16),
+    st.sampled_from(["sum", "closest"]),
+)
+def test_plan_equals_the_vectorised_reference(pose, goal, ranges, mode):
+    # plan() is a scalar loop for speed; the vectorised functions are the reference
+    from world.sonar import P3DX_SONAR
+
+    params = VtpcParams(mode=mode)
+    res = plan(pose, goal, ranges, P3DX_SONAR, 4.0, params)
+    pts = echo_points(pose, ranges, P3DX_SONAR, 4.0)
+    rel = relevant_mask(pts, pose[:2], goal, params.perception_radius)
+    np.testing.assert_allclose(res.points, pts, atol=1e-12)
+    assert res.relevant.tolist() == rel.tolist()
+    np.testing.assert_allclose(res.f_att, attractive(pose[:2], goal, 5.0), atol=1e-12)
+    np.testing.assert_allclose(res.f_rep, repulsive(pts[rel], pose[:2], mode), atol=1e-9)
