@@ -23,8 +23,8 @@ from pathlib import Path
 
 import msgspec
 
-from world import generate, movers, shapes
-from world.scenario import Scenario, ScenarioError, ScenarioFile, builtin_names, load, resolve
+from world import generate, shapes
+from world.scenario import Scenario, ScenarioError, ScenarioFile, builtin_names, load
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
@@ -49,14 +49,13 @@ def _static_map(sc: Scenario) -> shapes.StaticMap:
 
 def check_file(name_or_file: str) -> list[str]:
     """Every problem with a scenario, each ``file: $.path: reason``; empty if it is valid.
-    The loader's checks (types, unknown fields, semantics) plus the movers' (``movers.check``:
+    The loader's checks: types, unknown fields, semantics and the movers' (``movers.check``:
     starts clear of obstacles and inside their area, scripted legs clear)."""
     try:
-        path = resolve(name_or_file)
-        sc = load(name_or_file)
+        load(name_or_file)
     except ScenarioError as e:
         return str(e).splitlines()
-    return [f"{path}: {p}" for p in movers.check(sc.movers, _static_map(sc))]
+    return []
 
 
 # --- subcommands ---------------------------------------------------------------------------

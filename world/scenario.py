@@ -291,4 +291,9 @@ def validate(sc: Scenario) -> list[str]:
     for i, w in enumerate(sc.walls):
         if len(w.points) < 2:
             out.append(f"$.walls[{i}].points: a wall needs at least two points")
+    if not out:
+        # movers.py imports this module (Mover), so its checks are imported here, late
+        from world.movers import check as check_movers
+
+        out.extend(check_movers(sc.movers, smap))
     return out
