@@ -32,9 +32,15 @@ def run_scenario(
     hosts_per_process: int = 1,
     stop: threading.Event | None = None,
     extra_world_args: list[str] | None = None,
+    rrd: Path | None = None,
+    viz: bool = False,
 ) -> dict[str, Any]:
     """Run one scenario through the distributed runtime; returns metrics.json as a dict.
-    Raises RuntimeError if the world failed. Every process started is ended on return."""
+    Raises RuntimeError if the world failed. Every process started is ended on return.
+
+    ``rrd`` (save a Rerun recording) and ``viz`` (spawn a viewer) add a ``vtpc-viz`` bridge,
+    started after the world and before the agents: it is subscribed before tick 0 because
+    tick 0 waits for the agents, and the world never waits for it."""
     sc = load(scenario)
     out.mkdir(parents=True, exist_ok=True)
     port = free_port()
@@ -42,8 +48,17 @@ def run_scenario(
     logs = (out / "logs").resolve()
     logs.mkdir(exist_ok=True)
     scen_arg = scenario if not Path(scenario).exists() else str(Path(scenario).resolve())
-    wargs = [script("vtpc-world"), "--scenario", scen_arg, "--world", world, "--listen", ep,
-             "--record", str(out.resolve())]
+    wargs = [
+        script("vtpc-world"),
+        "--scenario",
+        scen_arg,
+        "--world",
+        world,
+        "--listen",
+        ep,
+        "--record",
+        str(out.resolve()),
+    ]
     if planner:
         wargs += ["--planner", planner]
     wargs += extra_world_args or []
@@ -51,12 +66,22 @@ def run_scenario(
     try:
         world_p = Proc("world", wargs, logs / "world.log")
         procs.append(world_p)
+        viz_p = _start_viz(world, ep, logs, rrd, viz, world_p) if (rrd or viz) else None
+        if viz_p is not None:
+            procs.append(viz_p)
         ids = [r.id for r in sc.robots]
         groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
         for g in groups:
             name = f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}"
-            aargs = [script("vtpc-agent"), "--id", ",".join(map(str, g)), "--world", world,
-                     "--connect", ep]
+            aargs = [
+                script("vtpc-agent"),
+                "--id",
+                ",".join(map(str, g)),
+                "--world",
+                world,
+                "--connect",
+                ep,
+            ]
             if planner:
                 aargs += ["--planner", planner]
             procs.append(Proc(name, aargs, logs / f"{name}.log"))
@@ -70,20 +95,61 @@ def run_scenario(
                 raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
             time.sleep(0.05)
         code = world_p.wait(10)
-        if not wait_all(procs[1:], 5.0):
-            print("vtpc-run: some agents did not exit after the world finished; stopping them",
-                  file=sys.stderr)
+        agents = [pr for pr in procs[1:] if pr is not viz_p]
+        if not wait_all(agents, 5.0):
+            print(
+                "vtpc-run: some agents did not exit after the world finished; stopping them",
+                file=sys.stderr,
+            )
+        drain = 2.0 if stop is not None and stop.is_set() else VIZ_DRAIN_S
+        if viz_p is not None and not wait_all([viz_p], drain):
+            print(
+                f"vtpc-run: vtpc-viz still draining after {drain:.0f} s; stopping it "
+                f"(the recording keeps what it logged; see {logs}/viz.log)",
+                file=sys.stderr,
+            )
         mpath = out / "metrics.json"
         if not mpath.exists():
             raise RuntimeError(
-                f"{sc.name}: the world exited with {code} and wrote no metrics; see {logs}/world.log"
+                f"{sc.name}: the world exited with {code} and wrote no metrics; "
+                f"see {logs}/world.log"
             )
         metrics: dict[str, Any] = json.loads(mpath.read_text())
         metrics["_world_exit"] = code
+        if viz_p is not None:
+            metrics["_viz_exit"] = viz_p.stop()
         return metrics
     finally:
         for pr in reversed(procs):
             pr.stop()
+
+
+VIZ_READY_S = 30.0  # [s] longest wait for the bridge's ready line (a spawned viewer is slow)
+VIZ_DRAIN_S = 30.0  # [s] after the world exits, the bridge may drain its queue this long
+
+
+def _start_viz(
+    world: str, ep: str, logs: Path, rrd: Path | None, spawn: bool, world_p: Proc
+) -> Proc:
+    """Start ``vtpc-viz`` on the world's endpoint and wait for its ready line, which it
+    prints once the world has answered its scenario query (so it is connected and
+    subscribed). Raises RuntimeError if it exits or is not ready in time."""
+    from tools.viz import READY
+
+    args = [script("vtpc-viz"), "--world", world, "--connect", ep]
+    if rrd is not None:
+        args += ["--save", str(rrd.resolve())]
+    if spawn:
+        args += ["--spawn"]
+    log = logs / "viz.log"
+    pr = Proc("viz", args, log)
+    deadline = time.monotonic() + VIZ_READY_S
+    while READY not in log.read_text(errors="replace"):
+        if pr.poll() is not None or world_p.poll() is not None or time.monotonic() > deadline:
+            pr.stop()
+            raise RuntimeError(f"vtpc-viz did not get ready; see {log}")
+        time.sleep(0.05)
+    return pr
 
 
 def table(metrics: dict[str, Any]) -> str:
@@ -119,9 +185,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, help="run folder (default runs/NAME-YYYYmmdd-HHMMSS)")
     p.add_argument("--planner", help="planner for every robot (default: the scenario's)")
     p.add_argument("--world", default="default")
-    p.add_argument("--hosts-per-process", type=int, default=1, metavar="K",
-                   help="robots hosted per agent process (default 1: one process per robot)")
+    p.add_argument(
+        "--hosts-per-process",
+        type=int,
+        default=1,
+        metavar="K",
+        help="robots hosted per agent process (default 1: one process per robot)",
+    )
     p.add_argument("--timeout", type=float, help="wall-clock limit for the run [s]")
+    p.add_argument("--viz", action="store_true", help="watch the run in a Rerun viewer")
+    p.add_argument("--rrd", type=Path, metavar="FILE", help="save a Rerun recording of the run")
     args = p.parse_args(argv)
     try:
         sc = load(args.scenario)
@@ -144,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
             timeout=args.timeout,
             hosts_per_process=args.hosts_per_process,
             stop=stop,
+            rrd=args.rrd,
+            viz=args.viz,
         )
     except (RuntimeError, ScenarioError, FileNotFoundError) as e:
         print(f"vtpc-run: {e}", file=sys.stderr)
@@ -153,6 +228,12 @@ def main(argv: list[str] | None = None) -> int:
     png = draw_run(sc, out, out / "paths.png", title=f"{sc.name} ({metrics['finish_reason']})")
     print(table(metrics))
     print(f"run folder: {out}  (metrics.json, trajectory.jsonl, {png.name}, logs/)")
+    if args.rrd:
+        viewer = Path(sys.executable).with_name("rerun")
+        print(
+            f"recording: {args.rrd}  (open it with: {viewer if viewer.exists() else 'rerun'} "
+            f"{args.rrd})"
+        )
     if stop.is_set():
         return 130
     ok = all(r["reached"] and r["collisions"] == 0 for r in metrics["robots"])
