@@ -138,7 +138,10 @@ def _fetch_task(
                 if text.startswith("already running"):
                     raise AgentStartError(EXIT_DUPLICATE, f"robot {rid}: {text}")
                 log.warning("robot %d: task query failed (%s); retrying", rid, text)
-    raise AgentStartError(EXIT_ERROR, f"robot {rid}: the world did not answer the task query")
+    raise AgentStartError(
+        EXIT_ERROR,
+        f"robot {rid}: the world did not answer the task query (or access control denied it)",
+    )
 
 
 def _already_running(session: zenoh.Session, world: str, rid: int) -> bool:
@@ -261,8 +264,10 @@ def run_agents(
                         # a restarted (resumed) world: new nonces, ticks from its checkpoint
                         log.info("world is back: fetching the tasks again")
                         for rid, core in list(cores.items()):
-                            nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
-                            core.rebind(_fetch_task(session, w, rid, nonce, stop), nonce)
+                            # the same nonce: after a cut longer than the lease the same
+                            # world sees our token again and must not take us for a second
+                            # agent; a resumed world has no binding and takes it anew
+                            core.rebind(_fetch_task(session, w, rid, core.nonce, stop), core.nonce)
                     world_gone_at = None
                 else:
                     log.warning("world token lost; waiting up to %.1f s", cfg.world_timeout)

@@ -23,8 +23,8 @@ def add_zenoh_args(parser: argparse.ArgumentParser, *, role: str) -> None:
     g.add_argument(
         "--mode",
         choices=("peer", "client", "router"),
-        default="peer",
-        help="Zenoh session mode (default: peer)",
+        default=None,
+        help="Zenoh session mode (default: the config file's, else peer)",
     )
     g.add_argument(
         "--connect",
@@ -65,7 +65,12 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     else:
         conf = zenoh.Config()
         conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("mode", json.dumps(args.mode))
+    if args.mode is not None:
+        conf.insert_json5("mode", json.dumps(args.mode))
+    elif not args.zenoh_config:
+        conf.insert_json5("mode", '"peer"')
+    if args.zenoh_config and json.loads(conf.get_json("scouting/multicast/enabled")) is None:
+        conf.insert_json5("scouting/multicast/enabled", "false")  # explicit endpoints only
     connect = args.connect
     listen = args.listen
     if not args.zenoh_config:

@@ -181,7 +181,7 @@ def table(metrics: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="vtpc-run", description=__doc__)
-    p.add_argument("scenario", help="built-in name or TOML file")
+    p.add_argument("scenario", nargs="?", help="built-in name or TOML file")
     p.add_argument("--out", type=Path, help="run folder (default runs/NAME-YYYYmmdd-HHMMSS)")
     p.add_argument("--planner", help="planner for every robot (default: the scenario's)")
     p.add_argument("--world", default="default")
@@ -195,7 +195,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--timeout", type=float, help="wall-clock limit for the run [s]")
     p.add_argument("--viz", action="store_true", help="watch the run in a Rerun viewer")
     p.add_argument("--rrd", type=Path, metavar="FILE", help="save a Rerun recording of the run")
+    p.add_argument(
+        "--manifest",
+        type=Path,
+        metavar="FILE",
+        help="a multi-host launch manifest (deployments/fleet.toml): print every "
+        "host's commands, or run --host H's share here",
+    )
+    p.add_argument("--host", metavar="NAME", help="with --manifest: the host to run")
+    p.add_argument("--print", action="store_true", help="with --manifest: only print")
     args = p.parse_args(argv)
+    if args.manifest is not None:
+        from tools.manifest import main_manifest
+
+        return main_manifest(
+            args.manifest,
+            host=args.host,
+            run=args.host is not None and not args.print,
+            out=args.out,
+        )
+    if args.scenario is None:
+        p.error("a scenario (or --manifest FILE) is required")
     try:
         sc = load(args.scenario)
     except ScenarioError as e:

@@ -65,7 +65,7 @@ class RunMetrics:
     latency_s: list[float] = field(default_factory=list)
     step_s: list[float] = field(default_factory=list)
     rejected: dict[str, int] = field(default_factory=dict)
-    cmd_age_s: list[float] = field(default_factory=list)  # realtime: age of applied commands
+    cmd_age_s: list[float] = field(default_factory=list)  # realtime: newest command's age/tick
     missed_deadlines: int = 0  # realtime: ticks the world itself started late
     resends: int = 0  # lockstep: scans sent again because their command was late
 

@@ -289,6 +289,7 @@ class WorldServer:
                 self._event(m.AgentJoined(self.world.tick, self.world.t, self.world.ids[i]))
         elif not up and i in self.alive:
             self.alive.discard(i)
+            self._latest.pop(i, None)
             log.warning("agent %d lost at tick %d: its robot stops", rid, self.world.tick)
             self._event(m.AgentLost(self.world.tick, self.world.t, self.world.ids[i]))
 
@@ -484,7 +485,7 @@ class WorldServer:
         now = time.perf_counter()
         out: dict[int, m.Command] = {}
         for i in driving:
-            latest = self._latest.get(int(i))
+            latest = self._latest.get(int(i)) if i in self.alive else None  # lost: stop now
             if latest is None:
                 self.metrics.robots[i].missed_ticks += 1
                 continue
