@@ -1,0 +1,366 @@
+"""Launch manifests: which host runs the world, which runs which agents, the endpoints.
+
+A manifest (TOML, ``deployments/fleet.toml`` is the example) is decoded into the Structs
+below with ``forbid_unknown_fields`` — a typo fails loudly, naming the field. ``commands``
+turns it into the exact argv every host runs; ``main_manifest`` prints them (``--print``)
+or runs one host's share on this machine (``--host NAME``) and waits for it::
+
+    vtpc-run --manifest deployments/fleet.toml                  # every host's commands
+    vtpc-run --manifest deployments/fleet.toml --host robot-a   # run robot-a's share here
+    vtpc-run --manifest deployments/fleet.toml --host robot-a --print   # just print it
+
+Paths in a manifest (Zenoh configs, the record folder, a scenario file) are used as
+written, on the host that runs the command; relative ones are relative to the directory
+the command is started in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+from datetime import datetime
+from pathlib import Path
+from typing import Literal
+
+import msgspec
+
+from protocol import keys
+from tools import router
+from tools.procs import Proc, script
+
+Mode = Literal["router", "peer", "client"]
+
+
+class ManifestError(ValueError):
+    """A manifest that cannot be used; the message names the file and the field."""
+
+
+class WorldSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    host: str
+    scenario: str  # built-in name or a TOML path on the world host
+    mode: Mode = "router"  # the world host's Zenoh mode (router: agents connect to it)
+    config: str | None = None  # --zenoh-config on the world host
+    listen: list[str] = []
+    connect: list[str] = []
+    clock: Literal["lockstep", "realtime"] = "lockstep"
+    rate: float | None = None  # [Hz] realtime
+    watchdog: float | None = None  # [s] realtime
+    step_timeout: float | None = None  # [s] lockstep
+    agent_timeout: float | None = None  # [s]
+    record: str | None = None  # run folder on the world host
+    args: list[str] = []  # any further vtpc-world flags, verbatim
+
+
+class RouterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    host: str
+    config: str | None = None  # --config on that host
+    listen: list[str] = []
+    connect: list[str] = []
+    args: list[str] = []
+
+
+class AgentSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    host: str
+    ids: str  # "3", "0-3", "0,3,5": one process hosting these robots
+    mode: Mode = "client"
+    config: str | None = None
+    connect: list[str] = []
+    planner: str | None = None
+    args: list[str] = []
+
+
+class Manifest(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    world: WorldSpec
+    agents: list[AgentSpec]
+    world_name: str = "default"  # --world on every process
+    routers: list[RouterSpec] = []
+
+
+def loads(text: str, filename: str = "<string>") -> Manifest:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ManifestError(f"{filename}: not valid TOML: {e}") from None
+    try:
+        man = msgspec.convert(raw, Manifest, strict=True)
+    except msgspec.ValidationError as e:
+        head, sep, where = str(e).rpartition(" - at ")
+        raise ManifestError(
+            f"{filename}: {where.strip('`')}: {head}" if sep else f"{filename}: {e}"
+        ) from None
+    problems = _check(man)
+    if problems:
+        raise ManifestError("\n".join(f"{filename}: {p}" for p in problems))
+    return man
+
+
+def load(path: str | Path) -> Manifest:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ManifestError(f"{p}: cannot read: {e}") from None
+    return loads(text, str(p))
+
+
+def robot_ids(man: Manifest) -> dict[int, int]:
+    """robot id -> index of the ``agents`` entry that hosts it (the manifest is valid)."""
+    from agents.cli import parse_ids
+
+    return {rid: k for k, a in enumerate(man.agents) for rid in parse_ids(a.ids)}
+
+
+def _check(man: Manifest) -> list[str]:
+    from agents.cli import parse_ids
+
+    out: list[str] = []
+    try:
+        keys.check_world(man.world_name)
+    except ValueError as e:
+        out.append(f"$.world_name: {e}")
+    hosts = [("$.world", man.world.host)]
+    hosts += [(f"$.routers[{k}]", r.host) for k, r in enumerate(man.routers)]
+    hosts += [(f"$.agents[{k}]", a.host) for k, a in enumerate(man.agents)]
+    out += [f"{where}.host: a host name is required" for where, h in hosts if not h.strip()]
+    seen: dict[int, int] = {}
+    for k, a in enumerate(man.agents):
+        try:
+            ids = parse_ids(a.ids)
+        except ValueError as e:
+            out.append(f"$.agents[{k}].ids: {e}")
+            continue
+        for rid in ids:
+            if rid in seen:
+                out.append(
+                    f"$.agents[{k}].ids: robot {rid} is already hosted by "
+                    f"$.agents[{seen[rid]}] (host {man.agents[seen[rid]].host})"
+                )
+            seen[rid] = k
+        if not a.connect and a.config is None:
+            out.append(
+                f"$.agents[{k}]: give `connect` (the world's router) or a `config` that has it"
+            )
+    if not man.agents:
+        out.append("$.agents: no agents")
+    return out
+
+
+def _flags(flag: str, values: list[str]) -> list[str]:
+    return [x for v in values for x in (flag, v)]
+
+
+def _opt(flag: str, value: object) -> list[str]:
+    return [] if value is None else [flag, str(value)]
+
+
+def commands(man: Manifest) -> dict[str, list[list[str]]]:
+    """Each host's commands, in the order to start them (routers, world, agents); hosts in
+    the order they first appear (the world's, the routers', the agents')."""
+    out: dict[str, list[list[str]]] = {man.world.host: []}
+    name = ["--world", man.world_name]
+    for r in man.routers:
+        out.setdefault(r.host, []).append(
+            [
+                "vtpc-router",
+                *_opt("--config", r.config),
+                *_flags("--listen", r.listen),
+                *_flags("--connect", r.connect),
+                *r.args,
+            ]
+        )
+    w = man.world
+    out[w.host].append(
+        [
+            "vtpc-world",
+            "--scenario",
+            w.scenario,
+            *name,
+            "--clock",
+            w.clock,
+            *_opt("--rate", w.rate),
+            *_opt("--watchdog", w.watchdog),
+            *_opt("--step-timeout", w.step_timeout),
+            *_opt("--agent-timeout", w.agent_timeout),
+            # --mode is always written: a config file's mode does not override the flag default
+            "--mode",
+            w.mode,
+            *_opt("--zenoh-config", w.config),
+            *_flags("--listen", w.listen),
+            *_flags("--connect", w.connect),
+            *_opt("--record", w.record),
+            *w.args,
+        ]
+    )
+    for a in man.agents:
+        out.setdefault(a.host, []).append(
+            [
+                "vtpc-agent",
+                "--id",
+                a.ids,
+                *name,
+                "--mode",
+                a.mode,
+                *_opt("--zenoh-config", a.config),
+                *_flags("--connect", a.connect),
+                *_opt("--planner", a.planner),
+                *a.args,
+            ]
+        )
+    # the routers of a host start first, then its world, then its agents
+    order = {"vtpc-router": 0, "vtpc-world": 1, "vtpc-agent": 2}
+    return {h: sorted(cmds, key=lambda c: order[c[0]]) for h, cmds in out.items() if cmds}
+
+
+def check_scenario(man: Manifest) -> str | None:
+    """If the world's scenario can be read here: an error naming robots with no agent
+    host, or agents for robots the scenario does not have. None when it all matches or
+    the scenario is only on the world host."""
+    from world import scenario
+
+    try:
+        sc = scenario.load(man.world.scenario)
+    except scenario.ScenarioError:
+        return None
+    have = {r.id for r in sc.robots}
+    hosted = set(robot_ids(man))
+    problems = []
+    if have - hosted:
+        problems.append(f"robots {_ids(have - hosted)} of {sc.name} have no agent host")
+    if hosted - have:
+        problems.append(
+            f"agents for robots {_ids(hosted - have)} that {sc.name} does not have "
+            f"(it has {_ids(have)})"
+        )
+    return "; ".join(problems) or None
+
+
+def _ids(ids: set[int]) -> str:
+    return ",".join(map(str, sorted(ids)))
+
+
+def _argv(cmd: list[str]) -> list[str]:
+    """``cmd`` with its program resolved in this environment (the venv's console scripts)."""
+    exe = router.command() if cmd[0] == "vtpc-router" else [script(cmd[0])]
+    return [*exe, *cmd[1:]]
+
+
+def _wait_log(path: Path, needle: str, proc: Proc, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if path.exists() and needle in path.read_text(errors="replace"):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def run_host(man: Manifest, host: str, out: Path, stop: threading.Event) -> int:
+    """Run ``host``'s commands here, logs in ``out``; wait for them; an exit code.
+
+    A host with the world waits for the world to finish (then gives its agents 10 s to
+    exit); a host of agents waits for every agent; a host of routers only runs until
+    SIGINT/SIGTERM. Every process started is stopped on return."""
+    cmds = commands(man)[host]
+    out.mkdir(parents=True, exist_ok=True)
+    procs: list[Proc] = []
+    counts: dict[str, int] = {}
+    try:
+        for cmd in cmds:
+            role = cmd[0].removeprefix("vtpc-")
+            n = counts[role] = counts.get(role, 0) + 1
+            name = role if n == 1 else f"{role}-{n}"
+            if role == "agent":
+                name = f"agent-{cmd[cmd.index('--id') + 1]}"
+            log = out / f"{name}.log"
+            pr = Proc(name, _argv(cmd), log)
+            procs.append(pr)
+            print(
+                f"vtpc-run: {host}: {name} (pid {pr.pid}, log {log}): {shlex.join(cmd)}", flush=True
+            )
+            if role == "router" and not _wait_log(log, "up: zid", pr, 60.0):
+                print(f"vtpc-run: {host}: {name} did not come up; see {log}", file=sys.stderr)
+                return 1
+        main = [p for p in procs if p.name == "world"] or [
+            p for p in procs if p.name.startswith("agent")
+        ]
+        while not stop.is_set() and (not main or any(p.poll() is None for p in main)):
+            time.sleep(0.1)
+        if stop.is_set():
+            return 130 if main else 0  # a routers-only host's normal end is a signal
+        for p in procs:
+            if p.name.startswith("agent"):
+                try:
+                    p.wait(10.0)
+                except subprocess.TimeoutExpired:
+                    print(f"vtpc-run: {host}: {p.name} still running; stopping it", file=sys.stderr)
+        codes = [p.wait(0) for p in main]
+        return max(codes) if codes else 0
+    finally:
+        for p in reversed(procs):
+            p.stop()
+
+
+def main_manifest(
+    path: str | Path, host: str | None = None, run: bool = False, out: Path | None = None
+) -> int:
+    """``vtpc-run --manifest FILE [--host H] [--print]``: print every host's commands (or
+    H's), or with ``run`` start H's share here and wait. Exit codes: 0 done, 1 a process
+    failed, 2 a bad manifest or host, 130 interrupted."""
+    try:
+        man = load(path)
+    except ManifestError as e:
+        print(f"vtpc-run: {e}", file=sys.stderr)
+        return 2
+    problem = check_scenario(man)
+    if problem:
+        print(f"vtpc-run: {path}: {problem}", file=sys.stderr)
+        return 2
+    cmds = commands(man)
+    if host is not None and host not in cmds:
+        print(f"vtpc-run: {path}: no host {host!r}; it has {', '.join(cmds)}", file=sys.stderr)
+        return 2
+    if not run:
+        for h, hcmds in cmds.items():
+            if host is None or h == host:
+                print(f"# {h}")
+                for c in hcmds:
+                    print(shlex.join(c))
+        return 0
+    if host is None:
+        print(
+            f"vtpc-run: {path}: --host NAME says which host's commands to run here; "
+            f"it has {', '.join(cmds)}",
+            file=sys.stderr,
+        )
+        return 2
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    folder = out or Path("runs") / f"{Path(path).stem}-{host}-{datetime.now():%Y%m%d-%H%M%S}"
+    try:
+        return run_host(man, host, folder, stop)
+    except FileNotFoundError as e:
+        print(f"vtpc-run: {e}", file=sys.stderr)
+        return 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m tools.manifest FILE [--host H] [--print] [--out DIR]`` (what ``vtpc-run
+    --manifest`` calls)."""
+    p = argparse.ArgumentParser(prog="vtpc-manifest", description=__doc__.split("\n\n")[0])
+    p.add_argument("manifest", type=Path)
+    p.add_argument("--host", help="the host whose commands to print or run here")
+    p.add_argument("--print", action="store_true", help="print the commands, run nothing")
+    p.add_argument("--out", type=Path, help="folder for the processes' logs")
+    args = p.parse_args(argv)
+    run = args.host is not None and not args.print
+    return main_manifest(args.manifest, host=args.host, run=run, out=args.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""``vtpc-router --config FILE.json5 [--listen EP] [--connect EP]``: a Zenoh router in Python.
+
+No ``zenohd`` binary comes from our registries, but a Zenoh session opened in ``router``
+mode *is* a router: it routes between the sessions connected to it (clients, peers, other
+routers) and enforces the file's authentication and ``access_control``. This command opens
+one with the given config and keeps it until SIGINT/SIGTERM. A stock ``zenohd -c FILE.json5``
+(eclipse-zenoh 1.10) reads the same files in ``deployments/`` and is interchangeable.
+
+It logs one line when it is up (the ``up:`` line carries its Zenoh id and endpoints) and one
+per session that opens or closes, with the remote's kind and address. ``-v`` adds Zenoh's
+own log at ``info``; ``RUST_LOG`` (e.g. ``RUST_LOG=debug``) sets it precisely.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import zenoh
+
+from protocol.zenoh_cfg import DEFAULT_ENDPOINT, ENV_CONFIG, config_from_args
+
+log = logging.getLogger("vtpc.router")
+
+
+def command() -> list[str]:
+    """The argv prefix that runs vtpc-router from this interpreter's environment: the
+    console script when it is installed, else ``python -m tools.router``."""
+    exe = Path(sys.executable)
+    script = exe.with_name("vtpc-router")
+    return [str(script)] if script.exists() else [str(exe), "-m", "tools.router"]
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="vtpc-router", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--config",
+        "--zenoh-config",
+        dest="zenoh_config",
+        metavar="FILE.json5",
+        default=os.environ.get(ENV_CONFIG),
+        help=f"Zenoh router config (also ${ENV_CONFIG}); without one the router listens on "
+        f"{DEFAULT_ENDPOINT} with multicast scouting off",
+    )
+    p.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="endpoint to listen on (repeatable; replaces the file's)",
+    )
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="router to connect to (repeatable; replaces the file's)",
+    )
+    p.add_argument(
+        "--cfg",
+        action="append",
+        metavar="KEY:VALUE",
+        default=[],
+        help="insert a JSON5 value into the config, e.g. --cfg 'transport/link/tx/lease:3000'",
+    )
+    p.add_argument("-v", "--verbose", action="store_true")
+    args = p.parse_args(argv)
+    # the shared flag logic (protocol/zenoh_cfg.py) with the mode fixed to router
+    args.mode = "router"
+    args._zenoh_role = "listen"
+    return args
+
+
+def _describe(session: zenoh.Session, zid: str) -> str:
+    """``zid at LOCATOR`` (the remote end of its link; best effort, the link may be gone)."""
+    for link in session.info.links():
+        if str(link.zid) == zid:
+            return f"{zid} at {link.dst}"
+    return zid
+
+
+def _endpoints(v: object) -> str:
+    """A config's endpoints (a list, or a per-mode dict of lists) as one short string."""
+    if isinstance(v, dict):
+        v = v.get("router", [])
+    return ", ".join(map(str, v)) if isinstance(v, list) and v else "nothing"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s vtpc-router %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    try:
+        conf = config_from_args(args)
+    except ValueError as e:  # the shared helper names the world's flag; ours is --config
+        print(f"vtpc-router: {str(e).replace('--zenoh-config', '--config', 1)}", file=sys.stderr)
+        return 2
+
+    zenoh.init_log_from_env_or("info" if args.verbose else "error")
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        session = zenoh.open(conf)
+    except Exception as e:  # zenoh raises its own error type; one clear line is enough
+        print(f"vtpc-router: cannot start the router: {e}", file=sys.stderr)
+        return 1
+    with session:
+        listen = json.loads(conf.get_json("listen/endpoints"))
+        connect = json.loads(conf.get_json("connect/endpoints"))
+        log.info(
+            "up: zid %s, listening on %s, connecting to %s",
+            session.info.zid(),
+            _endpoints(listen),
+            _endpoints(connect),
+        )
+        events = session.info.declare_transport_events_listener(
+            zenoh.handlers.FifoChannel(256), history=True
+        )
+        # A channel drained here, not a callback: no Zenoh call happens inside a callback.
+        while True:
+            ev = events.try_recv()
+            if ev is None:
+                if stop.is_set():
+                    break
+                stop.wait(0.1)
+                continue
+            t = ev.transport
+            zid = str(t.zid)
+            if ev.kind == zenoh.SampleKind.PUT:
+                log.info("session opened: %s %s", t.whatami, _describe(session, zid))
+            else:
+                log.info("session closed: %s %s", t.whatami, zid)
+        events.undeclare()
+    log.info("stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
