@@ -4,14 +4,10 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
-import threading
-
-import zenoh
 
 from protocol import keys
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+from protocol.zenoh_cfg import add_zenoh_args, config_from_args, open_session, stop_on_signals
 
 
 def parse_ids(text: str) -> list[int]:
@@ -70,13 +66,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from agents.node import AgentConfig, AgentStartError, run_agents
 
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        session = zenoh.open(conf)
-    except Exception as e:
-        print(f"vtpc-agent: cannot open the Zenoh session: {e}", file=sys.stderr)
+    stop = stop_on_signals()
+    session = open_session(conf, "vtpc-agent")
+    if session is None:
         return 1
     try:
         return run_agents(

@@ -192,8 +192,8 @@ def plan(
     """
     x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
     gx, gy = (float(v) for v in np.asarray(goal, dtype=float).reshape(2))
-    sonars = sonar_poses.tolist() if isinstance(sonar_poses, np.ndarray) else sonar_poses
-    rs = ranges.tolist() if isinstance(ranges, np.ndarray) else list(ranges)  # type: ignore[arg-type]
+    sonars: list[list[float]] = np.asarray(sonar_poses, dtype=float).reshape(-1, 3).tolist()
+    rs: list[float] = np.asarray(ranges, dtype=float).reshape(-1).tolist()
     c, s = math.cos(theta), math.sin(theta)
     rf2 = params.perception_radius * params.perception_radius
     closest = params.mode == "closest"
@@ -201,7 +201,7 @@ def plan(
     relevant: list[bool] = []
     rx = ry = 0.0
     best = -1.0
-    for (bx, by, heading), r in zip(sonars, rs, strict=True):  # type: ignore[misc]
+    for (bx, by, heading), r in zip(sonars, rs, strict=True):
         if not r < max_range:  # no echo (or NaN)
             continue
         lx, ly = bx + r * math.cos(heading), by + r * math.sin(heading)

@@ -9,6 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
+import sys
+import threading
 
 import zenoh
 
@@ -93,3 +96,20 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     except Exception as e:
         raise ValueError(f"invalid Zenoh setting: {e}") from None
     return conf
+
+
+def stop_on_signals() -> threading.Event:
+    """An event set by SIGINT or SIGTERM: every process's main loop watches one."""
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    return stop
+
+
+def open_session(conf: zenoh.Config, prog: str) -> zenoh.Session | None:
+    """Open the session, or print one line (``prog: cannot open ...``) and return None."""
+    try:
+        return zenoh.open(conf)
+    except Exception as e:  # zenoh raises its own ZError; one clear line is enough
+        print(f"{prog}: cannot open the Zenoh session: {e}", file=sys.stderr)
+        return None

@@ -17,14 +17,18 @@ import argparse
 import json
 import logging
 import os
-import signal
 import sys
-import threading
 from pathlib import Path
 
 import zenoh
 
-from protocol.zenoh_cfg import DEFAULT_ENDPOINT, ENV_CONFIG, config_from_args
+from protocol.zenoh_cfg import (
+    DEFAULT_ENDPOINT,
+    ENV_CONFIG,
+    config_from_args,
+    open_session,
+    stop_on_signals,
+)
 
 log = logging.getLogger("vtpc.router")
 
@@ -104,13 +108,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     zenoh.init_log_from_env_or("info" if args.verbose else "error")
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        session = zenoh.open(conf)
-    except Exception as e:  # zenoh raises its own error type; one clear line is enough
-        print(f"vtpc-router: cannot start the router: {e}", file=sys.stderr)
+    stop = stop_on_signals()
+    session = open_session(conf, "vtpc-router")
+    if session is None:
         return 1
     with session:
         listen = json.loads(conf.get_json("listen/endpoints"))

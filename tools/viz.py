@@ -62,7 +62,6 @@ import functools
 import logging
 import os
 import queue
-import signal
 import sys
 import threading
 import time
@@ -76,7 +75,7 @@ import zenoh
 
 from protocol import keys
 from protocol import messages as m
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+from protocol.zenoh_cfg import add_zenoh_args, config_from_args, open_session, stop_on_signals
 from world.scenario import Scenario
 
 log = logging.getLogger("vtpc.viz")
@@ -980,13 +979,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"vtpc-viz: {e}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        session = zenoh.open(conf)
-    except Exception as e:
-        print(f"vtpc-viz: cannot open the Zenoh session: {e}", file=sys.stderr)
+    stop = stop_on_signals()
+    session = open_session(conf, "vtpc-viz")
+    if session is None:
         return 1
     try:
         code, clean = run(session, args, stop)

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from protocol import keys
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+from protocol.zenoh_cfg import add_zenoh_args, config_from_args, open_session, stop_on_signals
 from world.scenario import ScenarioError, load
 
 
@@ -81,7 +81,6 @@ def main(argv: list[str] | None = None) -> int:
         format="%(asctime)s vtpc-world %(levelname)s %(message)s",
         stream=sys.stderr,
     )
-    log = logging.getLogger("vtpc.world")
     try:
         keys.check_world(args.world)
         if args.resume is not None:
@@ -109,14 +108,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vtpc-world: {e}", file=sys.stderr)
         return 2
 
-    import threading
+    from world.server import ServerConfig, WorldServer
 
-    import zenoh
-
-    from world.server import ServerConfig, WorldServer, install_signal_handlers
-
-    stop = threading.Event()
-    install_signal_handlers(stop)
+    stop = stop_on_signals()
     server = WorldServer(
         sc,
         ServerConfig(
@@ -138,10 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError, KeyError) as e:
             print(f"vtpc-world: cannot resume from {args.resume}: {e}", file=sys.stderr)
             return 2
-    try:
-        session = zenoh.open(conf)
-    except Exception as e:
-        log.error("cannot open the Zenoh session: %s", e)
+    session = open_session(conf, "vtpc-world")
+    if session is None:
         return 1
     try:
         return server.run(session)

@@ -18,7 +18,6 @@ import math
 import os
 import queue
 import secrets
-import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -613,11 +612,3 @@ class WorldServer:
 
 def _ids(ids: list[int]) -> str:
     return ",".join(str(i) for i in ids)
-
-
-def install_signal_handlers(stop: threading.Event) -> None:
-    def handler(signum: int, _frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
