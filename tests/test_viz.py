@@ -19,7 +19,7 @@ import pytest
 from protocol import keys
 from protocol import messages as m
 from tests.conftest import Launcher
-from tools import viz
+from tools import viz, viz_paint
 from tools.procs import Proc, script, wait_all
 from world.scenario import load
 from world.sonar import P3DX_SONAR
@@ -31,7 +31,7 @@ LOGGED = re.compile(r"vtpc-viz: logged (\d+) ticks \(last tick (\w+)\)")
 
 
 def test_force_arrows_keep_direction_and_saturate():
-    out = viz.arrow_vectors(np.array([[3.0, 4.0], [0.0, 0.0], [0.0, -1e9]]))
+    out = viz_paint.arrow_vectors(np.array([[3.0, 4.0], [0.0, 0.0], [0.0, -1e9]]))
     # |F| = 5 -> 1.5 * 5 / 6 = 1.25 m along (0.6, 0.8)
     np.testing.assert_allclose(out[0], [0.75, 1.0], atol=1e-12)
     np.testing.assert_array_equal(out[1], [0.0, 0.0])
@@ -43,7 +43,7 @@ def test_each_echo_shortens_its_own_beam():
     s = P3DX_SONAR[3]
     ox, oy = s[0], s[1]
     echo = np.array([[ox + 1.5 * math.cos(s[2]), oy + 1.5 * math.sin(s[2])]])
-    segs, hit = viz.beam_segments(np.zeros((1, 3)), [echo], P3DX_SONAR, np.array([4.0]))
+    segs, hit = viz_paint.beam_segments(np.zeros((1, 3)), [echo], P3DX_SONAR, np.array([4.0]))
     assert segs.shape == (1, 16, 2, 2) and hit.tolist() == [[k == 3 for k in range(16)]]
     np.testing.assert_allclose(segs[0, 3], [[ox, oy], echo[0]], atol=1e-12)
     lengths = np.hypot(*(segs[0, :, 1] - segs[0, :, 0]).T)
