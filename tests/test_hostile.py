@@ -71,11 +71,11 @@ def _collect(n_examples: int) -> list[bytes]:
 
 
 def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
+    stats = {"sent": 0, "queries": 0}
+    junk = _collect(60) if attack else []  # before the run: a lockstep run is over in seconds
     world = la.world("fig13_crossing", record=out)
     agents = la.agent("0,1")
-    stats = {"sent": 0, "queries": 0}
     if attack:
-        junk = _collect(60)
         big = [b"\x00" * (4 << 20), msgspec.msgpack.encode([0] * 600_000)]
         conf = zenoh.Config()
         conf.insert_json5("mode", '"peer"')
