@@ -44,7 +44,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {}
 
 # Subcommands kept in their own modules, each with a ``register(subparsers)`` function
 # (``vtpc-bench scale``, ``soak``); a module that is not in this checkout is skipped.
-MODULES = ("tools.bench_scale", "tools.bench_soak")
+MODULES = ("tools.bench_scale", "tools.bench_soak", "tools.bench_table4")
 
 
 def subcommand(

@@ -18,7 +18,9 @@ from typing import Literal
 import msgspec
 import numpy as np
 
+from protocol import messages as m
 from world import shapes
+from world.sonar import P3DX_SONAR
 
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
 Vec2 = tuple[float, float]
@@ -280,13 +282,13 @@ def validate(sc: Scenario) -> list[str]:
             d = math.dist(ri.start[:2], rj.start[:2])
             if d < ri.radius + rj.radius:
                 out.append(f"$.robots[{j}].start: overlaps robot {ri.id} at the start")
-    for i, m in enumerate(sc.movers):
+    for i, mv in enumerate(sc.movers):
         at = f"$.movers[{i}]"
-        if not (m.radius > 0 and m.max_speed >= 0):
+        if not (mv.radius > 0 and mv.max_speed >= 0):
             out.append(f"{at}: radius must be > 0 and max_speed >= 0")
-        if m.motion == "random" and m.area is None:
+        if mv.motion == "random" and mv.area is None:
             out.append(f"{at}.area: required when motion = 'random'")
-        if m.motion == "waypoints" and len(m.waypoints) < 1:
+        if mv.motion == "waypoints" and len(mv.waypoints) < 1:
             out.append(f"{at}.waypoints: required when motion = 'waypoints'")
     for i, w in enumerate(sc.walls):
         if len(w.points) < 2:
@@ -297,3 +299,25 @@ def validate(sc: Scenario) -> list[str]:
 
         out.extend(check_movers(sc.movers, smap))
     return out
+
+
+def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int = 0) -> m.Task:
+    """The ``Task`` for robot index ``i``: everything its agent may know (DESIGN.md), the
+    world's answer on ``srv/task/K``. ``planner`` overrides the scenario's."""
+    r = sc.robots[i]
+    return m.Task(
+        robot=r.id,
+        start=r.start,
+        goal=r.goal,
+        radius=r.radius,
+        wheel_base=r.wheel_base,
+        max_wheel_speed=r.max_wheel_speed,
+        sonar_poses=[(p[0], p[1], p[2]) for p in P3DX_SONAR.tolist()],
+        sonar_range=r.sonar_range,
+        dt=sc.dt,
+        goal_tolerance=r.goal_tolerance,
+        scenario=sc.name,
+        planner=planner or r.planner,
+        params=m.PlannerParams(perception_radius=r.sonar_range),
+        world_nonce=world_nonce,
+    )

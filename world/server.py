@@ -30,7 +30,7 @@ import zenoh
 from protocol import keys
 from protocol import messages as m
 from world.metrics import RobotMetrics, RunMetrics, from_state, to_state
-from world.scenario import Scenario
+from world.scenario import Scenario, task_for
 from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
 
 log = logging.getLogger("vtpc.world")
@@ -324,28 +324,11 @@ class WorldServer:
                 q.reply_err(f"already running: robot {rid} has a live agent".encode())
                 return
             self._bound[i] = nonce
-            q.reply(q.key_expr, m.encode(self._task(i)))
+            q.reply(
+                q.key_expr, m.encode(task_for(self.sc, i, self.cfg.planner_override, self.nonce))
+            )
         except Exception as e:  # a broken query must not stop the world
             self._reject("bad_query", f"{key}: {e}")
-
-    def _task(self, i: int) -> m.Task:
-        r = self.sc.robots[i]
-        return m.Task(
-            robot=r.id,
-            start=r.start,
-            goal=r.goal,
-            radius=r.radius,
-            wheel_base=r.wheel_base,
-            max_wheel_speed=r.max_wheel_speed,
-            sonar_poses=[(p[0], p[1], p[2]) for p in self.world.sonar_poses.tolist()],
-            sonar_range=r.sonar_range,
-            dt=self.sc.dt,
-            goal_tolerance=r.goal_tolerance,
-            scenario=self.sc.name,
-            planner=self.cfg.planner_override or r.planner,
-            params=m.PlannerParams(perception_radius=r.sonar_range),
-            world_nonce=self.nonce,
-        )
 
     def _event(self, ev: m.Event) -> None:
         self.event_pub.put(m.encode(ev))
