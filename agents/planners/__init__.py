@@ -76,3 +76,6 @@ class VtpcPlanner:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
         return vr, vl, res
+
+
+from agents.planners import apf, dstar, dwa, pso  # noqa: E402,F401  # register the baselines

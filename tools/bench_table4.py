@@ -1,0 +1,464 @@
+"""``vtpc-bench table4``: Fig. 13 with every planner, beside the paper's Table IV.
+
+Each planner drives both robots of ``fig13_crossing`` through the distributed runtime
+(``tools.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent`` process per robot over
+Zenoh, lockstep clock), once per seed. The map is static, so in lockstep a seed alone would
+change nothing: each seed's copy of the scenario (written to ``OUT/scenarios/``) also moves
+both start poses by a seeded draw, x and y uniform in ±0.2 m and θ in ±0.1 rad
+(``numpy.random.default_rng(seed)``), so the seeds sample the neighbourhood of Fig. 13.
+
+Obstacle points per pulse (the paper's central claim) are counted offline, for ``vtpc`` and
+``apf``: the recorded poses of each run are replayed in-process — ``world.sim.World``
+regenerates every scan at the recorded poses, a fresh planner per robot plans on it, and its
+``PlanResult.relevant`` is counted (VTPC: the echoes inside both circles; APF: every echo in
+range). Each replayed command is compared with the recorded one: the count is exact when
+they all agree bit for bit, and the output says how many did.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import itertools
+import json
+import math
+import signal
+import statistics
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from agents import planners
+from world import generate
+from world.scenario import Scenario, ScenarioError, load, loads, task_for
+from world.sim import World
+
+HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"
+SCENARIO = "fig13_crossing"
+PLANNERS = ("vtpc", "pso", "dstar", "dwa", "apf")  # the paper's order, then the ablation
+PERTURB_XY = 0.2  # [m] start x, y moved by up to this per seed
+PERTURB_THETA = 0.1  # [rad] start heading moved by up to this per seed
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    path_length_m: float
+    computational_time_s: float
+    pulse_time_ms: float
+
+
+# The paper's Table IV (MATLAB/Simulink, Fig. 13): path length, CT, PT.
+PAPER_TABLE4: dict[str, PaperRow] = {
+    "vtpc": PaperRow(22.1782, 0.4832, 14.3792),
+    "pso": PaperRow(22.4176, 0.4719, 14.4960),
+    "dstar": PaperRow(23.3864, 0.4680, 15.1724),
+    "dwa": PaperRow(23.2650, 0.4498, 14.2307),
+}
+PAPER_NAMES = {"vtpc": "VTPC", "pso": "PSO based", "dstar": "D*", "dwa": "DWA", "apf": "-"}
+
+# planner -> colour of its paths in the figure
+COLOURS = {
+    "vtpc": (0, 150, 0),
+    "pso": (230, 120, 0),
+    "dstar": (30, 80, 230),
+    "dwa": (200, 0, 200),
+    "apf": (120, 120, 120),
+}
+
+
+def seeded_scenario(base: Scenario, seed: int) -> str:
+    """TOML of `base` with ``seed = seed`` and every start pose moved by the seed's draw
+    (x, y in ±PERTURB_XY [m], θ in ±PERTURB_THETA [rad], robots in file order)."""
+    rng = np.random.default_rng(seed)
+    sf = generate.to_file(base)
+    robots = []
+    for r in sf.robots:
+        dx, dy = rng.uniform(-PERTURB_XY, PERTURB_XY, 2).tolist()
+        dth = float(rng.uniform(-PERTURB_THETA, PERTURB_THETA))
+        x, y, th = r.start
+        start = (round(x + dx, 6), round(y + dy, 6), round(th + dth, 6))
+        robots.append(msgspec.structs.replace(r, start=start))
+    sf = msgspec.structs.replace(
+        sf,
+        name=f"{base.name}_s{seed}",
+        seed=seed,
+        robots=robots,
+        description=f"{base.name} with seed {seed}: start poses moved by a seeded draw "
+        f"(x, y within ±{PERTURB_XY} m, θ within ±{PERTURB_THETA} rad); see tools/bench_table4.py",
+    )
+    return generate.dumps(sf)
+
+
+# --- offline replay: obstacle points per pulse ----------------------------------------------
+
+
+@dataclass
+class Replay:
+    pulses: int = 0
+    considered: int = 0  # Σ relevant points over pulses
+    echoes: int = 0  # Σ echo points over pulses
+    compared: int = 0  # commands compared with the record
+    identical: int = 0  # ... that matched bit for bit
+
+
+def replay(sc: Scenario, run_dir: Path, planner: str, ticks: int | None = None) -> Replay:
+    """Re-plan every pulse of a recorded run in-process (see the module docstring), or only
+    those of its first `ticks` ticks (a prefix replays exactly too: a pulse depends only on
+    the ones before it)."""
+    lines = [
+        json.loads(s) for s in (run_dir / "trajectory.jsonl").read_text().splitlines() if s.strip()
+    ]
+    if ticks is not None:
+        lines = lines[: ticks + 1]
+    w = World(sc)
+    agents = [planners.make(planner, task_for(sc, i, planner)) for i in range(w.n)]
+    out = Replay()
+    # scans go out at every recorded tick but the last (the world stops after recording it)
+    for rec, nxt in itertools.pairwise(lines):
+        w.poses = np.array([r["pose"] for r in rec["robots"]], dtype=float).reshape(-1, 3)
+        if len(w.movers):
+            w.movers.positions[:, :2] = np.array(rec["movers"], dtype=float).reshape(-1, 2)
+        ranges = w.scans()
+        for i, r in enumerate(rec["robots"]):
+            if r["status"] != "driving":
+                continue
+            vr, vl, res = agents[i].step(w.poses[i].copy(), ranges[i].copy())
+            out.pulses += 1
+            out.considered += int(res.relevant.sum())
+            out.echoes += int(res.points.shape[0])
+            cmd = nxt["robots"][i]["cmd"]
+            if cmd is not None:
+                out.compared += 1
+                out.identical += int(cmd == [float(vr), float(vl)])
+    return out
+
+
+# --- table ------------------------------------------------------------------------------------
+
+COLUMNS = (
+    ("planner", "planner"),
+    ("paper", "paper"),
+    ("paper_path_m", "path [m] paper"),
+    ("path_m", "path [m] ours"),
+    ("paper_ct_s", "CT [s] paper"),
+    ("ct_s", "CT [s] ours"),
+    ("paper_pt_ms", "PT [ms] paper"),
+    ("pt_ms", "PT [ms] ours"),
+    ("success", "success"),
+    ("collisions", "collisions"),
+    ("min_clearance_m", "min clearance [m]"),
+    ("time_to_goal_s", "time to goal [s]"),
+    ("pulses", "planner calls"),
+)
+RUN_COLUMNS = (
+    "planner", "seed", "robot", "reached", "collisions", "path_m", "ct_s", "pt_ms",
+    "pt_p99_ms", "min_clearance_m", "time_to_goal_s", "pulses", "finish_reason",
+)  # fmt: skip
+_DIGITS = {
+    "paper_path_m": 4, "path_m": 3, "paper_ct_s": 4, "ct_s": 4, "paper_pt_ms": 4, "pt_ms": 4,
+    "min_clearance_m": 3, "time_to_goal_s": 2, "pulses": 0, "pt_p99_ms": 4,
+}  # fmt: skip
+
+
+def run_rows(planner: str, seed: int, metrics: dict[str, Any] | None) -> list[dict[str, Any]]:
+    if metrics is None:
+        return [{"planner": planner, "seed": seed, "robot": None, "reached": False}]
+    return [
+        {
+            "planner": planner,
+            "seed": seed,
+            "robot": r["id"],
+            "reached": bool(r["reached"]),
+            "collisions": r["collisions"],
+            "path_m": r["path_length_m"],
+            "ct_s": r["computational_time_s"],
+            "pt_ms": r["pulse_time_ms"],
+            "pt_p99_ms": r["pulse_time_p99_ms"],
+            "min_clearance_m": r["min_clearance_m"],
+            "time_to_goal_s": r["time_to_goal_s"],
+            "pulses": r.get("planner_calls"),
+            "finish_reason": metrics.get("finish_reason"),
+        }
+        for r in metrics["robots"]
+    ]
+
+
+def _mean_sd(xs: list[float], nd: int) -> str:
+    if not xs:
+        return "-"
+    if len(xs) == 1:
+        return f"{xs[0]:.{nd}f}"
+    return f"{statistics.fmean(xs):.{nd}f} ± {statistics.stdev(xs):.{nd}f}"
+
+
+def summary(planner: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """One Table IV row. Path, CT, PT, time to goal and planner calls: means (± sample SD)
+    over the robots that reached their goal without a collision (a stalled or crashed robot's
+    path is not comparable); success, collisions and min clearance: over every robot of every
+    seed."""
+    got = [r for r in runs if r.get("robot") is not None]
+    paper = PAPER_TABLE4.get(planner)
+    ok = [r for r in got if r["reached"] and r["collisions"] == 0]
+    clear = [r["min_clearance_m"] for r in got if r["min_clearance_m"] is not None]
+    return {
+        "planner": planner,
+        "paper": PAPER_NAMES.get(planner, "-"),
+        "paper_path_m": f"{paper.path_length_m:.4f}" if paper else "-",
+        "path_m": _mean_sd([r["path_m"] for r in ok], 3),
+        "paper_ct_s": f"{paper.computational_time_s:.4f}" if paper else "-",
+        "ct_s": _mean_sd([r["ct_s"] for r in ok], 4),
+        "paper_pt_ms": f"{paper.pulse_time_ms:.4f}" if paper else "-",
+        "pt_ms": _mean_sd([r["pt_ms"] for r in ok], 4),
+        "success": f"{len(ok)}/{len(runs)}",
+        "collisions": str(sum(r["collisions"] for r in got)),
+        "min_clearance_m": f"{min(clear):.3f}" if clear else "-",
+        "time_to_goal_s": _mean_sd([r["time_to_goal_s"] for r in ok], 2),
+        "pulses": _mean_sd([float(r["pulses"]) for r in ok if r["pulses"] is not None], 0),
+    }
+
+
+def markdown(rows: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]) -> str:
+    head = "| " + " | ".join(title for _, title in columns) + " |"
+    rule = "|" + "|".join("---" if k in ("planner", "paper") else "---:" for k, _ in columns) + "|"
+    body = ["| " + " | ".join(str(r.get(k, "-")) for k, _ in columns) + " |" for r in rows]
+    return "\n".join([head, rule, *body]) + "\n"
+
+
+def _fmt(v: Any, nd: int) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def runs_csv(rows: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(RUN_COLUMNS)
+    for r in rows:
+        w.writerow([_fmt(r.get(k), _DIGITS.get(k, 3)) for k in RUN_COLUMNS])
+    return buf.getvalue()
+
+
+NOTES = """\
+Paper: Table IV of Osmic, Velagic & Tahirovic (MATLAB/Simulink; it does not say whether its
+numbers are one robot's or both robots', nor how many runs). Ours: `vtpc-bench table4`, each
+planner on both robots of fig13_crossing through one `vtpc-world` and one `vtpc-agent` process
+per robot over Zenoh, lockstep clock, dt = 0.05 s. Each seed's scenario moves both starts by
+a seeded draw (x, y in ±0.2 m, θ in ±0.1 rad): the map is static and lockstep runs are
+deterministic, so the seed alone would change nothing. Path, CT, PT, time to goal and planner
+calls are means ± sample SD over the robots that reached their goal (0.01 m) without a
+collision ("success"); collisions and min clearance (the smallest gap between a robot's disc
+and anything, negative = overlap) cover every robot of every seed. CT is the sum, PT the
+mean, of the agent's per-pulse wall time (planner + controller); "planner calls" is the
+number of pulses. The paper's CT/PT imply about 33 planning pulses per run; ours re-plan
+every 50 ms tick. `apf` is our ablation (VTPC's forces over every echo, no target circle);
+the paper has no such row. The baselines' own choices are listed at the top of
+agents/planners/{pso,dstar,dwa,apf}.py.
+"""
+
+
+# --- figure -----------------------------------------------------------------------------------
+
+
+def figure(sc: Scenario, paths: dict[str, dict[int, np.ndarray]], out: Path, title: str) -> Path:
+    """Every planner's robot paths over the map of `sc` in one figure, a colour per planner
+    and a legend. The map is tools/plot.draw's; the paths go on top with draw's transform
+    (50 px margin, 40 px/m, y up)."""
+    from tools.plot import draw
+
+    px_per_m, margin = 40.0, 50
+    draw(sc, out, None, title=title, px_per_m=px_per_m)
+    img = Image.open(out).convert("RGB")
+    d = ImageDraw.Draw(img)
+    font = ImageFont.load_default()
+    x0, y0, _, _ = sc.bounds
+    h = img.height
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        return (margin + (x - x0) * px_per_m, h - margin - (y - y0) * px_per_m)
+
+    for planner, robots in paths.items():
+        colour = COLOURS.get(planner, (0, 0, 0))
+        for path in robots.values():
+            if len(path) > 1:
+                d.line([px(float(a), float(b)) for a, b in path.tolist()], fill=colour, width=2)
+    box_h = 8 + 14 * len(paths)  # legend, inside the bottom-right corner of the map
+    lx, ly = img.width - margin - 88, h - margin - 8 - box_h
+    d.rectangle([lx, ly, lx + 80, ly + box_h], fill="white", outline=(0, 0, 0))
+    for k, planner in enumerate(paths):
+        y = ly + 5 + 14 * k
+        d.line([(lx + 6, y + 6), (lx + 30, y + 6)], fill=COLOURS.get(planner, (0, 0, 0)), width=3)
+        d.text((lx + 36, y), planner, fill=(0, 0, 0), font=font)
+    img.save(out)
+    return out
+
+
+# --- the command ------------------------------------------------------------------------------
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="writes table4.md, table4.csv, table4.png and one run folder per run",
+    )
+    p.add_argument(
+        "--seeds",
+        default="13,14,15",
+        metavar="S,S,...",
+        help="seeds (each perturbs the start poses); default 13,14,15",
+    )
+    p.add_argument(
+        "--planners",
+        default=",".join(PLANNERS),
+        metavar="NAME,...",
+        help=f"default {','.join(PLANNERS)}",
+    )
+    p.add_argument("--scenario", default=SCENARIO, help=f"default {SCENARIO}")
+    p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
+
+
+def register(subparsers: Any) -> None:
+    """Add ``table4`` to an argparse subparsers object."""
+    p = subparsers.add_parser("table4", help=HELP, description=HELP)
+    configure(p)
+    p.set_defaults(func=cmd_table4)
+
+
+def cmd_table4(args: argparse.Namespace) -> int:
+    try:
+        seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
+        names = [s.strip() for s in str(args.planners).split(",") if s.strip()]
+    except ValueError:
+        print(f"vtpc-bench table4: --seeds must be integers, got {args.seeds!r}", file=sys.stderr)
+        return EXIT_USAGE
+    unknown = [n for n in names if n not in planners.REGISTRY]
+    if not seeds or not names or unknown:
+        print(
+            f"vtpc-bench table4: need seeds and known planners (unknown: {unknown}; known: "
+            f"{', '.join(sorted(planners.REGISTRY))})",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    try:
+        base = load(args.scenario)
+    except ScenarioError as e:
+        print(f"vtpc-bench table4: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _table4(args.out, base, seeds, names, args.timeout, stop)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _table4(
+    out: Path,
+    base: Scenario,
+    seeds: list[int],
+    names: list[str],
+    timeout: float | None,
+    stop: threading.Event,
+) -> int:
+    from tools.plot import read_paths
+    from tools.run import run_scenario
+
+    (out / "scenarios").mkdir(parents=True, exist_ok=True)
+    scen: dict[int, tuple[Path, Scenario]] = {}
+    for seed in seeds:
+        text = seeded_scenario(base, seed)
+        path = out / "scenarios" / f"{base.name}_s{seed}.toml"
+        path.write_text(text)
+        scen[seed] = (path, loads(text, str(path)))
+    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
+    counts: dict[str, Replay] = {}
+    fig_paths: dict[str, dict[int, np.ndarray]] = {}
+    for name in names:
+        for seed in seeds:
+            if stop.is_set():
+                print("vtpc-bench table4: interrupted", file=sys.stderr)
+                return 130
+            path, sc = scen[seed]
+            run_dir = out / f"{name}-s{seed}"
+            t0 = time.monotonic()
+            print(f"table4: {name} seed {seed} ...", file=sys.stderr, flush=True)
+            try:
+                metrics: dict[str, Any] | None = run_scenario(
+                    str(path.resolve()), run_dir, planner=name, timeout=timeout, stop=stop
+                )
+            except RuntimeError as e:
+                print(f"vtpc-bench table4: {name} seed {seed}: {e}", file=sys.stderr)
+                metrics = None
+            runs[name] += run_rows(name, seed, metrics)
+            if metrics is None:
+                continue
+            if seed == seeds[0]:
+                fig_paths[name] = read_paths(run_dir)[0]
+            msg = ", ".join(f"R{r['id']} {r['path_length_m']:.2f} m" for r in metrics["robots"])
+            print(
+                f"table4: {name} seed {seed}: {msg} ({metrics['finish_reason']}) in "
+                f"{time.monotonic() - t0:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+            if name in ("vtpc", "apf"):
+                rp = counts.setdefault(name, Replay())
+                one = replay(sc, run_dir, name)
+                for f in ("pulses", "considered", "echoes", "compared", "identical"):
+                    setattr(rp, f, getattr(rp, f) + getattr(one, f))
+
+    table = [summary(n, runs[n]) for n in names]
+    md = markdown(table, COLUMNS)
+    obstacle = _obstacle_lines(counts)
+    all_rows = [r for n in names for r in runs[n]]
+    png = figure(
+        scen[seeds[0]][1], fig_paths, out / "table4.png",
+        title=f"{base.name}, seed {seeds[0]}: every planner (both robots)",
+    )  # fmt: skip
+    (out / "table4.md").write_text(
+        "# Table IV, paper vs vtpc\n\n" + md + "\n" + obstacle + "\n" + NOTES
+        + "\n## Every run\n\n" + markdown(
+            [{k: _fmt(r.get(k), _DIGITS.get(k, 3)) for k in RUN_COLUMNS} for r in all_rows],
+            tuple((k, k) for k in RUN_COLUMNS),
+        )
+    )  # fmt: skip
+    (out / "table4.csv").write_text(runs_csv(all_rows))
+    print(md, end="")
+    print(obstacle, end="")
+    print(f"wrote {out / 'table4.md'}, {out / 'table4.csv'}, {png}", file=sys.stderr)
+    ok = all(r.get("reached") and r.get("collisions") == 0 for r in all_rows)
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _obstacle_lines(counts: dict[str, Replay]) -> str:
+    if not counts:
+        return ""
+    lines = [
+        "Obstacle points considered per pulse (replayed offline from each run's recorded "
+        "poses: scans regenerated by world.sim.World, counted from PlanResult.relevant):"
+    ]
+    for name, rp in counts.items():
+        per = rp.considered / rp.pulses if rp.pulses else math.nan
+        of = rp.echoes / rp.pulses if rp.pulses else math.nan
+        lines.append(
+            f"- {name}: {per:.2f} of {of:.2f} echoes per pulse over {rp.pulses} pulses; "
+            f"replayed commands identical to the recorded ones: {rp.identical}/{rp.compared}"
+        )
+    return "\n".join(lines) + "\n"
