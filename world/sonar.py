@@ -9,6 +9,10 @@ obstacle (robots in contact) reads 0.
 Not modelled: the beam cone (about 15 degrees on the real ring), specular reflection and
 missed echoes at grazing angles, cross-talk, the minimum range, firing order and timing, and
 noise. Each reading is a single exact ray.
+
+At scale (``culling``): each ray is tested only against the shapes whose box overlaps the
+ray's own box (a ``shapes.BoxGrid`` broad phase), which gives bit-for-bit the ranges of the
+brute-force cast: the same per-pair arithmetic, minus pairs that cannot be hit in range.
 """
 
 from __future__ import annotations
@@ -16,7 +20,18 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from world.shapes import StaticMap, point_in_polygons
+from world.shapes import (
+    BoxGrid,
+    BoxLayer,
+    IntArray,
+    StaticMap,
+    group_boxes,
+    inside_polygons,
+    moderate_map,
+    slack,
+    static_boxes,
+    use_culling,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -44,6 +59,12 @@ _PARALLEL_EPS = 1e-12  # |sin| between ray and segment below which they are para
 _COLLINEAR_EPS = 1e-9  # [m] perpendicular offset below which a parallel segment is on the ray
 _POINT_LEN = 1e-9  # [m] segments shorter than this are treated as points (no 1/length blow-up)
 _CHUNK_ELEMENTS = 1 << 20  # rays x shapes per broadcast, bounds the temporary memory
+_RAY_CELL = 1.0  # [max_range] grid cell of the culled cast: a ray's box spans <= 2 x 2 cells
+# Box growth for segments, as a fraction of (segment length + max_range): bounds how far the
+# computed hit of a nearly parallel ray (|sin| down to _PARALLEL_EPS) can stray from the true
+# one (relative error about 2.2e-16 / 1e-12 ~ 2e-4 of the distances involved, twice over).
+_SEGMENT_GROW = 4e-3
+_CIRCLE_GROW = 1e-6  # the same for circles, whose hit is well conditioned (sqrt(eps) ~ 1.5e-8)
 
 
 def sensor_rays(poses: ArrayLike, sonar_poses: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -69,6 +90,8 @@ def cast(
     max_range: float,
     ray_owner: ArrayLike | None = None,
     circle_owner: ArrayLike | None = None,
+    *,
+    culling: bool | None = None,
 ) -> FloatArray:
     """Distance (B,) [m] along each ray to its first segment or circle, `max_range` if none.
 
@@ -76,8 +99,10 @@ def cast(
     circles: (C, 3) cx cy r [m]; max_range: [m], >= 0; ray_owner: (B,) int and
     circle_owner: (C,) int: a circle is ignored by the rays of its owner (owners < 0 own
     nothing). A ray starting inside a circle it does not own reads 0. Results lie in
-    [0, max_range] (a NaN candidate counts as no hit). Rays are broadcast against all
-    segments and circles (B x M, B x C), in chunks of bounded size. It does not model a beam
+    [0, max_range] (a NaN candidate counts as no hit). ``culling``: False broadcasts every
+    ray against every shape (B x M, B x C, in chunks of bounded size), True only against the
+    shapes near it (a grid broad phase), None picks by problem size; the ranges are
+    identical (non-finite inputs always take the brute-force path). It does not model a beam
     cone, specular reflection or noise: it is one exact ray per reading.
     """
     if not max_range >= 0:
@@ -89,7 +114,32 @@ def cast(
     n_rays = o.shape[0]
     r_own = None if ray_owner is None else np.asarray(ray_owner).reshape(n_rays)
     c_own = None if circle_owner is None else np.asarray(circle_owner).reshape(circ.shape[0])
-    out = np.full(n_rays, float(max_range))
+    if r_own is None or c_own is None:
+        r_own = c_own = None
+    n_shapes = segs.shape[0] + circ.shape[0]
+    if use_culling(culling, n_rays, n_shapes, o, d, segs, circ, max_range, cached=False):
+        lo = np.concatenate([np.minimum(segs[:, 0:2], segs[:, 2:4]), circ[:, 0:2] - circ[:, 2:3]])
+        hi = np.concatenate([np.maximum(segs[:, 0:2], segs[:, 2:4]), circ[:, 0:2] + circ[:, 2:3]])
+        index = _segment_index(segs, float(max_range), BoxGrid(lo, hi, _RAY_CELL * max_range))
+        out = _cast_culled(o, d, index, circ, float(max_range), r_own, c_own)
+    else:
+        out = _cast_brute(o, d, segs, circ, float(max_range), r_own, c_own)
+    ranges: FloatArray = np.clip(out, 0.0, max_range)
+    return ranges
+
+
+def _cast_brute(
+    o: FloatArray,
+    d: FloatArray,
+    segs: FloatArray,
+    circ: FloatArray,
+    max_range: float,
+    r_own: NDArray[np.int_] | None,
+    c_own: NDArray[np.int_] | None,
+) -> FloatArray:
+    """Unclipped ``cast``: every ray against every shape."""
+    n_rays = o.shape[0]
+    out = np.full(n_rays, max_range)
     chunk = max(1, _CHUNK_ELEMENTS // max(segs.shape[0] + circ.shape[0], 1))
     for lo in range(0, n_rays, chunk):
         sl = slice(lo, lo + chunk)
@@ -104,19 +154,111 @@ def cast(
                 t_circ = np.where(own, np.inf, t_circ)
             best = np.fmin(best, np.fmin.reduce(t_circ, axis=1, initial=np.inf))
         out[sl] = best
-    ranges: FloatArray = np.clip(out, 0.0, max_range)
-    return ranges
+    return out
+
+
+SegmentIndex = tuple[BoxGrid, BoxLayer, IntArray, tuple[FloatArray, ...]]
+
+
+def _segment_index(segs: FloatArray, max_range: float, grid: BoxGrid) -> SegmentIndex:
+    """The segments (M, 4) in groups (``shapes.group_boxes``: a rectangle's edges share one
+    box) registered on ``grid`` with boxes grown for rays of ``max_range`` [m], the groups'
+    members (G, 4) and the segments' start, direction and length arrays (M,)."""
+    seg_len = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    grow = (slack(segs) + _SEGMENT_GROW * (seg_len + max_range))[:, None]
+    members, lo, hi = group_boxes(
+        np.minimum(segs[:, 0:2], segs[:, 2:4]) - grow, np.maximum(segs[:, 0:2], segs[:, 2:4]) + grow
+    )
+    ax, ay = segs[:, 0].copy(), segs[:, 1].copy()
+    return grid, grid.layer(lo, hi), members, (ax, ay, segs[:, 2] - ax, segs[:, 3] - ay, seg_len)
+
+
+def _cast_culled(
+    o: FloatArray,
+    d: FloatArray,
+    index: SegmentIndex,
+    circ: FloatArray,
+    max_range: float,
+    r_own: NDArray[np.int_] | None,
+    c_own: NDArray[np.int_] | None,
+) -> FloatArray:
+    """Unclipped ``cast``: each ray against the shapes whose grown box overlaps its box.
+
+    A hit at t <= max_range lies on the ray's box and (within the growth, which bounds the
+    rounding) on the shape's box, so a skipped pair can only have missed or hit beyond
+    max_range: both leave the clipped minimum unchanged. A ray's own circles are skipped
+    (the brute-force path masks them to no-hit)."""
+    grid, seg_layer, members, (ax, ay, ex, ey, seg_len) = index
+    end = o + max_range * d
+    query = grid.query(np.minimum(o, end), np.maximum(o, end))
+    ox, oy, dx, dy = o[:, 0].copy(), o[:, 1].copy(), d[:, 0].copy(), d[:, 1].copy()
+    out = np.full(o.shape[0], max_range)
+    per_group = members.shape[1]
+    for qi_group, gi in seg_layer.pairs(query):
+        mem = members.take(gi, axis=0).ravel()  # (K * per_group,) the groups' segments
+        flat = np.flatnonzero(mem >= 0)
+        qi, si = qi_group.take(flat // per_group), mem.take(flat)
+        t = _ray_segment_hits(
+            ox.take(qi),
+            oy.take(qi),
+            dx.take(qi),
+            dy.take(qi),
+            ax.take(si),
+            ay.take(si),
+            ex.take(si),
+            ey.take(si),
+            seg_len.take(si),
+        )
+        np.fmin.at(out, qi, t)
+    if circ.shape[0] == 0:
+        return out
+    grow = (slack(o, circ) + _CIRCLE_GROW * (circ[:, 2] + max_range) + circ[:, 2])[:, None]
+    circ_layer = grid.layer(circ[:, 0:2] - grow, circ[:, 0:2] + grow)
+    cx, cy, cr = circ[:, 0].copy(), circ[:, 1].copy(), circ[:, 2].copy()
+    for qi, si in circ_layer.pairs(query):
+        if r_own is not None and c_own is not None:
+            ro = r_own.take(qi)
+            other = np.flatnonzero((ro != c_own.take(si)) | (ro < 0))
+            qi, si = qi.take(other), si.take(other)
+        t = _ray_circle_hits(
+            ox.take(qi),
+            oy.take(qi),
+            dx.take(qi),
+            dy.take(qi),
+            cx.take(si),
+            cy.take(si),
+            cr.take(si),
+        )
+        np.fmin.at(out, qi, t)
+    return out
 
 
 def _ray_segments(o: FloatArray, d: FloatArray, segs: FloatArray) -> FloatArray:
     """Hit distance (B, M) [m] of rays o (B, 2), d (B, 2) on segments (M, 4); inf = miss."""
-    ox, oy, dx, dy = o[:, 0:1], o[:, 1:2], d[:, 0:1], d[:, 1:2]  # (B, 1) columns
     ex, ey = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]  # (M,)
-    aox, aoy = segs[:, 0] - ox, segs[:, 1] - oy  # (B, M): segment start seen from the origin
+    return _ray_segment_hits(
+        o[:, 0:1], o[:, 1:2], d[:, 0:1], d[:, 1:2], segs[:, 0], segs[:, 1], ex, ey, np.hypot(ex, ey)
+    )
+
+
+def _ray_segment_hits(
+    ox: FloatArray,
+    oy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    ax: FloatArray,
+    ay: FloatArray,
+    ex: FloatArray,
+    ey: FloatArray,
+    seg_len: FloatArray,
+) -> FloatArray:
+    """Hit distance [m] of rays o + t d on segments a + s e (seg_len = |e|); inf = miss.
+    Elementwise on arrays that broadcast: the brute-force (B, 1) x (M,) and the culled
+    per-pair (K,) paths share this arithmetic, so they agree bit for bit."""
+    aox, aoy = ax - ox, ay - oy  # segment start seen from the origin
     # o + t d = a + s e  =>  t = (ao x e) / (d x e),  s = (ao x d) / (d x e)
     denom = dx * ey - dy * ex
     num_s = aox * dy - aoy * dx
-    seg_len = np.hypot(ex, ey)
     parallel = (np.abs(denom) <= _PARALLEL_EPS * seg_len) | (seg_len < _POINT_LEN)
     safe = np.where(parallel, 1.0, denom)
     t = (aox * ey - aoy * ex) / safe
@@ -136,9 +278,25 @@ def _ray_segments(o: FloatArray, d: FloatArray, segs: FloatArray) -> FloatArray:
 
 def _ray_circles(o: FloatArray, d: FloatArray, circ: FloatArray) -> FloatArray:
     """Hit distance (B, C) [m] of rays o (B, 2), d (B, 2) on circles (C, 3); inf = miss."""
-    fx, fy = o[:, 0:1] - circ[:, 0], o[:, 1:2] - circ[:, 1]  # (B, C): centre to origin
-    b = fx * d[:, 0:1] + fy * d[:, 1:2]
-    c = fx * fx + fy * fy - circ[:, 2] * circ[:, 2]  # < 0: the origin is inside
+    return _ray_circle_hits(
+        o[:, 0:1], o[:, 1:2], d[:, 0:1], d[:, 1:2], circ[:, 0], circ[:, 1], circ[:, 2]
+    )
+
+
+def _ray_circle_hits(
+    ox: FloatArray,
+    oy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    cr: FloatArray,
+) -> FloatArray:
+    """Hit distance [m] of rays o + t d on circles (c, cr); inf = miss, 0 from inside.
+    Elementwise on broadcasting arrays (shared by the brute-force and culled paths)."""
+    fx, fy = ox - cx, oy - cy  # centre to origin
+    b = fx * dx + fy * dy
+    c = fx * fx + fy * fy - cr * cr  # < 0: the origin is inside
     disc = b * b - c
     t = -b - np.sqrt(np.maximum(disc, 0.0))
     hit = (disc >= 0.0) & (t >= 0.0)
@@ -153,6 +311,8 @@ def scan(
     static_map: StaticMap,
     movers: ArrayLike | None,
     max_range: float,
+    *,
+    culling: bool | None = None,
 ) -> FloatArray:
     """Every robot's sonar ranges (N, S) [m].
 
@@ -160,7 +320,7 @@ def scan(
     [m, m, rad]; movers: (K, 3) x y r [m] or None; max_range: [m]. Other robots are discs of
     their radius, a robot's own disc is excluded, movers and static circles are circles, and
     the map's segments are walls. A transducer inside a map polygon or outside the bounds
-    reads 0.
+    reads 0. ``culling``: as in ``cast`` (None: by problem size; the ranges are identical).
     """
     p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
     n = p.shape[0]
@@ -174,16 +334,36 @@ def scan(
     circle_owner = np.concatenate(
         [np.full(static_map.circles.shape[0], -1), np.arange(n), np.full(mov.shape[0], -1)]
     )
-    flat_o = origins.reshape(-1, 2)
-    ranges = cast(
-        flat_o,
-        dirs.reshape(-1, 2),
-        static_map.segments,
-        circles,
-        max_range,
-        ray_owner=np.repeat(np.arange(n), n_sonars),
-        circle_owner=circle_owner,
-    )
+    flat_o, flat_d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
+    ray_owner = np.repeat(np.arange(n), n_sonars)
+    m = static_map
+    n_shapes = m.segments.shape[0] + circles.shape[0]
+    if use_culling(culling, flat_o.shape[0], n_shapes, flat_o, r, mov, max_range) and moderate_map(
+        m
+    ):
+        if not max_range >= 0:
+            raise ValueError(f"max_range must be >= 0, got {max_range}")
+        index = m.cached(
+            ("sonar", float(max_range)),
+            lambda: _segment_index(
+                m.segments, float(max_range), BoxGrid(*static_boxes(m), _RAY_CELL * max_range)
+            ),
+        )
+        out = _cast_culled(
+            flat_o, flat_d, index, circles, float(max_range), ray_owner, circle_owner
+        )
+        ranges = np.clip(out, 0.0, max_range)
+    else:
+        ranges = cast(
+            flat_o,
+            flat_d,
+            m.segments,
+            circles,
+            max_range,
+            ray_owner=ray_owner,
+            circle_owner=circle_owner,
+            culling=False,
+        )
     xmin, ymin, xmax, ymax = static_map.bounds
     outside = (
         (flat_o[:, 0] < xmin)
@@ -191,5 +371,5 @@ def scan(
         | (flat_o[:, 1] < ymin)
         | (flat_o[:, 1] > ymax)
     )
-    buried = outside | point_in_polygons(flat_o, static_map.polygons)
+    buried = outside | inside_polygons(origins, static_map, culling=culling).reshape(-1)
     return np.where(buried, 0.0, ranges).reshape(n, n_sonars)

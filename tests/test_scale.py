@@ -1,0 +1,243 @@
+"""World step at scale (issue 8): the culled sonar cast and clearance check equal the
+brute-force ones bit for bit, and ``vtpc-bench scale`` produces every figure."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tools import bench_scale
+from tools.procs import script
+from world.scenario import loads
+from world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
+from world.sim import World
+from world.sonar import P3DX_SONAR, cast, scan
+
+# --- the broad phase ------------------------------------------------------------------------
+
+
+def test_box_grid_pairs_each_overlap_once() -> None:
+    # boxes on a 1 m grid: the wall spans three cells, so a naive grid would report it thrice
+    lo = np.array([[0.0, 0.0], [5.0, 5.0], [0.5, 2.1]])
+    hi = np.array([[2.5, 0.2], [5.5, 5.5], [0.6, 2.2]])
+    grid = BoxGrid(lo, hi, 1.0)
+    layer = grid.layer(lo, hi)
+    q_lo = np.array([[1.0, -1.0], [4.0, 4.0], [9.0, 9.0]])
+    q_hi = np.array([[3.0, 3.0], [6.0, 6.0], [10.0, 10.0]])
+    got = sorted(
+        (int(q), int(s))
+        for qi, si in layer.pairs(grid.query(q_lo, q_hi))
+        for q, s in zip(qi, si, strict=True)
+    )
+    # query 0 overlaps the wall (box 0) but not the small box at x 0.5..0.6 (box 2);
+    # query 1 holds box 1; query 2 lies outside the grid (clamped) and overlaps nothing
+    assert got == [(0, 0), (1, 1)]
+
+
+# --- culled == brute force, on random maps and poses ----------------------------------------
+
+coord = st.floats(-20.0, 20.0, allow_nan=False)
+xy = st.tuples(coord, coord)
+
+
+@st.composite
+def maps(draw: st.DrawFn) -> StaticMap:
+    rects = draw(
+        st.lists(
+            st.tuples(xy, st.tuples(st.floats(0, 4), st.floats(0, 4)), st.floats(-4, 4)),
+            max_size=30,
+        )
+    )
+    walls = draw(
+        st.lists(st.tuples(st.lists(xy, min_size=2, max_size=5), st.floats(0, 0.4)), max_size=6)
+    )
+    circles = draw(st.lists(st.tuples(xy, st.floats(0, 2)), max_size=10))
+    return build_static_map((-22, -22, 22, 22), rects, walls, circles)
+
+
+def robots(draw: st.DrawFn, n_max: int) -> np.ndarray:
+    n = draw(st.integers(1, n_max))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(-24, 24, (n, 2)), rng.uniform(-4, 4, n)])
+    # some robots in contact or on exactly the same line as a neighbour (ties, grazing rays)
+    k = draw(st.integers(0, n // 2))
+    poses[1 : 1 + k, :2] = poses[:k, :2] + rng.choice([0.0, 0.3, 0.5], (k, 2))
+    poses[1 : 1 + k, 2] = rng.choice([0.0, math.pi / 2, poses[0, 2]], k)
+    return poses
+
+
+@settings(database=None, max_examples=60, deadline=None)
+@given(world=maps(), data=st.data(), max_range=st.sampled_from([0.0, 0.7, 4.0, 9.0]))
+def test_culled_scan_equals_brute_force(
+    world: StaticMap, data: st.DataObject, max_range: float
+) -> None:
+    poses = robots(data.draw, 80)
+    n = poses.shape[0]
+    radii = np.full(n, 0.25)
+    movers = np.column_stack([poses[:3, :2] + 1.0, np.full(min(3, n), 0.3)])
+    brute = scan(poses, radii, P3DX_SONAR, world, movers, max_range, culling=False)
+    culled = scan(poses, radii, P3DX_SONAR, world, movers, max_range, culling=True)
+    np.testing.assert_array_equal(culled, brute)  # bit for bit, not approximately
+
+
+@settings(database=None, max_examples=60, deadline=None)
+@given(world=maps(), data=st.data())
+def test_culled_clearance_equals_brute_force(world: StaticMap, data: st.DataObject) -> None:
+    poses = robots(data.draw, 120)
+    n = poses.shape[0]
+    radii = np.random.default_rng(n).uniform(0.0, 1.0, n)
+    discs = np.column_stack([poses[:, :2], radii])  # the robots, then two movers
+    discs = np.vstack([discs, [[0.0, 0.0, 0.5], [poses[0, 0], poses[0, 1], 0.2]]])
+    owner = np.concatenate([np.arange(n), [-1, -1]])
+    brute = clearance(poses[:, :2], radii, world, discs, owner, culling=False)
+    culled = clearance(poses[:, :2], radii, world, discs, owner, culling=True)
+    np.testing.assert_array_equal(culled, brute)
+    assert np.array_equal(
+        point_in_polygons(poses[:, :2], world.polygons, culling=True),
+        point_in_polygons(poses[:, :2], world.polygons, culling=False),
+    )
+
+
+@settings(database=None, max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_rays=st.integers(5, 400),
+    max_range=st.floats(0.0, 10.0),
+)
+def test_culled_cast_equals_brute_force_on_raw_shapes(
+    seed: int, n_rays: int, max_range: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    origins = rng.uniform(-10, 10, (n_rays, 2))
+    angles = rng.choice([0.0, math.pi / 4, math.pi / 2, rng.uniform(-4, 4)], n_rays)
+    dirs = np.column_stack([np.cos(angles), np.sin(angles)])
+    starts = rng.uniform(-12, 12, (60, 2))
+    segs = np.column_stack([starts, starts + rng.uniform(-3, 3, (60, 2))])
+    segs[:5, 3] = segs[:5, 1]  # horizontal segments: rays along them are collinear
+    segs[5:8, 2:] = segs[5:8, :2]  # points
+    origins[:5] = segs[:5, :2] - [1.0, 0.0]  # rays along the horizontal segments
+    angles[:5] = 0.0
+    dirs[:5] = [1.0, 0.0]
+    circles = np.column_stack([rng.uniform(-12, 12, (40, 2)), rng.uniform(0, 1.5, 40)])
+    own_r = rng.integers(-1, 4, n_rays)
+    own_c = rng.integers(-1, 4, 40)
+    brute = cast(origins, dirs, segs, circles, max_range, own_r, own_c, culling=False)
+    culled = cast(origins, dirs, segs, circles, max_range, own_r, own_c, culling=True)
+    np.testing.assert_array_equal(culled, brute)
+
+
+def test_world_uses_the_culled_path_and_agrees() -> None:
+    # 100 robots in the cluttered circle: large enough for the default (None) to cull
+    w = World(loads(bench_scale.scale_scenario(100, cluttered=True, max_time=5.0)))
+    for _ in range(20):
+        ranges = w.scans()
+        w.step(*bench_scale.standin_commands(w, ranges))
+    brute = scan(w.poses, w.radii, w.sonar_poses, w.map, w.movers.positions, 4.0, culling=False)
+    np.testing.assert_array_equal(w.scans(), np.minimum(brute, w.sonar_range[:, None]))
+    owner = np.concatenate([np.arange(w.n), np.full(len(w.movers), -1)])
+    np.testing.assert_array_equal(
+        w.clearance(),
+        clearance(w.poses[:, :2], w.radii, w.map, w.discs(), owner, culling=False),
+    )
+
+
+# --- the radius rule and the scenarios ------------------------------------------------------
+
+
+def test_radius_rule() -> None:
+    assert bench_scale.circle_radius(2) == 4.0  # the 4 m floor
+    assert bench_scale.circle_radius(256) == pytest.approx(256 * 1.5 / (2 * math.pi), abs=1e-3)
+    for n in (2, 8, 32, 256):
+        sc = loads(bench_scale.scale_scenario(n, cluttered=True, max_time=10.0))
+        c = sc.bounds[2] / 2
+        radius = math.dist(sc.robots[0].start[:2], (c, c))
+        assert radius == pytest.approx(bench_scale.circle_radius(n), abs=1e-5)
+        assert 2 * math.pi * radius / n >= 1.5 - 1e-3  # centres >= 1.5 m apart along the arc
+        # every goal lies on the circle, 0.05 rad past the antipode
+        for r in sc.robots:
+            a_start = math.atan2(r.start[1] - c, r.start[0] - c)
+            a_goal = math.atan2(r.goal[1] - c, r.goal[0] - c)
+            turn = math.remainder(a_goal - a_start - math.pi, math.tau)
+            assert turn == pytest.approx(bench_scale.GOAL_TURN, abs=1e-5)
+
+
+# --- vtpc-bench scale -----------------------------------------------------------------------
+
+
+def _bench(*argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [script("vtpc-bench"), "scale", *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_bench_scale_distributed_n2_reaches_n8_cannot(tmp_path: Path) -> None:
+    # N = 2: R = 4 m, an 8 m swap at 0.5 m/s: about 20 s with the planner; 40 s is plenty
+    done = _bench("--out", str(tmp_path / "a"), "--n", "2", "--max-time", "40")
+    assert done.returncode == 0, done.stderr
+    # N = 8: the same 4 m circle; 8 m at 0.5 m/s needs >= 16 s, so in 10 s no robot can reach
+    short = _bench("--out", str(tmp_path / "b"), "--n", "8", "--max-time", "10")
+    assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
+    a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
+    assert [r["n"] for r in a + b] == ["2", "8"]
+    columns = [k for k, _, _ in bench_scale.DIST_COLUMNS]
+    for r in a + b:
+        assert list(r) == columns and all(r[k] != "" for k in columns)
+        for k in columns[:-1]:  # every figure is a finite number (finish is a word)
+            assert math.isfinite(float(r[k])), k
+        assert float(r["ticks_per_s"]) > 0 and float(r["rss_world_mb"]) > 0
+        assert float(r["rss_agent_mb"]) > 0 and float(r["latency_ms_p50"]) > 0
+        assert float(r["pulse_ms_p50"]) > 0 and r["collisions"] == "0"
+    assert a[0]["success"] == "1.0" and a[0]["finish"] == "all_done"
+    assert b[0]["success"] == "0.0" and b[0]["finish"] == "max_time"
+    assert b[0]["ticks"] == "200" and b[0]["processes"] == "8"  # 10 s / 0.05 s, 1 per robot
+    for d in (tmp_path / "a", tmp_path / "b"):
+        assert (d / "scale.md").read_text().count("\n|") >= 3  # header, rule, a row
+        assert (d / "scale.png").stat().st_size > 0
+        assert len(list((d / "scenarios").glob("*.toml"))) == 1
+        assert len(list((d / "runs").glob("*/metrics.json"))) == 1
+
+
+def test_bench_scale_world_only(tmp_path: Path) -> None:
+    done = _bench(
+        "--out", str(tmp_path), "--world-only", "--cluttered", "--n", "2,8,32", "--max-time", "2"
+    )
+    assert done.returncode == 0, done.stderr
+    rows = _rows(tmp_path / "scale_world.csv")
+    assert [r["n"] for r in rows] == ["2", "8", "32"]
+    for r in rows:
+        assert r["ticks"] == "40"  # 2 s / 0.05 s
+        assert 0 < float(r["scans_ms_p50"]) <= float(r["scans_ms_p99"])
+        assert float(r["world_ms_p50"]) > 0 and float(r["ticks_per_s"]) > 0
+    assert (tmp_path / "scale_world.png").stat().st_size > 0
+    assert not (tmp_path / "scale.csv").exists()  # the distributed table is not overwritten
+
+
+@pytest.mark.slow
+def test_culled_equals_brute_force_at_1000_robots() -> None:
+    """The 1000-robot cluttered circle (35k wall segments) part-way into the swap."""
+    w = World(loads(bench_scale.scale_scenario(1000, cluttered=True, max_time=5.0)))
+    for _ in range(40):
+        ranges = w.scans()
+        w.step(*bench_scale.standin_commands(w, ranges))
+    brute = scan(w.poses, w.radii, w.sonar_poses, w.map, w.movers.positions, 4.0, culling=False)
+    np.testing.assert_array_equal(w.scans(), np.minimum(brute, w.sonar_range[:, None]))
+    owner = np.arange(w.n)
+    np.testing.assert_array_equal(
+        w.clearance(), clearance(w.poses[:, :2], w.radii, w.map, w.discs(), owner, culling=False)
+    )
