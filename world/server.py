@@ -85,6 +85,7 @@ class WorldServer:
         self.nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
         self._bound: dict[int, int] = {}
         self._scan_bytes: dict[int, bytes] = {}  # this tick's encoded scans, for resends
+        self._scan_s = 0.0  # [s] wall time of this tick's sonar cast
 
     # --- checkpoint / resume -------------------------------------------------------------
 
@@ -421,8 +422,10 @@ class WorldServer:
 
     def _publish_scans(self, driving: np.ndarray) -> None:
         w = self.world
+        t0 = time.perf_counter()
         ranges = w.scans()
         t_pub = time.perf_counter()
+        self._scan_s = t_pub - t0  # part of this tick's world step
         self._pub_times[w.tick] = t_pub
         self._pub_times.pop(w.tick - 256, None)
         for i in driving:
@@ -497,7 +500,7 @@ class WorldServer:
             vr[i], vl[i] = c.v_right, c.v_left
         before = w.poses[:, :2].copy()
         ev = w.step(vr, vl)
-        self.metrics.step_s.append(time.perf_counter() - t_step)
+        self.metrics.step_s.append(time.perf_counter() - t_step + self._scan_s)
         self.metrics.ticks = w.tick
         self._account(before)
         for i in ev.reached:
