@@ -64,6 +64,7 @@ class VtpcParams:
     k_attr: float = 5.0  # [-] k of eq. (7), gain of Fa when Ra < 1 m
     lookahead: float = 0.6  # [m] way-point distance along F
     mode: RepulsionMode = "sum"  # "sum" over relevant echoes, or only the "closest"
+    target_circle: bool = True  # False: every echo in Rf repels (the `apf` ablation)
 
     def __post_init__(self) -> None:
         if not self.perception_radius > 0.0:
@@ -197,6 +198,7 @@ def plan(
     c, s = math.cos(theta), math.sin(theta)
     rf2 = params.perception_radius * params.perception_radius
     closest = params.mode == "closest"
+    tc = params.target_circle
     points: list[tuple[float, float]] = []
     relevant: list[bool] = []
     rx = ry = 0.0
@@ -209,7 +211,7 @@ def plan(
         points.append((ex, ey))
         dx, dy = ex - x, ey - y  # x - p
         d2 = dx * dx + dy * dy  # Rob², eq. (9)
-        inside = d2 <= rf2 and dx * (ex - gx) + dy * (ey - gy) <= 0.0  # Fig. 8
+        inside = d2 <= rf2 and (not tc or dx * (ex - gx) + dy * (ey - gy) <= 0.0)  # Fig. 8
         relevant.append(inside)
         if inside and d2 > 0.0:
             w = 1.0 / (d2 * math.sqrt(d2))  # |unit(p - x)| / Rob², eq. (8)
