@@ -91,3 +91,21 @@ def test_parse_ids(text: str, ids: list[int]):
 def test_parse_ids_rejects(bad: str):
     with pytest.raises(ValueError):
         parse_ids(bad)
+
+
+def test_world_clamps_wheel_speeds_and_ignores_nan():
+    from world.scenario import loads
+    from world.sim import World
+
+    w = World(
+        loads(
+            'name = "t"\nbounds = [0.0, 0.0, 10.0, 10.0]\n[[robots]]\nid = 0\n'
+            "start = [5.0, 5.0, 0.0]\ngoal = [9.0, 5.0]\nmax_wheel_speed = 0.5\n"
+        )
+    )
+    w.step(np.array([1e9]), np.array([1e9]))
+    # clamped to 0.5 m/s on both wheels: straight 0.5 m/s * 0.05 s = 0.025 m
+    assert w.poses[0, 0] == pytest.approx(5.025) and w.poses[0, 1] == pytest.approx(5.0)
+    w.step(np.array([math.nan]), np.array([0.5]))
+    # NaN reads as 0: vR = 0, vL = 0.5 -> v = 0.25 m/s, a clockwise arc (theta decreases)
+    assert w.poses[0, 2] < 0

@@ -443,7 +443,13 @@ def _table4(
     print(md, end="")
     print(obstacle, end="")
     print(f"wrote {out / 'table4.md'}, {out / 'table4.csv'}, {png}", file=sys.stderr)
-    ok = all(r.get("reached") and r.get("collisions") == 0 for r in all_rows)
+    # A baseline that fails a seed is a result (it is in the table), not a benchmark error;
+    # the paper's own method failing is a regression.
+    ok = all(
+        r.get("reached") and r.get("collisions") == 0
+        for r in all_rows
+        if r.get("planner") == "vtpc"
+    )
     return EXIT_OK if ok else EXIT_FAILED
 
 

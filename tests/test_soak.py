@@ -1,0 +1,37 @@
+"""A short run of the soak benchmark (issue: faults): agents SIGKILLed and restarted at
+random during repeated real runs; every run completes and nothing is left behind."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tools.procs import Proc, script
+
+
+def test_short_soak_completes_and_leaves_no_process(tmp_path: Path):
+    out = tmp_path / "soak"
+    pr = Proc(
+        "soak",
+        [
+            script("vtpc-bench"),
+            "soak",
+            "--minutes",
+            "0.05",
+            "--kill-every",
+            "1.0",
+            "--out",
+            str(out),
+        ],
+        tmp_path / "soak.log",
+    )
+    try:
+        assert pr.wait(240) == 0, (tmp_path / "soak.log").read_text()
+    finally:
+        pr.stop()
+    summary = json.loads((out / "soak.json").read_text())["summary"]
+    assert summary["runs"] >= 1 and summary["completed"] == summary["runs"]
+    assert summary["goals_reached"] == summary["goals"]
+    assert summary["restarts"] >= 1  # agents really were killed and restarted
+    assert summary["left_behind"] == 0
+    assert summary["world_rss_first_last_mb"][0] > 0
