@@ -13,20 +13,19 @@ listed in ``MODULES`` (``scale``, ``soak``).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import importlib
 import importlib.util
 import io
-import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tools.procs import signals_stop
 from world.scenario import ScenarioError, load
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -216,7 +215,7 @@ def _table3_args(p: argparse.ArgumentParser) -> None:
     "table3", "Figs. 9-12 through the distributed runtime vs the paper's Table III", _table3_args
 )
 def cmd_table3(args: argparse.Namespace) -> int:
-    with _stop_on_signals() as stop:
+    with signals_stop() as stop:
         return _table3(args, stop)
 
 
@@ -269,20 +268,6 @@ def _table3(args: argparse.Namespace, stop: threading.Event) -> int:
     print(md, end="")
     print(f"wrote {out / 'table3.md'}, {out / 'table3.csv'}, figures in {figures}", file=sys.stderr)
     return EXIT_OK if ok else EXIT_FAILED
-
-
-@contextlib.contextmanager
-def _stop_on_signals() -> Iterator[threading.Event]:
-    """An event set by SIGINT/SIGTERM while the block runs: the current run is ended cleanly
-    (``run_scenario`` stops its processes) and no further one starts. The previous handlers
-    come back afterwards."""
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 # --- main ----------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ import numpy as np
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 from PIL import Image, ImageDraw, ImageFont
 
-from tools.procs import Proc, free_port, script
+from tools.procs import Proc, free_port, script, signals_stop
 from world import generate
 from world.kinematics import wrap_angle
 from world.scenario import Rect, Scenario, ScenarioFile, load, loads
@@ -650,13 +650,8 @@ def cmd_scale(args: argparse.Namespace) -> int:
     if args.max_time is not None and not args.max_time > 0:
         print("vtpc-bench scale: --max-time must be > 0", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with signals_stop() as stop:
         return _scale(args, stop)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def _scale(args: argparse.Namespace, stop: threading.Event) -> int:

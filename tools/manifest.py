@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import signal
 import subprocess
 import sys
 import threading
@@ -31,8 +30,10 @@ from typing import Literal
 import msgspec
 
 from protocol import keys
+from protocol.zenoh_cfg import stop_on_signals
 from tools import router
 from tools.procs import Proc, script
+from world.scenario import path_first
 
 Mode = Literal["router", "peer", "client"]
 
@@ -90,10 +91,7 @@ def loads(text: str, filename: str = "<string>") -> Manifest:
     try:
         man = msgspec.convert(raw, Manifest, strict=True)
     except msgspec.ValidationError as e:
-        head, sep, where = str(e).rpartition(" - at ")
-        raise ManifestError(
-            f"{filename}: {where.strip('`')}: {head}" if sep else f"{filename}: {e}"
-        ) from None
+        raise ManifestError(f"{filename}: {path_first(str(e))}") from None
     problems = _check(man)
     if problems:
         raise ManifestError("\n".join(f"{filename}: {p}" for p in problems))
@@ -338,9 +336,7 @@ def main_manifest(
             file=sys.stderr,
         )
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     folder = out or Path("runs") / f"{Path(path).stem}-{host}-{datetime.now():%Y%m%d-%H%M%S}"
     try:
         return run_host(man, host, folder, stop)

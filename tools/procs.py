@@ -9,8 +9,9 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -88,3 +89,16 @@ def wait_all(procs: Sequence[Proc], timeout: float) -> bool:
         except subprocess.TimeoutExpired:
             return False
     return True
+
+
+@contextlib.contextmanager
+def signals_stop() -> Iterator[threading.Event]:
+    """An event set by SIGINT/SIGTERM while the block runs (a benchmark ends its current run
+    cleanly and starts no other); the previous handlers come back afterwards."""
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)

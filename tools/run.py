@@ -18,6 +18,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from protocol.zenoh_cfg import stop_on_signals
 from tools.procs import Proc, free_port, script, wait_all
 from world.scenario import ScenarioError, load
 
@@ -225,9 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         print("vtpc-run: --hosts-per-process must be >= 1", file=sys.stderr)
         return 2
     out = args.out or Path("runs") / f"{sc.name}-{datetime.now():%Y%m%d-%H%M%S}"
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         metrics = run_scenario(
             args.scenario,

@@ -166,7 +166,7 @@ def loads(text: str, filename: str = "<string>") -> Scenario:
     try:
         spec = msgspec.convert(raw, ScenarioFile, strict=True)
     except msgspec.ValidationError as e:
-        raise ScenarioError(f"{filename}: {_path_first(str(e))}") from None
+        raise ScenarioError(f"{filename}: {path_first(str(e))}") from None
     sc = _fill(spec, text)
     problems = validate(sc)
     if problems:
@@ -174,8 +174,9 @@ def loads(text: str, filename: str = "<string>") -> Scenario:
     return sc
 
 
-def _path_first(msg: str) -> str:
-    # msgspec: "Expected `float`, got `str` - at `$.robots[0].start[1]`" -> path first.
+def path_first(msg: str) -> str:
+    """A msgspec ValidationError message with its field path first: "Expected `float`, got
+    `str` - at `$.robots[0].start[1]`" -> "$.robots[0].start[1]: Expected `float`, ..."."""
     head, sep, where = msg.rpartition(" - at ")
     if sep:
         return f"{where.strip('`')}: {head}"

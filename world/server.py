@@ -509,8 +509,9 @@ class WorldServer:
         for i, what in ev.collided:
             log.warning("robot %d collided with %s at t=%.2f s", w.ids[i], what, w.t)
             self._event(m.Collided(w.tick, w.t, w.ids[i], what))
-        self._publish_state()
-        self._record_tick(cmds)
+        states = self._robot_states()  # once per tick, for the state key and the record
+        self._publish_state(states)
+        self._record_tick(cmds, states)
 
     def _account(self, before: np.ndarray) -> None:
         w = self.world
@@ -539,10 +540,10 @@ class WorldServer:
             for i, rid in enumerate(w.ids)
         ]
 
-    def _publish_state(self) -> None:
+    def _publish_state(self, states: list[m.RobotState]) -> None:
         w = self.world
         movers = [(float(x), float(y)) for x, y, _ in w.movers.positions.tolist()]
-        self.state_pub.put(m.encode(m.WorldState(w.tick, w.t, self._robot_states(), movers)))
+        self.state_pub.put(m.encode(m.WorldState(w.tick, w.t, states, movers)))
 
     # --- record --------------------------------------------------------------------------
 
@@ -552,10 +553,14 @@ class WorldServer:
             (out / "scenario.toml").write_text(self.sc.source)
         self._traj = (out / "trajectory.jsonl").open("a" if append else "w")
 
-    def _record_tick(self, cmds: dict[int, m.Command] | None = None) -> None:
+    def _record_tick(
+        self, cmds: dict[int, m.Command] | None = None, states: list[m.RobotState] | None = None
+    ) -> None:
         if self._traj is None:
             return
         w = self.world
+        if states is None:
+            states = self._robot_states()
         line = {
             "tick": w.tick,
             "t": round(w.t, 9),
@@ -567,7 +572,7 @@ class WorldServer:
                     "cmd": [cmds[i].v_right, cmds[i].v_left] if cmds and i in cmds else None,
                     "waypoint": list(cmds[i].waypoint) if cmds and i in cmds else None,
                 }
-                for i, s in enumerate(self._robot_states())
+                for i, s in enumerate(states)
             ],
             "movers": w.movers.positions[:, :2].tolist(),
         }

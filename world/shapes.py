@@ -242,6 +242,16 @@ def _fold(a: FloatArray, op: np.ufunc) -> FloatArray:
     return result
 
 
+def expand_groups(
+    qi_group: np.ndarray, gi: np.ndarray, members: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Broad-phase (query, group) pairs -> (query, segment) pairs. qi_group, gi: (K,) int;
+    members: (G, per_group) segment indices of each group, -1 = padding."""
+    mem = members.take(gi, axis=0).ravel()  # (K * per_group,) the groups' segments
+    flat = np.flatnonzero(mem >= 0)
+    return qi_group.take(flat // members.shape[1]), mem.take(flat)
+
+
 def clearance(
     centers: ArrayLike,
     radii: ArrayLike,
@@ -624,7 +634,6 @@ def _near_gaps(
     grid, seg_layer, members, (ax, ay, ex, ey, len2) = m.cached(
         "clearance", lambda: _segment_layer(m)
     )
-    per_group = members.shape[1]
     rings = np.concatenate([m.circles, d], axis=0)  # (C + D, 3) static circles, then discs
     ring_owner = np.concatenate([np.full(m.circles.shape[0], -1), owner]).astype(np.intp)
     # rounding in a pair's distance is bounded by the slack of both sides' coordinates: the
@@ -662,9 +671,7 @@ def _near_gaps(
         near_seg = np.full(todo.size, np.inf)
         near = np.full(todo.size, np.inf)
         for qi_group, gi in seg_layer.pairs(query):
-            mem = members.take(gi, axis=0).ravel()  # (K * per_group,) the groups' segments
-            flat = np.flatnonzero(mem >= 0)
-            qi, si = qi_group.take(flat // per_group), mem.take(flat)
+            qi, si = expand_groups(qi_group, gi, members)
             dist = _segment_distance(
                 cx.take(qi),
                 cy.take(qi),

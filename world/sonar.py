@@ -25,6 +25,7 @@ from world.shapes import (
     BoxLayer,
     IntArray,
     StaticMap,
+    expand_groups,
     group_boxes,
     inside_polygons,
     moderate_map,
@@ -193,11 +194,8 @@ def _cast_culled(
     query = grid.query(np.minimum(o, end), np.maximum(o, end))
     ox, oy, dx, dy = o[:, 0].copy(), o[:, 1].copy(), d[:, 0].copy(), d[:, 1].copy()
     out = np.full(o.shape[0], max_range)
-    per_group = members.shape[1]
     for qi_group, gi in seg_layer.pairs(query):
-        mem = members.take(gi, axis=0).ravel()  # (K * per_group,) the groups' segments
-        flat = np.flatnonzero(mem >= 0)
-        qi, si = qi_group.take(flat // per_group), mem.take(flat)
+        qi, si = expand_groups(qi_group, gi, members)
         t = _ray_segment_hits(
             ox.take(qi),
             oy.take(qi),
