@@ -33,13 +33,16 @@ EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DUPLICATE = 0, 1, 2, 3
 class AgentCore:
     """One robot's planning state. ``on_scan`` is the whole per-pulse pipeline."""
 
-    def __init__(self, task: m.Task, planner: str | None = None, nonce: int = 0) -> None:
+    def __init__(
+        self, task: m.Task, planner: str | None = None, nonce: int = 0, trace: bool = True
+    ) -> None:
         self.task = task
         self.planner = planners.make(planner or task.planner, task)
         self.n_sonars = len(task.sonar_poses)
         self.last_tick = -1
         self.nonce = nonce
-        self._last: tuple[m.Command, m.PlanTrace] | None = None
+        self._last: m.Command | None = None
+        self.trace = trace  # build PlanTraces (off: --no-trace, no per-pulse conversions)
 
     def rebind(self, task: m.Task, nonce: int) -> None:
         """A new world session (a resumed world): its nonce and tick count, same planner."""
@@ -48,12 +51,14 @@ class AgentCore:
         self.last_tick = -1
         self._last = None
 
-    def on_scan(self, scan: m.Scan) -> tuple[m.Command, m.PlanTrace] | None:
-        """Plan for one scan; None (and nothing sent) for a stale or malformed scan."""
+    def on_scan(self, scan: m.Scan) -> tuple[m.Command, m.PlanTrace | None] | None:
+        """Plan for one scan: its command and, if traces are on, its PlanTrace. None (and
+        nothing sent) for a stale or malformed scan; a repeated scan gets the command it
+        already got and no trace (the viewer has it)."""
         if scan.nonce != self.task.world_nonce:
             return None  # not from the world this agent was given its task by
         if scan.tick == self.last_tick and self._last is not None:
-            return self._last  # the world re-sent it: our command was lost or late
+            return self._last, None  # the world re-sent it: our command was lost or late
         if scan.tick <= self.last_tick or len(scan.ranges) != self.n_sonars:
             return None
         if not m.finite(*scan.pose, *scan.ranges):
@@ -66,6 +71,9 @@ class AgentCore:
         compute_s = time.perf_counter() - t0
         wp = (float(res.waypoint[0]), float(res.waypoint[1]))
         cmd = m.Command(scan.tick, float(vr), float(vl), wp, compute_s, self.nonce)
+        self._last = cmd
+        if not self.trace:
+            return cmd, None
         trace = m.PlanTrace(
             tick=scan.tick,
             t=scan.t,
@@ -83,8 +91,7 @@ class AgentCore:
             compute_s=compute_s,
             planner=self.planner.name,
         )
-        self._last = (cmd, trace)
-        return self._last
+        return cmd, trace
 
 
 @dataclass(frozen=True)
@@ -183,7 +190,7 @@ def run_agents(
         nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
         task = _fetch_task(session, w, rid, nonce, stop)
         try:
-            cores[rid] = AgentCore(task, cfg.planner, nonce)
+            cores[rid] = AgentCore(task, cfg.planner, nonce, cfg.trace)
         except ValueError as e:
             raise AgentStartError(EXIT_USAGE, str(e)) from None
 
@@ -246,7 +253,7 @@ def run_agents(
                 if out is None:
                     continue
                 cmd_pubs[core.task.robot].put(m.encode(out[0]))
-                if cfg.trace:
+                if out[1] is not None:
                     trace_pubs[core.task.robot].put(m.encode(out[1]))
             elif kind == "event":
                 try:

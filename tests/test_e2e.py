@@ -104,5 +104,8 @@ def test_agents_wait_for_a_late_world_and_a_missing_agent_is_named(
     a1 = launcher.agent("1")
     world = launcher.world("fig13_crossing", "--agent-timeout", "1.5", record=tmp_path / "r")
     assert world.wait(15) == 1
-    assert "agents missing" in launcher.log("world") and "ids 0" in launcher.log("world")
-    assert a1.wait(15) in (0, 1)  # the world went away: the agent ends by itself
+    log = launcher.log("world")
+    # agent 1, started first, waited for the world and joined; only agent 0 is named missing
+    assert "agent 1 is up" in log
+    assert "agents missing" in log and "ids 0\n" in log
+    assert a1.wait(15) == 0  # the world's Finished (agents_missing) ends it cleanly

@@ -44,6 +44,19 @@ def test_free_space_drives_straight_at_full_speed():
     assert cmd.compute_s > 0
 
 
+def test_no_trace_builds_none_and_commands_the_same():
+    scan = m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)
+    with_trace = AgentCore(_task()).on_scan(scan)
+    without = AgentCore(_task(), trace=False).on_scan(scan)
+    assert with_trace is not None and without is not None
+    assert without[1] is None and with_trace[1] is not None
+    assert (without[0].v_right, without[0].v_left, without[0].waypoint) == (
+        with_trace[0].v_right,
+        with_trace[0].v_left,
+        with_trace[0].waypoint,
+    )
+
+
 def test_goal_to_the_left_turns_left():
     core = AgentCore(_task(goal=(0.0, 5.0)))
     cmd, _ = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)) or (None, None)
@@ -55,7 +68,8 @@ def test_repeated_stale_foreign_and_malformed_scans():
     first = core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
     assert first is not None
     # the world re-sends a scan whose command it did not get: the same command, not recomputed
-    assert core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16)) is first
+    again = core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
+    assert again is not None and again[0] is first[0] and again[1] is None
     # a scan from another world session (wrong nonce) is ignored
     assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16, nonce=7)) is None
     assert core.on_scan(m.Scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
