@@ -167,6 +167,11 @@ def test_robot0_credentials_cannot_move_or_watch_robot1(launcher: Launcher, tmp_
     a1.signal(signal.SIGKILL)
     a1.wait(5)
     _wait_log(launcher, "world", "agent 1 lost")  # robot 1 stops at once (realtime too)
+    deadline = time.monotonic() + 10
+    while not any(_robot(t, 1)["status"] == "lost" for t in _ticks(traj)[-1:]):
+        assert time.monotonic() < deadline, "robot 1 never recorded as lost"
+        time.sleep(0.02)
+    time.sleep(0.1)  # and a tick or two more, so the attack starts strictly after it
 
     impostor = sec.agent(1, "robot0", "impostor")
     with zenoh.open(sec.session("robot0")) as s:
