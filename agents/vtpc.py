@@ -38,6 +38,9 @@ What the paper leaves unspecified, and what we chose:
 Not done here: no memory of past echoes or map building (the planner is purely reactive, as
 in the paper), no local-minimum escape beyond the F = 0 rule, no robot-radius inflation
 (repulsion grows as 1/Rob² near obstacles instead).
+
+One addition, off unless asked (``vortex`` > 0, "sum" mode only): the pass-on-the-right share
+of the fleet traffic rule (agents/traffic.py), which is not in the paper.
 """
 
 from __future__ import annotations
@@ -65,6 +68,12 @@ class VtpcParams:
     lookahead: float = 0.6  # [m] way-point distance along F
     mode: RepulsionMode = "sum"  # "sum" over relevant echoes, or only the "closest"
     target_circle: bool = True  # False: every echo in Rf repels (the `apf` ablation)
+    # Pass on the right (agents/traffic.py, not in the paper): an echo in the lane ahead,
+    # body frame 0 < x < vortex_ahead and |y| < vortex_half_width, also pushes the robot to
+    # its right with `vortex` times its repulsion. 0 = the paper.
+    vortex: float = 0.0  # [-]
+    vortex_ahead: float = 1.05  # [m]
+    vortex_half_width: float = 0.35  # [m]
 
     def __post_init__(self) -> None:
         if not self.perception_radius > 0.0:
@@ -73,6 +82,11 @@ class VtpcParams:
             raise ValueError(f"k_attr must be > 0, got {self.k_attr}")
         if not self.lookahead > 0.0:
             raise ValueError(f"lookahead must be > 0 m, got {self.lookahead}")
+        if not (self.vortex >= 0.0 and self.vortex_ahead > 0.0 and self.vortex_half_width > 0.0):
+            raise ValueError(
+                "need vortex >= 0, vortex_ahead > 0 m and vortex_half_width > 0 m, got "
+                f"{self.vortex}, {self.vortex_ahead}, {self.vortex_half_width}"
+            )
         if self.mode not in ("sum", "closest"):
             raise ValueError(f"mode must be 'sum' or 'closest', got {self.mode!r}")
 
@@ -199,6 +213,8 @@ def plan(
     rf2 = params.perception_radius * params.perception_radius
     closest = params.mode == "closest"
     tc = params.target_circle
+    vk = params.vortex
+    v_ahead, v_half = params.vortex_ahead, params.vortex_half_width
     points: list[tuple[float, float]] = []
     relevant: list[bool] = []
     rx = ry = 0.0
@@ -218,6 +234,9 @@ def plan(
             if not closest:
                 rx -= dx * w
                 ry -= dy * w
+                if vk and 0.0 < lx < v_ahead and -v_half < ly < v_half:
+                    rx += dy * w * vk  # in the lane ahead: (p - x) turned +90°, to the right
+                    ry -= dx * w * vk
             elif w > best:
                 best, rx, ry = w, -dx * w, -dy * w
     ax, ay = gx - x, gy - y

@@ -47,6 +47,8 @@ class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     k_attr: float = 5.0  # eq. (7) gain for Ra < 1 m
     lookahead: float = 0.6  # [m] way-point distance ahead
     mode: Literal["sum", "closest"] = "sum"  # sum over relevant echoes, or the closest only
+    traffic: bool = False  # the fleet traffic rule (agents/traffic.py) on top of the planner
+    traffic_seed: int = 0  # seeds the rule's random back-off (with the robot id)
 
 
 class Task(msgspec.Struct, frozen=True):

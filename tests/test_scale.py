@@ -186,15 +186,16 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def test_bench_scale_distributed_n2_reaches_n8_cannot(tmp_path: Path) -> None:
-    # N = 2: R = 4 m, an 8 m swap at 0.5 m/s: about 20 s with the planner; 40 s is plenty
-    done = _bench("--out", str(tmp_path / "a"), "--n", "2", "--max-time", "40")
+def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
+    # real world + one agent process per robot over Zenoh; the default time limit,
+    # 4 * 2R / v + 60 s = 4 * 8 / 0.5 + 60 = 124 s of sim time for the 4 m circle
+    done = _bench("--out", str(tmp_path / "a"), "--n", "2,8")
     assert done.returncode == 0, done.stderr
-    # N = 8: the same 4 m circle; 8 m at 0.5 m/s needs >= 16 s, so in 10 s no robot can reach
-    short = _bench("--out", str(tmp_path / "b"), "--n", "8", "--max-time", "10")
+    # a limit too short to cross the circle (8 m at 0.5 m/s needs >= 16 s): exit 1
+    short = _bench("--out", str(tmp_path / "b"), "--n", "2", "--max-time", "3")
     assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
     a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
-    assert [r["n"] for r in a + b] == ["2", "8"]
+    assert [r["n"] for r in a + b] == ["2", "8", "2"]
     columns = [k for k, _, _ in bench_scale.DIST_COLUMNS]
     for r in a + b:
         assert list(r) == columns and all(r[k] != "" for k in columns)
@@ -203,14 +204,16 @@ def test_bench_scale_distributed_n2_reaches_n8_cannot(tmp_path: Path) -> None:
         assert float(r["ticks_per_s"]) > 0 and float(r["rss_world_mb"]) > 0
         assert float(r["rss_agent_mb"]) > 0 and float(r["latency_ms_p50"]) > 0
         assert float(r["pulse_ms_p50"]) > 0 and r["collisions"] == "0"
-    assert a[0]["success"] == "1.0" and a[0]["finish"] == "all_done"
+    for r in a:  # every robot reached its goal, none collided (the traffic rule's job at 8)
+        assert r["success"] == "1.0" and r["finish"] == "all_done", r
+    assert a[1]["processes"] == "8"  # one agent process per robot up to 64
     assert b[0]["success"] == "0.0" and b[0]["finish"] == "max_time"
-    assert b[0]["ticks"] == "200" and b[0]["processes"] == "8"  # 10 s / 0.05 s, 1 per robot
-    for d in (tmp_path / "a", tmp_path / "b"):
-        assert (d / "scale.md").read_text().count("\n|") >= 3  # header, rule, a row
+    assert b[0]["ticks"] == "60"  # 3 s / 0.05 s
+    for d, runs in ((tmp_path / "a", 2), (tmp_path / "b", 1)):
+        assert (d / "scale.md").read_text().count("\n|") >= 2 + runs  # header, rule, rows
         assert (d / "scale.png").stat().st_size > 0
-        assert len(list((d / "scenarios").glob("*.toml"))) == 1
-        assert len(list((d / "runs").glob("*/metrics.json"))) == 1
+        assert len(list((d / "scenarios").glob("*.toml"))) == runs
+        assert len(list((d / "runs").glob("*/metrics.json"))) == runs
 
 
 def test_bench_scale_world_only(tmp_path: Path) -> None:

@@ -79,8 +79,9 @@ def circle_radius(n: int) -> float:
 
 
 def default_max_time(n: int) -> float:
-    """[s] Twice the time to cross the diameter at full speed, plus 30 s."""
-    return round(2 * 2 * circle_radius(n) / SPEED + 30.0, 1)
+    """[s] Four times the time to cross the diameter at full speed, plus 60 s: the crowd
+    in the middle waits and backs off (agents/traffic.py) before it gets through."""
+    return round(4 * 2 * circle_radius(n) / SPEED + 60.0, 1)
 
 
 def clutter_rects(center: float, radius: float, seed: int) -> list[Rect]:
@@ -105,8 +106,11 @@ def clutter_rects(center: float, radius: float, seed: int) -> list[Rect]:
     ]
 
 
-def scale_scenario(n: int, *, cluttered: bool, max_time: float | None, seed: int = 1) -> str:
-    """TOML text of the N-robot circle swap (with clutter inside the circle if asked)."""
+def scale_scenario(
+    n: int, *, cluttered: bool, max_time: float | None, seed: int = 1, traffic: bool = True
+) -> str:
+    """TOML text of the N-robot circle swap (with clutter inside the circle if asked);
+    ``traffic``: the robots run the fleet traffic rule (agents/traffic.py)."""
     radius = circle_radius(n)
     name = f"scale{n}" + ("_clutter" if cluttered else "")
     sf: ScenarioFile = generate.circle(
@@ -116,6 +120,7 @@ def scale_scenario(n: int, *, cluttered: bool, max_time: float | None, seed: int
         max_wheel_speed=SPEED,
         seed=seed,
         max_time=max_time if max_time is not None else default_max_time(n),
+        traffic=traffic,
     )
     center = sf.bounds[2] / 2
     turned = []

@@ -165,6 +165,7 @@ def cmd_circle(args: argparse.Namespace) -> int:
         name=args.name,
         seed=args.seed,
         max_wheel_speed=args.max_wheel_speed,
+        traffic=not args.no_traffic,
     )
     return _emit(sf, args.output)
 
@@ -251,6 +252,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--robots", type=int, required=True, metavar="N")
     g.add_argument("--radius", type=float, required=True, metavar="R", help="[m]")
     g.add_argument("--seed", type=int, default=0)
+    g.add_argument(
+        "--no-traffic",
+        action="store_true",
+        help="the paper's planner alone, without the fleet traffic rule (agents/traffic.py)",
+    )
     g.set_defaults(func=cmd_circle)
 
     g = gen("clutter", "random rectangles with a free start and goal")

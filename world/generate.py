@@ -90,11 +90,20 @@ def to_file(sc: Scenario) -> ScenarioFile:
             sonar_range=base.sonar_range,
             goal_tolerance=base.goal_tolerance,
             planner=base.planner,
+            traffic=base.traffic,
         )
         if base
         else RobotDefaults()
     )
-    fields = ("planner", "radius", "wheel_base", "max_wheel_speed", "sonar_range", "goal_tolerance")
+    fields = (
+        "planner",
+        "radius",
+        "wheel_base",
+        "max_wheel_speed",
+        "sonar_range",
+        "goal_tolerance",
+        "traffic",
+    )
     robots = [
         RobotSpec(
             id=r.id,
@@ -120,8 +129,8 @@ def to_file(sc: Scenario) -> ScenarioFile:
     )
 
 
-def _robot_defaults(max_wheel_speed: float) -> RobotDefaults:
-    return RobotDefaults(max_wheel_speed=max_wheel_speed)
+def _robot_defaults(max_wheel_speed: float, traffic: bool = False) -> RobotDefaults:
+    return RobotDefaults(max_wheel_speed=max_wheel_speed, traffic=traffic)
 
 
 def _r6(x: float) -> float:
@@ -140,10 +149,12 @@ def circle(
     max_wheel_speed: float = 0.5,
     seed: int = 0,
     max_time: float | None = None,
+    traffic: bool = True,
 ) -> ScenarioFile:
     """``robots`` robots evenly spaced on a circle of ``radius`` [m] centred in a square room
     ``margin`` [m] wider than the circle on every side; robot k starts at angle 2πk/N facing
-    the centre and drives to the antipodal point."""
+    the centre and drives to the antipodal point. ``traffic``: the robots run the fleet
+    traffic rule (agents/traffic.py), without which swaps of 8 or more collide."""
     if robots < 1:
         raise ValueError(f"--robots must be >= 1, got {robots}")
     body = RobotDefaults().radius
@@ -174,7 +185,7 @@ def circle(
         seed=seed,
         max_time=t,
         bounds=(0.0, 0.0, _r6(2 * c), _r6(2 * c)),
-        robot=_robot_defaults(max_wheel_speed),
+        robot=_robot_defaults(max_wheel_speed, traffic),
         robots=specs,
     )
 

@@ -39,6 +39,7 @@ class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     sonar_range: float = 4.0  # [m] the paper's 4 m
     goal_tolerance: float = 0.01  # [m] the paper stops within 0.01 m
     planner: str = "vtpc"
+    traffic: bool = False  # fleet traffic rule (agents/traffic.py); the paper has none
 
 
 class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -51,6 +52,7 @@ class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     max_wheel_speed: float | None = None
     sonar_range: float | None = None
     goal_tolerance: float | None = None
+    traffic: bool | None = None
 
 
 class Robot(msgspec.Struct, frozen=True):
@@ -65,6 +67,7 @@ class Robot(msgspec.Struct, frozen=True):
     max_wheel_speed: float
     sonar_range: float
     goal_tolerance: float
+    traffic: bool = False
 
 
 class Rect(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -198,6 +201,7 @@ def _fill(spec: ScenarioFile, text: str) -> Scenario:
             else d.max_wheel_speed,
             sonar_range=r.sonar_range if r.sonar_range is not None else d.sonar_range,
             goal_tolerance=r.goal_tolerance if r.goal_tolerance is not None else d.goal_tolerance,
+            traffic=r.traffic if r.traffic is not None else d.traffic,
         )
         for r in spec.robots
     ]
@@ -319,6 +323,8 @@ def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int 
         goal_tolerance=r.goal_tolerance,
         scenario=sc.name,
         planner=planner or r.planner,
-        params=m.PlannerParams(perception_radius=r.sonar_range),
+        params=m.PlannerParams(
+            perception_radius=r.sonar_range, traffic=r.traffic, traffic_seed=sc.seed
+        ),
         world_nonce=world_nonce,
     )

@@ -8,12 +8,13 @@ mutable state, as in ir-sim's behaviour registry).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
-from agents import fuzzy, vtpc
+from agents import fuzzy, traffic, vtpc
 from protocol.messages import Task
 
 
@@ -52,7 +53,8 @@ def make(name: str, task: Task) -> Planner:
 @register("vtpc")
 class VtpcPlanner:
     """The paper's two levels: VTPC way-point (agents/vtpc.py) + Sugeno wheel speeds
-    (agents/fuzzy.py)."""
+    (agents/fuzzy.py); with ``task.params.traffic`` the fleet traffic rule
+    (agents/traffic.py) on the wheel speeds and, while it yields, on the way-point."""
 
     name = "vtpc"
 
@@ -69,12 +71,29 @@ class VtpcPlanner:
             mode=p.mode,
         )
         self.controller = fuzzy.FuzzyController(task.max_wheel_speed)
+        self.traffic: traffic.TrafficRule | None = None
+        self.yield_params = self.params
+        if p.traffic:
+            tp = traffic.TrafficParams()
+            self.traffic = traffic.TrafficRule(
+                task.radius, task.max_wheel_speed, task.dt, p.traffic_seed, task.robot, tp
+            )
+            self.yield_params = dataclasses.replace(
+                self.params,
+                vortex=tp.vortex,
+                vortex_ahead=task.radius + tp.vortex_ahead,
+                vortex_half_width=task.radius + tp.vortex_margin,
+            )
 
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
-        res = vtpc.plan(pose, self.goal, ranges, self.sonar_poses, self.max_range, self.params)
+        rule = self.traffic
+        params = self.yield_params if rule is not None and rule.yielding else self.params
+        res = vtpc.plan(pose, self.goal, ranges, self.sonar_poses, self.max_range, params)
         if np.hypot(*(self.goal - pose[:2])) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
+        if rule is not None:
+            vr, vl = rule.apply(pose, res.points, vr, vl)
         return vr, vl, res
 
 

@@ -1,0 +1,201 @@
+"""The fleet traffic rule (agents/traffic.py) and the pass-on-the-right share in vtpc.plan:
+exact numbers on hand-made echoes, invariants under hypothesis, and in-process circle swaps
+that collide without the rule and succeed with it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agents import planners, traffic, vtpc
+from agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
+from tools import bench_scale
+from world import generate
+from world.scenario import loads, task_for
+from world.sim import COLLIDED, DRIVING, REACHED, World
+
+R = 0.25  # [m] robot radius in these tests
+VMAX = 0.5  # [m/s]
+DT = 0.05  # [s]
+
+
+def rule(seed: int = 3, robot: int = 0, **kw: object) -> TrafficRule:
+    return TrafficRule(R, VMAX, DT, seed, robot, TrafficParams(**kw))  # type: ignore[arg-type]
+
+
+# --- gaps ------------------------------------------------------------------------------------
+
+
+def test_gaps_exact() -> None:
+    pts = [
+        (1.0, 0.0),  # in the lane ahead: 1.0 - 0.25 = 0.75
+        (-0.5, 0.1),  # in the lane behind: 0.5 - 0.25 = 0.25
+        (0.3, 0.4),  # beside, ahead of the centre: hypot = 0.5, 0.5 - 0.25 = 0.25
+        (0.0, 0.3),  # exactly abeam (x = 0): neither ahead nor behind, not counted
+        (-0.3, -0.4),  # beside and behind: not counted
+    ]
+    assert gaps((0.0, 0.0, 0.0), pts, R) == Gaps(0.75, 0.25, 0.25)
+    # the same scene turned by +90 degrees about (1, 1): the gaps are body-frame
+    turned = [(1.0 - y, 1.0 + x) for x, y in pts]
+    g = gaps((1.0, 1.0, math.pi / 2), turned, R)
+    assert (g.front, g.rear, g.side) == pytest.approx((0.75, 0.25, 0.25), abs=1e-12)
+    assert gaps((0.0, 0.0, 0.0), np.zeros((0, 2)), R) == Gaps(math.inf, math.inf, math.inf)
+
+
+# --- the governor ----------------------------------------------------------------------------
+
+
+def test_nothing_near_leaves_the_controller_alone() -> None:
+    r = rule()
+    assert r.apply((0, 0, 0), [(3.0, 0.0), (-3.0, 0.5)], 0.4, 0.3) == (0.4, 0.3)
+    assert not r.yielding and r.backoffs == 0
+
+
+def test_lane_gap_scales_the_forward_part_only() -> None:
+    # lane gap 0.275 m: k = (0.275 - 0.05) / (0.5 - 0.05) = 0.5
+    r = rule()
+    vr, vl = r.apply((0, 0, 0), [(0.525, 0.0)], 0.5, 0.3)
+    # v = (0.5 + 0.3) / 2 * 0.5 = 0.2, turn = (0.5 - 0.3) / 2 = 0.1 -> (0.3, 0.1)
+    assert (vr, vl) == pytest.approx((0.3, 0.1), abs=1e-12)
+    # at the stop gap the robot turns in place: v = 0, turn kept
+    vr, vl = rule().apply((0, 0, 0), [(0.3, 0.0)], 0.5, 0.3)
+    assert (vr, vl) == pytest.approx((0.1, -0.1), abs=1e-12)
+
+
+def test_side_gap_ahead_slows_a_robot_squeezed_from_the_side() -> None:
+    # a neighbour's echo beside and ahead at gap 0.11 m: k = (0.11 - 0.06) / (0.16 - 0.06) = 0.5
+    # the echo 0.36 m from the centre at bearing 1.2 rad (69 deg): x = 0.130 > 0, ahead of
+    # the centre; |y| = 0.336 > R, outside the lane
+    x, y = 0.36 * math.cos(1.2), 0.36 * math.sin(1.2)
+    assert x > 0 and y > R
+    vr, vl = rule().apply((0.0, 0.0, 0.0), [(x, y)], 0.4, 0.4)
+    assert (vr, vl) == pytest.approx((0.2, 0.2), abs=1e-12)
+
+
+# --- back-off --------------------------------------------------------------------------------
+
+
+def _patience(seed: int, robot: int) -> float:
+    """The first patience a rule draws: uniform(0.5, 3.0) from default_rng([seed, robot])."""
+    return float(np.random.default_rng([seed, robot]).uniform(0.5, 3.0))
+
+
+def test_held_for_its_patience_it_backs_off_then_yields() -> None:
+    r = rule(seed=3, robot=5)
+    wall = [(0.28, 0.0)]  # lane gap 0.03 m < stop gap: held, k = 0
+    held = math.ceil(_patience(3, 5) / DT - 1e-9)  # pulses until held time >= patience
+    for i in range(held - 1):
+        assert r.apply((0, 0, 0), wall, 0.5, 0.5) == (0.0, 0.0), i
+    assert r.backoffs == 0 and not r.yielding
+    r.apply((0, 0, 0), wall, 0.5, 0.5)  # the pulse that runs out of patience
+    assert r.backoffs == 1 and r.yielding
+    # next pulse: straight back at backoff_speed * vmax = 0.5 * 0.5 = 0.25 m/s, nothing behind
+    assert r.apply((0, 0, 0), wall, 0.5, 0.5) == (-0.25, -0.25)
+
+
+def test_no_back_off_into_something_behind() -> None:
+    r = rule(seed=1, robot=0)
+    # held in front, and an echo 0.1 m behind the disc (< stop gap + 0.1 = 0.15 m)
+    scene = [(0.28, 0.0), (-0.35, 0.0)]
+    out = [r.apply((0, 0, 0), scene, 0.5, 0.5) for _ in range(200)]  # 10 s, patience <= 3 s
+    assert r.backoffs >= 1  # it tried ...
+    assert all(vr >= 0.0 and vl >= 0.0 for vr, vl in out)  # ... and never reversed
+
+
+def test_patience_is_seeded_per_robot() -> None:
+    wall = [(0.28, 0.0)]
+
+    def first_backoff(seed: int, robot: int) -> int:
+        r = rule(seed=seed, robot=robot)
+        for i in range(200):
+            r.apply((0, 0, 0), wall, 0.5, 0.5)
+            if r.backoffs:
+                return i
+        raise AssertionError("never backed off")
+
+    assert first_backoff(7, 2) == first_backoff(7, 2)  # deterministic
+    assert len({first_backoff(7, k) for k in range(6)}) > 1  # but robots differ
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    pose=st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-10, 10)),
+    pts=st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), max_size=16),
+    speeds=st.lists(st.tuples(st.floats(0, VMAX), st.floats(0, VMAX)), min_size=1, max_size=80),
+)
+def test_output_stays_within_the_wheel_limit(
+    pose: tuple[float, float, float],
+    pts: list[tuple[float, float]],
+    speeds: list[tuple[float, float]],
+) -> None:
+    r = rule()
+    world_pts = [(pose[0] + x, pose[1] + y) for x, y in pts]
+    for vr, vl in speeds:
+        out = r.apply(pose, world_pts, vr, vl)
+        assert all(math.isfinite(v) and abs(v) <= VMAX + 1e-12 for v in out)
+
+
+def test_params_are_checked() -> None:
+    with pytest.raises(ValueError, match="stop_gap"):
+        TrafficParams(stop_gap=0.6)
+    with pytest.raises(ValueError, match="patience"):
+        TrafficParams(patience=(0.0, 1.0))
+    with pytest.raises(ValueError, match="radius"):
+        TrafficRule(0.0, VMAX, DT, 0, 0)
+
+
+# --- pass on the right in vtpc.plan -----------------------------------------------------------
+
+
+def test_vortex_adds_a_rightward_share_for_lane_echoes_only() -> None:
+    sonar = [(0.0, 0.0, 0.0), (0.0, 0.0, math.pi / 2)]  # one beam ahead, one to the left
+    pose, goal = (0.0, 0.0, 0.0), (10.0, 0.0)
+    # echo at (0.5, 0): Rob = 0.5, weight 1 / Rob^3 = 8; radial push (-0.5 * 8, 0) = (-4, 0)
+    ahead = [0.5, 9.0]
+    plain = vtpc.plan(pose, goal, ahead, sonar, 4.0, vtpc.VtpcParams())
+    assert plain.f_rep.tolist() == pytest.approx([-4.0, 0.0])
+    p = vtpc.VtpcParams(vortex=1.0, vortex_ahead=1.05, vortex_half_width=0.35)
+    turned = vtpc.plan(pose, goal, ahead, sonar, 4.0, p)
+    # + vortex * (p - x) turned +90 deg: (0, -0.5) * 8 = (0, -4), i.e. to the robot's right
+    assert turned.f_rep.tolist() == pytest.approx([-4.0, -4.0])
+    # an echo beside the robot, (0, 0.5), is outside the lane: the same push with and
+    # without (goal (0, 10) so that the echo is inside the target circle and repels)
+    beside = [9.0, 0.5]
+    a = vtpc.plan(pose, (0.0, 10.0), beside, sonar, 4.0, vtpc.VtpcParams())
+    b = vtpc.plan(pose, (0.0, 10.0), beside, sonar, 4.0, p)
+    assert a.f_rep.tolist() == b.f_rep.tolist() == pytest.approx([0.0, -4.0])
+
+
+# --- the rule end to end, in process (the distributed run is tests/test_scale.py) ------------
+
+
+def _swap(n: int, traffic_on: bool) -> tuple[int, int]:
+    """(reached, collided) of the bench's n-robot circle swap, World + planners in-process,
+    the same lockstep as the world server, up to the bench's time limit."""
+    sc = loads(bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on))
+    w = World(sc)
+    ps = [planners.make("vtpc", task_for(sc, i)) for i in range(w.n)]
+    assert all(p.traffic is not None for p in ps) == traffic_on  # type: ignore[attr-defined]
+    while not w.done() and w.t < sc.max_time:
+        scans = w.scans()
+        vr, vl = np.zeros(w.n), np.zeros(w.n)
+        for i in np.flatnonzero(w.status == DRIVING):
+            vr[i], vl[i], _ = ps[i].step(w.poses[i].copy(), scans[i])
+        w.step(vr, vl)
+    return int((w.status == REACHED).sum()), int((w.status == COLLIDED).sum())
+
+
+def test_circle_swap_of_8_collides_without_the_rule_and_succeeds_with_it() -> None:
+    assert _swap(8, traffic_on=False)[1] > 0  # the paper's planner alone: collisions
+    assert _swap(8, traffic_on=True) == (8, 0)  # every robot reached, none collided
+
+
+def test_traffic_flag_reaches_the_task() -> None:
+    sc = loads(generate.dumps(generate.circle(2, 4.0, seed=9)))
+    t = task_for(sc, 1)
+    assert t.params.traffic is True and t.params.traffic_seed == 9
+    assert traffic.TrafficParams().vortex > 0  # the share the planner switches on
