@@ -36,6 +36,11 @@ What the paper leaves unspecified, and what we chose:
   once, at construction, with every breakpoint in the universe; at run time they are read
   back by linear interpolation on those tables (skfuzzy's `control` API costs milliseconds
   a call). Beyond the R universe the tables hold their last value (SM = 0, BG = 1).
+  We load scikit-fuzzy's own membership module (`skfuzzy/membership/generatemf.py`, which
+  needs only numpy) from the installed package without running the package's `__init__`,
+  which imports every skfuzzy subpackage and with them scipy and networkx: 37 MB of RSS
+  and 0.7 s of start-up in every agent process, for two functions. tests/test_fuzzy.py
+  checks they are the very functions `import skfuzzy` exports.
 
 - Target behind the robot. Δθ near ±π flips sign from one pulse to the next (a way-point
   pushed straight back by repulsion), and the tables then alternate the left and the right
@@ -52,12 +57,32 @@ the 0.01 m goal tolerance is met).
 from __future__ import annotations
 
 import bisect
+import importlib.util
 import math
 from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import numpy.typing as npt
-import skfuzzy  # type: ignore[import-untyped]  # skfuzzy ships no type stubs
+
+
+def _skfuzzy_membership() -> ModuleType:
+    """scikit-fuzzy's ``membership/generatemf.py`` as a module, without importing the
+    ``skfuzzy`` package (see the module docstring)."""
+    spec = importlib.util.find_spec("skfuzzy")  # locates the package, does not run it
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("scikit-fuzzy is not installed (pip install scikit-fuzzy)")
+    path = Path(next(iter(spec.submodule_search_locations))) / "membership" / "generatemf.py"
+    mod_spec = importlib.util.spec_from_file_location("_vtpc_skfuzzy_generatemf", path)
+    if mod_spec is None or mod_spec.loader is None:
+        raise ImportError(f"cannot load scikit-fuzzy's membership functions from {path}")
+    module = importlib.util.module_from_spec(mod_spec)
+    mod_spec.loader.exec_module(module)
+    return module
+
+
+skfuzzy = _skfuzzy_membership()  # trimf, trapmf: scikit-fuzzy's own code
 
 LATCH_ANGLE = math.pi / 2  # [rad] beyond it `control` keeps its turn direction
 

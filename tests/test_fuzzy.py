@@ -251,3 +251,30 @@ def test_closed_loop_reaches_every_target(
     # No overshoot: inside r_slow the distance only ever shrinks.
     first_inside = next(i for i, d in enumerate(distances) if d < R_SLOW)
     assert np.all(np.diff(distances[first_inside:]) < 0.0)
+
+
+def test_memberships_are_scikit_fuzzys_own_functions() -> None:
+    """agents.fuzzy loads skfuzzy/membership/generatemf.py without the package's __init__
+    (37 MB of scipy + networkx per agent); it must be the very code `import skfuzzy` exports."""
+    import subprocess
+    import sys
+
+    import skfuzzy as full  # type: ignore[import-untyped]
+
+    from agents import fuzzy
+
+    for name in ("trimf", "trapmf"):
+        ours, theirs = getattr(fuzzy.skfuzzy, name), getattr(full, name)
+        assert ours.__code__.co_filename == theirs.__code__.co_filename
+        assert ours.__code__.co_code == theirs.__code__.co_code
+    x = np.linspace(-4.0, 4.0, 801)
+    np.testing.assert_array_equal(fuzzy.skfuzzy.trimf(x, [-1, 0, 2]), full.trimf(x, [-1, 0, 2]))
+    np.testing.assert_array_equal(
+        fuzzy.skfuzzy.trapmf(x, [-3, -1, 1, 3]), full.trapmf(x, [-3, -1, 1, 3])
+    )
+    # and an agent process really does not import scipy or networkx
+    probe = (
+        "import sys, agents.node; print(sorted({'scipy', 'networkx', 'skfuzzy'} & {*sys.modules}))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
