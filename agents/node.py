@@ -51,10 +51,13 @@ class AgentCore:
         self.last_tick = -1
         self._last = None
 
-    def on_scan(self, scan: m.Scan) -> tuple[m.Command, m.PlanTrace | None] | None:
-        """Plan for one scan: its command and, if traces are on, its PlanTrace. None (and
-        nothing sent) for a stale or malformed scan; a repeated scan gets the command it
-        already got and no trace (the viewer has it)."""
+    def on_scan(
+        self, scan: m.Scan, want_trace: bool = True
+    ) -> tuple[m.Command, m.PlanTrace | None] | None:
+        """Plan for one scan: its command and, if traces are on and `want_trace` (someone
+        subscribes to them), its PlanTrace. None (and nothing sent) for a stale or malformed
+        scan; a repeated scan gets the command it already got and no trace (the viewer has
+        it)."""
         if scan.nonce != self.task.world_nonce:
             return None  # not from the world this agent was given its task by
         if scan.tick == self.last_tick and self._last is not None:
@@ -72,7 +75,7 @@ class AgentCore:
         wp = (float(res.waypoint[0]), float(res.waypoint[1]))
         cmd = m.Command(scan.tick, float(vr), float(vl), wp, compute_s, self.nonce)
         self._last = cmd
-        if not self.trace:
+        if not (self.trace and want_trace):
             return cmd, None
         trace = m.PlanTrace(
             tick=scan.tick,
@@ -249,12 +252,15 @@ def run_agents(
                     continue
                 if core is None:
                     continue
-                out = core.on_scan(scan)
+                # a trace is built and sent only while someone subscribes to it (a viewer):
+                # at 256 robots, traces nobody reads were half of an agent's Zenoh puts
+                trace_pub = trace_pubs[core.task.robot]
+                out = core.on_scan(scan, trace_pub.matching_status.matching)
                 if out is None:
                     continue
                 cmd_pubs[core.task.robot].put(m.encode(out[0]))
                 if out[1] is not None:
-                    trace_pubs[core.task.robot].put(m.encode(out[1]))
+                    trace_pub.put(m.encode(out[1]))
             elif kind == "event":
                 try:
                     ev: m.Event = m.decode(item[1], m.Event)

@@ -48,8 +48,10 @@ def test_no_trace_builds_none_and_commands_the_same():
     scan = m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)
     with_trace = AgentCore(_task()).on_scan(scan)
     without = AgentCore(_task(), trace=False).on_scan(scan)
-    assert with_trace is not None and without is not None
-    assert without[1] is None and with_trace[1] is not None
+    unwatched = AgentCore(_task()).on_scan(scan, want_trace=False)  # nobody subscribes
+    assert with_trace is not None and without is not None and unwatched is not None
+    assert without[1] is None and unwatched[1] is None and with_trace[1] is not None
+    assert unwatched[0].waypoint == with_trace[0].waypoint
     assert (without[0].v_right, without[0].v_left, without[0].waypoint) == (
         with_trace[0].v_right,
         with_trace[0].v_left,

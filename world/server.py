@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+import msgspec
 import numpy as np
 import zenoh
 
@@ -35,6 +36,7 @@ from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
 
 log = logging.getLogger("vtpc.world")
 
+_JSON = msgspec.json.Encoder()  # trajectory.jsonl lines
 RESEND_S = 0.1  # [s] lockstep: re-send a scan whose command has not come back this long
 
 
@@ -447,8 +449,11 @@ class WorldServer:
         t_pub = self._pub_times[self.world.tick]
         deadline = t_pub + self.cfg.step_timeout
         next_resend = t_pub + RESEND_S
+        expected = set(driving.tolist())
         while not self.stop.is_set():
-            waiting = [i for i in driving if i in self.alive and i not in cmds]
+            # set algebra in C: at 256 robots a Python scan of `driving` per inbox batch
+            # cost ~6 ms a tick
+            waiting = sorted((expected & self.alive).difference(cmds))
             if not waiting:
                 return
             now = time.perf_counter()
@@ -576,7 +581,7 @@ class WorldServer:
             ],
             "movers": w.movers.positions[:, :2].tolist(),
         }
-        self._traj.write(json.dumps(line) + "\n")
+        self._traj.write(_JSON.encode(line).decode() + "\n")  # msgspec: ~10x json.dumps
         self._traj.flush()
 
     def _finish(self, reason: str, wall: float) -> None:
@@ -589,17 +594,24 @@ class WorldServer:
         md = self.metrics.as_dict(wall, reason)
         if self.cfg.record:
             (self.cfg.record / "metrics.json").write_text(json.dumps(md, indent=1) + "\n")
+        missed = [r["id"] for r in md["robots"] if not r["reached"]]
         log.info(
-            "finished (%s) at tick %d, t=%.2f s: %s",
+            "finished (%s) at tick %d, t=%.2f s: %d of %d robots reached%s",
             reason,
             w.tick,
             w.t,
-            ", ".join(
-                f"robot {r['id']} {'reached' if r['reached'] else 'NOT reached'}"
-                for r in md["robots"]
-            ),
+            len(md["robots"]) - len(missed),
+            len(md["robots"]),
+            f"; NOT reached: {_ids(missed)}" if missed else "",
         )
 
 
 def _ids(ids: list[int]) -> str:
-    return ",".join(str(i) for i in ids)
+    """Ids as runs, "0-3,7,9-10": a 256-robot list stays one short line."""
+    runs: list[list[int]] = []
+    for i in sorted(ids):
+        if runs and i == runs[-1][1] + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
+    return ",".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
