@@ -15,8 +15,9 @@ generated circle swaps set it, the paper's figures do not):
    catches robots converging side by side. The turning part (vR - vL)/2 is kept, so a
    stopped robot still turns in place towards its way-point.
 2. **Randomised back-off.** A robot that has been held (k < ``blocked_k``) for its
-   *patience* reverses straight back, at ``backoff_speed`` of its top speed scaled by the
-   gap behind it, for a random ``backoff_s``, then draws a new patience. Identical rules in a
+   *patience* reverses straight back, at ``backoff_speed`` of its top speed scaled like
+   the governor by the gaps in its rear lane and behind-beside it, for a random
+   ``backoff_s``, then draws a new patience. Identical rules in a
    symmetric crowd wait identically for ever; different random patiences let one robot
    give way first (Ethernet's answer to the same problem). Each robot draws from its own
    generator seeded with (scenario seed, robot id): lockstep runs stay deterministic.
@@ -48,9 +49,9 @@ class TrafficParams:
     side_stop: float = 0.06  # [m] side-ahead gap at which it stops going forward
     blocked_k: float = 0.3  # [-] speed factor below which the robot counts as held
     patience: tuple[float, float] = (0.5, 3.0)  # [s] uniform range of the wait before backing off
-    backoff_s: tuple[float, float] = (0.5, 1.5)  # [s] uniform range of a back-off
+    backoff_s: tuple[float, float] = (2.0, 6.0)  # [s] uniform range of a back-off
     backoff_speed: float = 0.5  # [-] share of the top wheel speed when reversing
-    yield_s: float = 3.0  # [s] pass-on-the-right after a back-off
+    yield_s: float = 10.0  # [s] pass-on-the-right after a back-off
     vortex: float = 1.0  # [-] tangential share of a lane echo's repulsion while yielding
     vortex_ahead: float = 0.8  # [m] lane reach beyond the body for the tangential share
     vortex_margin: float = 0.1  # [m] lane half-width beyond the body for the tangential share
@@ -71,11 +72,12 @@ class TrafficParams:
 @dataclass(frozen=True)
 class Gaps:
     """[m] Gaps from the robot's disc to the nearest echo: in its lane ahead and behind, and
-    beside it but ahead of its centre; ``inf`` when there is none."""
+    beside it ahead of its centre and behind it; ``inf`` when there is none."""
 
     front: float
     rear: float
     side: float
+    rear_side: float
 
 
 def gaps(pose: npt.ArrayLike, points: npt.ArrayLike, radius: float) -> Gaps:
@@ -84,7 +86,7 @@ def gaps(pose: npt.ArrayLike, points: npt.ArrayLike, radius: float) -> Gaps:
     x, y, theta = np.asarray(pose, dtype=float).reshape(3).tolist()
     pts: list[list[float]] = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
     c, s = math.cos(theta), math.sin(theta)
-    front = rear = side = math.inf
+    front = rear = side = rear_side = math.inf
     for px, py in pts:
         dx, dy = px - x, py - y
         bx, by = c * dx + s * dy, c * dy - s * dx  # body frame: x ahead, y to the left
@@ -95,7 +97,9 @@ def gaps(pose: npt.ArrayLike, points: npt.ArrayLike, radius: float) -> Gaps:
                 rear = min(rear, -bx - radius)
         elif bx > 0.0:
             side = min(side, math.hypot(bx, by) - radius)
-    return Gaps(front, rear, side)
+        elif bx < 0.0:
+            rear_side = min(rear_side, math.hypot(bx, by) - radius)
+    return Gaps(front, rear, side, rear_side)
 
 
 def _ramp(gap: float, stop: float, slow: float) -> float:
@@ -145,9 +149,12 @@ class TrafficRule:
         g = gaps(pose, points, self.radius)
         if self._backoff > 0.0:
             self._backoff -= self.dt
-            k_rear = _ramp(g.rear, p.stop_gap, p.slow_gap)
-            if g.rear > p.stop_gap + 0.1:
-                v = -p.backoff_speed * self.vmax * k_rear
+            k_back = min(
+                _ramp(g.rear, p.stop_gap, p.slow_gap),
+                _ramp(g.rear_side, p.side_stop, p.side_slow),
+            )
+            if g.rear > p.stop_gap + 0.1 and k_back > 0.0:
+                v = -p.backoff_speed * self.vmax * k_back
                 return v, v
             self._backoff = 0.0  # something behind: give up this back-off
         self._yield = max(0.0, self._yield - self.dt)

@@ -36,14 +36,17 @@ def test_gaps_exact() -> None:
         (-0.5, 0.1),  # in the lane behind: 0.5 - 0.25 = 0.25
         (0.3, 0.4),  # beside, ahead of the centre: hypot = 0.5, 0.5 - 0.25 = 0.25
         (0.0, 0.3),  # exactly abeam (x = 0): neither ahead nor behind, not counted
-        (-0.3, -0.4),  # beside and behind: not counted
+        (-0.48, -0.36),  # beside and behind: hypot = 0.6, 0.6 - 0.25 = 0.35
     ]
-    assert gaps((0.0, 0.0, 0.0), pts, R) == Gaps(0.75, 0.25, 0.25)
+    assert gaps((0.0, 0.0, 0.0), pts, R) == Gaps(0.75, 0.25, 0.25, 0.35)
     # the same scene turned by +90 degrees about (1, 1): the gaps are body-frame
-    turned = [(1.0 - y, 1.0 + x) for x, y in pts]
+    # (without the abeam point: rotated, its x is a rounding error of either sign)
+    turned = [(1.0 - y, 1.0 + x) for x, y in pts if x != 0.0]
     g = gaps((1.0, 1.0, math.pi / 2), turned, R)
-    assert (g.front, g.rear, g.side) == pytest.approx((0.75, 0.25, 0.25), abs=1e-12)
-    assert gaps((0.0, 0.0, 0.0), np.zeros((0, 2)), R) == Gaps(math.inf, math.inf, math.inf)
+    assert (g.front, g.rear, g.side, g.rear_side) == pytest.approx(
+        (0.75, 0.25, 0.25, 0.35), abs=1e-12
+    )
+    assert gaps((0.0, 0.0, 0.0), np.zeros((0, 2)), R) == Gaps(*[math.inf] * 4)
 
 
 # --- the governor ----------------------------------------------------------------------------
@@ -104,6 +107,23 @@ def test_no_back_off_into_something_behind() -> None:
     out = [r.apply((0, 0, 0), scene, 0.5, 0.5) for _ in range(200)]  # 10 s, patience <= 3 s
     assert r.backoffs >= 1  # it tried ...
     assert all(vr >= 0.0 and vl >= 0.0 for vr, vl in out)  # ... and never reversed
+
+
+def test_back_off_slows_for_a_neighbour_behind_and_beside() -> None:
+    # held in front; a neighbour's echo behind-right at gap 0.11 m (hypot 0.36 m, outside
+    # the lane): the reverse is scaled by (0.11 - 0.06) / (0.16 - 0.06) = 0.5 -> -0.125 m/s
+    x, y = -0.36 * math.cos(1.2), -0.36 * math.sin(1.2)
+    r = rule(seed=3, robot=5)
+    scene = [(0.28, 0.0), (x, y)]
+    while not r.backoffs:
+        r.apply((0, 0, 0), scene, 0.5, 0.5)
+    assert r.apply((0, 0, 0), scene, 0.5, 0.5) == pytest.approx((-0.125, -0.125), abs=1e-12)
+    # touching (gap below side_stop): no reverse at all, the back-off is given up
+    x, y = -0.3 * math.cos(1.2), -0.3 * math.sin(1.2)  # gap 0.05 m
+    r = rule(seed=3, robot=5)
+    scene = [(0.28, 0.0), (x, y)]
+    out = [r.apply((0, 0, 0), scene, 0.5, 0.5) for _ in range(200)]
+    assert r.backoffs >= 1 and all(vr >= 0.0 and vl >= 0.0 for vr, vl in out)
 
 
 def test_patience_is_seeded_per_robot() -> None:
