@@ -244,3 +244,20 @@ def test_culled_equals_brute_force_at_1000_robots() -> None:
     np.testing.assert_array_equal(
         w.clearance(), clearance(w.poses[:, :2], w.radii, w.map, w.discs(), owner, culling=False)
     )
+
+
+def test_bench_scale_in_process(tmp_path: Path) -> None:
+    # the planner question without processes: N = 2 and 8 swaps on the 4 m circle all reach
+    done = _bench("--out", str(tmp_path), "--in-process", "--n", "2,8")
+    assert done.returncode == 0, done.stderr
+    rows = _rows(tmp_path / "scale_inproc.csv")
+    assert [r["n"] for r in rows] == ["2", "8"]
+    for r in rows:
+        assert r["success"] == "1.0" and r["collisions"] == "0" and r["finish"] == "all_done"
+        # the 8 m swap at 0.5 m/s takes >= 16 s; both end well inside the 124 s limit
+        assert 16.0 <= float(r["sim_time_s"]) < 124.0
+        assert float(r["path_m_mean"]) >= 8.0 - 0.02  # at least the diameter (less tolerance)
+    assert (tmp_path / "scale_inproc.png").stat().st_size > 0
+    assert "in process" in (tmp_path / "scale_inproc.md").read_text()
+    both = _bench("--out", str(tmp_path), "--in-process", "--world-only", "--n", "2")
+    assert both.returncode == 2 and "exclude each other" in both.stderr

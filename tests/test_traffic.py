@@ -11,12 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents import planners, traffic, vtpc
+from agents import traffic, vtpc
 from agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
-from tools import bench_scale
+from tools import bench_scale, inproc
 from world import generate
 from world.scenario import loads, task_for
-from world.sim import COLLIDED, DRIVING, REACHED, World
 
 R = 0.25  # [m] robot radius in these tests
 VMAX = 0.5  # [m/s]
@@ -194,19 +193,12 @@ def test_vortex_adds_a_rightward_share_for_lane_echoes_only() -> None:
 
 
 def _swap(n: int, traffic_on: bool) -> tuple[int, int]:
-    """(reached, collided) of the bench's n-robot circle swap, World + planners in-process,
-    the same lockstep as the world server, up to the bench's time limit."""
+    """(reached, collided) of the bench's n-robot circle swap, World + planners in one
+    process (tools/inproc.py: the world server's lockstep), to the bench's time limit."""
     sc = loads(bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on))
-    w = World(sc)
-    ps = [planners.make("vtpc", task_for(sc, i)) for i in range(w.n)]
-    assert all(p.traffic is not None for p in ps) == traffic_on  # type: ignore[attr-defined]
-    while not w.done() and w.t < sc.max_time:
-        scans = w.scans()
-        vr, vl = np.zeros(w.n), np.zeros(w.n)
-        for i in np.flatnonzero(w.status == DRIVING):
-            vr[i], vl[i], _ = ps[i].step(w.poses[i].copy(), scans[i])
-        w.step(vr, vl)
-    return int((w.status == REACHED).sum()), int((w.status == COLLIDED).sum())
+    assert all(r.traffic == traffic_on for r in sc.robots)
+    row = inproc.run(sc)
+    return row["reached"], row["collisions"]
 
 
 def test_circle_swap_of_8_collides_without_the_rule_and_succeeds_with_it() -> None:

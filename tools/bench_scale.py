@@ -38,6 +38,7 @@ import numpy as np
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 from PIL import Image, ImageDraw, ImageFont
 
+from tools import inproc
 from tools.procs import Proc, free_port, script, signals_stop
 from world import generate
 from world.kinematics import wrap_angle
@@ -420,6 +421,18 @@ DIST_COLUMNS = (
     ("missed_ticks", "missed", 0),
     ("finish", "finish", 0),
 )
+INPROC_COLUMNS = (
+    ("n", "N", 0),
+    ("radius_m", "R [m]", 1),
+    ("ticks", "ticks", 0),
+    ("sim_time_s", "sim time [s]", 1),
+    ("wall_s", "wall [s]", 1),
+    ("path_m_mean", "mean path [m]", 2),
+    ("min_clearance_m", "min clearance [m]", 3),
+    ("success", "success", 3),
+    ("collisions", "collisions", 0),
+    ("finish", "finish", 0),
+)
 WORLD_COLUMNS = (
     ("n", "N", 0),
     ("radius_m", "R [m]", 1),
@@ -447,6 +460,12 @@ DIST_PANELS = (
     ("success rate", [("success", "reached / N")]),
     ("collisions", [("collisions", "robots")]),
 )
+INPROC_PANELS = (
+    ("success rate", [("success", "reached / N")]),
+    ("collisions", [("collisions", "robots")]),
+    ("sim time to the end [s]", [("sim_time_s", "sim time")]),
+    ("mean path [m]", [("path_m_mean", "mean path")]),
+)
 WORLD_PANELS = (
     (
         "scans + step [ms]",
@@ -469,6 +488,12 @@ its command received by the world; pulse = the agent's planner + controller time
 sampled every 0.5 s (agent: median over agent processes, and the largest); success = robots
 that reached their goal / N; missed = ticks a robot got no command within --step-timeout.
 """
+INPROC_NOTES = """\
+`--in-process`: `world.sim.World` and every robot's planner in one process (tools/inproc.py),
+the same lockstep as a distributed run (so the same trajectories) without Zenoh or agent
+processes: for success and collisions at N where 2 cores cannot host N agents quickly. Not a
+measure of the runtime (the distributed table is).
+"""
 WORLD_NOTES = """\
 The pure `world.sim.World`, no Zenoh: each tick `scans()` (16 sonars per robot against walls,
 rectangles, circles and the other robots) then `step()` (kinematics, clearance and collision
@@ -477,6 +502,14 @@ sonar reads < 0.6 m). Times per tick over the first --max-time seconds of the sw
 clock, and the CPU time of the benchmark process (what other load on the machine does not
 inflate).
 """
+
+
+# mode -> (columns, figure panels, notes, file stem)
+MODES: dict[str, tuple[Any, Any, str, str]] = {
+    "distributed": (DIST_COLUMNS, DIST_PANELS, DIST_NOTES, "scale"),
+    "world": (WORLD_COLUMNS, WORLD_PANELS, WORLD_NOTES, "scale_world"),
+    "inproc": (INPROC_COLUMNS, INPROC_PANELS, INPROC_NOTES, "scale_inproc"),
+}
 
 
 def _fmt(v: Any, digits: int) -> str:
@@ -604,7 +637,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         type=Path,
         required=True,
         metavar="DIR",
-        help="scenarios, run folders, scale.md/.csv/.png (scale_world.* with --world-only)",
+        help="scenarios, run folders, scale.md/.csv/.png (scale_world.* with --world-only, "
+        "scale_inproc.* with --in-process)",
     )
     p.add_argument(
         "--n",
@@ -617,6 +651,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--world-only",
         action="store_true",
         help="time the pure World with stand-in commands, no Zenoh",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="world and planners in one process, no Zenoh (tools/inproc.py): success and "
+        "collisions only, for large N",
     )
     p.add_argument(
         "--cluttered",
@@ -634,7 +674,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--max-time",
         type=float,
         metavar="S",
-        help="sim-time limit per run [s] (default: 4R / v + 30 s; --world-only "
+        help="sim-time limit per run [s] (default: 8R / v + 60 s; --world-only "
         f"{WORLD_ONLY_TIME:g} s)",
     )
     p.add_argument("--planner", help="planner for every robot (default: the scenario's, vtpc)")
@@ -655,6 +695,9 @@ def cmd_scale(args: argparse.Namespace) -> int:
     if args.max_time is not None and not args.max_time > 0:
         print("vtpc-bench scale: --max-time must be > 0", file=sys.stderr)
         return 2
+    if args.world_only and args.in_process:
+        print("vtpc-bench scale: --world-only and --in-process exclude each other", file=sys.stderr)
+        return 2
     with signals_stop() as stop:
         return _scale(args, stop)
 
@@ -669,7 +712,8 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
         else sorted(set(DEFAULT_N) | (set(WORLD_ONLY_N) if world_only_mode else set()))
     )
     rows: list[dict[str, Any]] = []
-    columns = WORLD_COLUMNS if world_only_mode else DIST_COLUMNS
+    mode = "world" if world_only_mode else ("inproc" if args.in_process else "distributed")
+    columns = MODES[mode][0]
     ok = True
     for n in ns:
         if stop.is_set():
@@ -686,6 +730,9 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
         t0 = time.monotonic()
         if world_only_mode:
             row = world_only(sc, sc.max_time)
+        elif args.in_process:
+            row = {**inproc.run(sc, args.planner, stop), "radius_m": circle_radius(n)}
+            ok &= row["collisions"] == 0 and row["success"] == 1.0
         else:
             k = args.hosts_per_process or default_hosts(n)
             try:
@@ -702,8 +749,8 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
             file=sys.stderr,
             flush=True,
         )
-    stem = "scale_world" if world_only_mode else "scale"
-    write_report(out, stem, rows, args, world_only_mode)
+    stem = MODES[mode][3]
+    write_report(out, stem, rows, args, mode)
     print(markdown(rows, columns), end="")
     print(
         f"wrote {out / (stem + '.md')}, {out / (stem + '.csv')}, {out / (stem + '.png')}",
@@ -724,14 +771,13 @@ def write_report(
     stem: str,
     rows: Sequence[dict[str, Any]],
     args: argparse.Namespace,
-    world_only_mode: bool,
+    mode: str,
 ) -> None:
-    columns = WORLD_COLUMNS if world_only_mode else DIST_COLUMNS
-    panels = WORLD_PANELS if world_only_mode else DIST_PANELS
-    notes = WORLD_NOTES if world_only_mode else DIST_NOTES
+    columns, panels, notes, _ = MODES[mode]
     cmd = "vtpc-bench scale " + " ".join(_argv(args))
     variant = "cluttered" if args.cluttered else "open"
-    title = f"vtpc-bench scale ({'world only' if world_only_mode else 'distributed'}, {variant})"
+    label = {"world": "world only", "inproc": "in process"}.get(mode, mode)
+    title = f"vtpc-bench scale ({label}, {variant})"
     head = (
         f"# {title}\n\n`{cmd}`\n\n"
         f"{datetime.now():%Y-%m-%d %H:%M}, {platform.node()}: {os.cpu_count()} CPUs, "
@@ -752,6 +798,8 @@ def _argv(args: argparse.Namespace) -> list[str]:
         parts += ["--n", ",".join(map(str, args.n))]
     if args.world_only:
         parts.append("--world-only")
+    if args.in_process:
+        parts.append("--in-process")
     if args.cluttered:
         parts.append("--cluttered")
     if args.hosts_per_process is not None:
