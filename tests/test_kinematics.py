@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from world.kinematics import step, wheel_to_body, wrap_angle
+from world.kinematics import sinc, step, wheel_to_body, wrap_angle
 
 L = 0.33  # Pioneer 3-DX wheel separation [m]
 
@@ -153,3 +153,9 @@ def test_two_half_steps_equal_one_step(
     np.testing.assert_allclose(halves[:, :2], whole[:, :2], rtol=0.0, atol=1e-9)
     dtheta = wrap_angle(halves[:, 2] - whole[:, 2])  # +pi and -pi are the same heading
     np.testing.assert_allclose(dtheta, 0.0, atol=1e-9)
+
+
+def test_sinc_is_numpys_bit_for_bit() -> None:
+    x = np.array([0.0, -0.0, 1e-300, -1e-12, 0.25, -0.5, 1.0, 3.5, 1e6, np.nan, np.inf])
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(sinc(x).view(np.int64), np.sinc(x).view(np.int64))

@@ -339,3 +339,98 @@ def test_subnormal_rect_no_overflow() -> None:
     ranges = scan([[-1.0, 0.5, 0.0]], [0.25], CENTRE_SONAR, world, None, 4.0)
     np.testing.assert_allclose(ranges, [[1.0]])  # the long edge at x = 0
     np.testing.assert_allclose(clearance([[-1.0, 0.5]], [0.25], world), [0.75])
+
+
+# --- the block broad phase (sonar.scan, shapes.clearance at scale) ---------------------------
+
+
+def _block_world() -> StaticMap:
+    rng = np.random.default_rng(3)
+    rects = [
+        ((float(x), float(y)), (1.0, 0.6), float(a)) for x, y, a in rng.uniform(-9, 9, (40, 3))
+    ]
+    walls = [([(-5.0, -8.0), (5.0, -8.0), (5.0, 0.0)], 0.2), ([(-8.0, 3.0), (-2.0, 9.0)], 0.0)]
+    return build_static_map((-10, -10, 10, 10), rects, walls, [((0.0, 0.0), 0.7)])
+
+
+def test_block_paths_equal_brute_force_near_far_and_buried() -> None:
+    # robots inside rects, in contact, in the open, outside the bounds and very far away
+    # (their coordinates' slack exceeds the shared disc registration's pad), so every
+    # fallback of the block paths runs
+    m = _block_world()
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-11, 11, (60, 2)), rng.uniform(-4, 4, 60)])
+    poses[1:6, :2] = poses[0:5, :2] + 0.3  # touching neighbours
+    poses[6:9, :2] = m.polygons[:3].mean(axis=1)  # buried in rects
+    movers = np.array([[1.0, 1.0, 0.3], [-3.0, 2.0, 0.4]])
+    radii = np.full(poses.shape[0], 0.25)
+    for far in (0.0, 3e9):
+        p = poses.copy()
+        p[-4:, :2] += far
+        for max_range in (0.0, 1.0, 4.0):
+            brute = scan(p, radii, P3DX_SONAR, m, movers, max_range, culling=False)
+            culled = scan(p, radii, P3DX_SONAR, m, movers, max_range, culling=True)
+            np.testing.assert_array_equal(culled, brute)
+        discs = np.vstack([np.column_stack([p[:, :2], radii]), movers])
+        owner = np.concatenate([np.arange(p.shape[0]), [-1, -1]])
+        for r in (radii, np.linspace(0.0, 2.0, p.shape[0])):
+            brute = clearance(p[:, :2], r, m, discs, owner, culling=False)
+            culled = clearance(p[:, :2], r, m, discs, owner, culling=True)
+            np.testing.assert_array_equal(culled, brute)
+
+
+def test_shared_disc_registration_follows_the_discs() -> None:
+    # the tick's disc registration is reused only while the discs are the same bytes
+    m = _block_world()
+    rng = np.random.default_rng(8)
+    poses = np.column_stack([rng.uniform(-9, 9, (40, 2)), rng.uniform(-4, 4, 40)])
+    radii = np.full(40, 0.25)
+    for step in range(4):
+        movers = np.array([[-6.0 + 3.0 * step, 0.5, 0.5]])
+        discs = np.vstack([np.column_stack([poses[:, :2], radii]), movers])
+        owner = np.concatenate([np.arange(40), [-1]])
+        np.testing.assert_array_equal(
+            clearance(poses[:, :2], radii, m, discs, owner, culling=True),
+            clearance(poses[:, :2], radii, m, discs, owner, culling=False),
+        )
+        np.testing.assert_array_equal(
+            scan(poses, radii, P3DX_SONAR, m, movers, 4.0, culling=True),
+            scan(poses, radii, P3DX_SONAR, m, movers, 4.0, culling=False),
+        )
+        poses[:, :2] += 0.4
+
+
+def test_block_fallbacks_equal_brute_force(monkeypatch: pytest.MonkeyPatch) -> None:
+    # queries that do not fit a block (only on grids where rounding or huge coordinates
+    # widen a box; forced here for every third) and robots the first lookup cannot settle
+    # (many, large) take the generic paths
+    from world import broadphase
+
+    blocks = broadphase.BlockGrid.blocks
+
+    def unfit(self: broadphase.BlockGrid, box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        block, fits = blocks(self, box)
+        forced = np.arange(block.size) % 3 != 0
+        return block, forced if fits is None else forced & fits
+
+    m = _block_world()
+    rng = np.random.default_rng(11)
+    n = 400
+    poses = np.column_stack([rng.uniform(-11, 11, (n, 2)), rng.uniform(-4, 4, n)])
+    poses[:3, :2] = m.polygons[:3].mean(axis=1)
+    radii = np.linspace(0.0, 2.0, n)
+    discs = np.column_stack([poses[:, :2], radii])
+    wide_ring = np.array([[0.1, 0.0, 0.0], [0.0, 1.2, 1.0], [-1.0, 0.0, np.pi]])  # 1 m out
+    for patched in (False, True):
+        if patched:
+            monkeypatch.setattr(broadphase.BlockGrid, "blocks", unfit)
+        for r in (radii, np.full(n, 0.25)):
+            np.testing.assert_array_equal(
+                clearance(poses[:, :2], r, m, discs, np.arange(n), culling=True),
+                clearance(poses[:, :2], r, m, discs, np.arange(n), culling=False),
+            )
+        for sonar_poses, max_range in ((P3DX_SONAR, 4.0), (wide_ring, 0.5)):
+            np.testing.assert_array_equal(
+                scan(poses[:80], 0.25, sonar_poses, m, None, max_range, culling=True),
+                scan(poses[:80], 0.25, sonar_poses, m, None, max_range, culling=False),
+            )

@@ -45,6 +45,18 @@ def wheel_to_body(
     return 0.5 * (vr + vl), (vr - vl) / base
 
 
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def sinc(x: FloatArray) -> FloatArray:
+    """``np.sinc`` of a float array, the same operations (so the same bits) without its
+    Python overhead: sin(pi x) / (pi x), with pi x = 0 replaced by the machine epsilon."""
+    y = np.pi * x
+    y = np.where(y, y, _EPS)
+    result: FloatArray = np.sin(y) / y
+    return result
+
+
 def step(
     poses: ArrayLike,
     v_right: ArrayLike,
@@ -68,7 +80,7 @@ def step(
     v, omega = wheel_to_body(v_right, v_left, wheel_base)
     dtheta = omega * dt
     # np.sinc(x) = sin(pi x) / (pi x), so np.sinc(dtheta / (2 pi)) = sin(dtheta/2) / (dtheta/2).
-    chord = v * dt * np.sinc(dtheta / (2.0 * np.pi))
+    chord = v * dt * sinc(dtheta / (2.0 * np.pi))
     heading = p[:, 2] + 0.5 * dtheta
     out = np.empty_like(p)
     out[:, 0] = p[:, 0] + chord * np.cos(heading)

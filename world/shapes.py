@@ -6,9 +6,12 @@ inside one is a collision). Zero-thickness walls are bare segments. The bounds r
 a wall: its four edges are segments, its inside is free and everything outside it is solid.
 Robots and movers are discs supplied per call.
 
-Broad phase: ``BoxGrid`` bins axis-aligned boxes on a uniform grid so that the clearance
-check here and the sonar cast (world/sonar.py) test each robot only against what is near it
-(about linear in robots and obstacles). The culled paths give bit-for-bit the results of the
+Broad phase (world/broadphase.py): a uniform grid of boxes so that the clearance check here
+and the sonar cast (world/sonar.py) test each robot only against what is near it (about
+linear in robots and obstacles). The world's per-tick path (``_gaps_blocks``) finds each
+robot's candidates with one ``BlockGrid`` lookup, sharing the tick's disc registration with
+the next scan; the widening ``BoxGrid`` search settles the few robots it leaves open.
+The culled paths give bit-for-bit the results of the
 brute-force ones (``culling=False``): the same per-pair arithmetic, and only pairs that cannot
 be the minimum are skipped (tests/test_scale.py checks the equality on random maps).
 
@@ -18,17 +21,37 @@ rectangle, so a small wedge is missing on the outside of a bend), and shapes do 
 
 from __future__ import annotations
 
-import itertools
-import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
+from world.broadphase import (  # re-exported: sonar.py and the tests import them from here
+    DISC_PAD,
+    BlockGrid,
+    Blocks,
+    BoxGrid,
+    BoxLayer,
+    FloatArray,
+    IntArray,
+    _fold,
+    _moderate,
+    box4,
+    disc_blocks,
+    disc_boxes,
+    expand_groups,
+    filled,
+    group_boxes,
+    nonzero,
+    overlap,
+    query4,
+    radii_of,
+    slack,
+    use_culling,
+)
+
 T = TypeVar("T")
 
 RectSpec = tuple[ArrayLike, ArrayLike, float]  # center (2,) [m], size (2,) [w, h] [m], angle [rad]
@@ -231,27 +254,6 @@ def inside_polygons(
     return found.reshape(pts.shape[:-1])
 
 
-def _fold(a: FloatArray, op: np.ufunc) -> FloatArray:
-    """``op`` (np.minimum / np.maximum) over axis 1 of a (N, G, 2), as log2(G) elementwise
-    calls: numpy's reductions over a short middle axis pay a loop setup per row."""
-    while a.shape[1] > 1:
-        h = a.shape[1] // 2
-        folded = op(a[:, :h], a[:, h : 2 * h])
-        a = folded if a.shape[1] % 2 == 0 else np.concatenate([folded, a[:, 2 * h :]], axis=1)
-    result: FloatArray = a[:, 0]
-    return result
-
-
-def expand_groups(
-    qi_group: np.ndarray, gi: np.ndarray, members: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Broad-phase (query, group) pairs -> (query, segment) pairs. qi_group, gi: (K,) int;
-    members: (G, per_group) segment indices of each group, -1 = padding."""
-    mem = members.take(gi, axis=0).ravel()  # (K * per_group,) the groups' segments
-    flat = np.flatnonzero(mem >= 0)
-    return qi_group.take(flat // members.shape[1]), mem.take(flat)
-
-
 def clearance(
     centers: ArrayLike,
     radii: ArrayLike,
@@ -271,7 +273,7 @@ def clearance(
     by problem size; the results are identical.
     """
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
-    r = np.broadcast_to(np.asarray(radii, dtype=np.float64), (c.shape[0],))
+    r = radii_of(radii, c.shape[0])
     d = np.zeros((0, 3)) if discs is None else np.asarray(discs, dtype=np.float64).reshape(-1, 3)
     owner = (
         np.full(d.shape[0], -1)
@@ -279,26 +281,32 @@ def clearance(
         else np.asarray(disc_owner).reshape(d.shape[0])
     )
     m = static_map
+    polys = m.polygons
     n_shapes = m.segments.shape[0] + m.circles.shape[0] + d.shape[0]
+    inside: tuple[IntArray, IntArray] | None = None  # (robot, polygon) of centres inside
     if use_culling(culling, c.shape[0], n_shapes, c, r, d) and moderate_map(m):
-        gap = _near_gaps(c, r, m, d, owner)
+        gap, inside = _gaps_blocks(c, r, m, d, owner)
     else:
         gap = _all_gaps(c, r, m, d, owner, np.arange(c.shape[0]))
-    polys = m.polygons
-    if polys.shape[0]:
-        if use_culling(culling, c.shape[0], polys.shape[0] * polys.shape[1], c) and moderate_map(m):
-            qi, pi = _inside_pairs(c, m.cached("polygons", lambda: _polygon_index(polys)))
-            nxt = np.roll(polys, -1, axis=1)
-            ax, ay = polys[pi, :, 0], polys[pi, :, 1]  # (K, V) the inside pairs' edges
-            ex, ey = nxt[pi, :, 0] - ax, nxt[pi, :, 1] - ay
-            depth = _segment_distance(c[qi, 0:1], c[qi, 1:2], ax, ay, ex, ey, ex * ex + ey * ey)
-            np.minimum.at(gap, qi, -(depth.min(axis=1) + r[qi]))
+        if not polys.shape[0]:
+            pass
+        elif use_culling(culling, c.shape[0], polys.shape[0] * polys.shape[1], c) and moderate_map(
+            m
+        ):
+            inside = _inside_pairs(c, m.cached("polygons", lambda: _polygon_index(polys)))
         else:
-            inside = _inside_each(c, polys)  # (N, P)
+            buried = _inside_each(c, polys)  # (N, P)
             edges = np.concatenate([polys, np.roll(polys, -1, axis=1)], axis=2)  # (P, 4, 4)
             depth = point_segment_distance(c, edges.reshape(-1, 4)).reshape(c.shape[0], -1, 4)
-            buried = np.where(inside, -(depth.min(axis=2) + r[:, None]), np.inf)
-            gap = np.minimum(gap, buried.min(axis=1))
+            depth = np.where(buried, -(depth.min(axis=2) + r[:, None]), np.inf)
+            gap = np.minimum(gap, depth.min(axis=1))
+    if inside is not None and inside[0].size:
+        qi, pi = inside
+        nxt = np.roll(polys, -1, axis=1)
+        ax, ay = polys[pi, :, 0], polys[pi, :, 1]  # (K, V) the inside pairs' edges
+        ex, ey = nxt[pi, :, 0] - ax, nxt[pi, :, 1] - ay
+        depth = _segment_distance(c[qi, 0:1], c[qi, 1:2], ax, ay, ex, ey, ex * ex + ey * ey)
+        np.minimum.at(gap, qi, -(depth.min(axis=1) + r[qi]))
     xmin, ymin, xmax, ymax = m.bounds
     outside = (c[:, 0] < xmin) | (c[:, 0] > xmax) | (c[:, 1] < ymin) | (c[:, 1] > ymax)
     if np.any(outside):
@@ -340,201 +348,10 @@ def _inside_each(points: FloatArray, polygons: FloatArray) -> NDArray[np.bool_]:
 
 # --- broad phase ----------------------------------------------------------------------------
 
-CULL_MIN_WORK = 1 << 14  # queries x shapes below which brute force is faster (measured)
-CULL_MIN_QUERIES = 8  # fewer queries than this: building a grid costs more than it saves
-_GRID_MAX_CELLS = 1 << 18  # a grid over a larger extent gets coarser cells
-_PAIR_BATCH = 1 << 14  # candidate pairs per batch: temporaries stay in cache
-_DENSE_RANGE = 16  # cell ranges up to this many cells are expanded as a dense block
-_MODERATE = 1e100  # [m] beyond this squares could overflow: brute force (same results anyway)
-# Box slack [m]: boxes are grown by SLACK_ABS + SLACK_REL * |largest coordinate| so that float
-# rounding in the exact tests can never reach outside them.
-SLACK_ABS = 1e-6
-SLACK_REL = 1e-12
 _CLEARANCE_CELL = 2.0  # [m] grid cell of the clearance search
 _CLEARANCE_REACH = 1.5  # [m] first search reach beyond the largest robot radius
 _BRUTE_REST = 1 << 15  # robots x shapes left unsettled by the search: brute force them
 _POLYGON_CELL = 2.0  # [m] grid cell of the point-in-polygon broad phase
-
-
-class BoxGrid:
-    """A uniform grid frame for broad-phase culling: cells of side ``cell`` [m] from
-    ``origin`` (2,) [m], ``shape`` (2,) cells. Points and boxes outside are clamped to the
-    border cells, which keeps every overlapping pair (clamping is monotone) at some cost.
-    Boxes are registered in layers (``layer``); ``query`` bins query boxes once for any
-    number of layers. It finds boxes, not shapes: the exact test is the caller's."""
-
-    def __init__(self, lo: ArrayLike, hi: ArrayLike, cell: float) -> None:
-        """A frame over the extent of boxes lo, hi (B, 2) [m] (or the unit square if B = 0)."""
-        lo_a = np.asarray(lo, dtype=np.float64).reshape(-1, 2)
-        hi_a = np.asarray(hi, dtype=np.float64).reshape(-1, 2)
-        self.origin = lo_a.min(axis=0) if lo_a.size else np.zeros(2)
-        top = hi_a.max(axis=0) if hi_a.size else np.ones(2)
-        span = np.maximum(top - self.origin, 0.0)
-        sx, sy = float(span[0]), float(span[1])
-        # no finer than _GRID_MAX_CELLS cells: (sx / cell + 1) (sy / cell + 1) <= max
-        floor = max(math.sqrt(sx * sy / _GRID_MAX_CELLS), max(sx, sy) / _GRID_MAX_CELLS, 1e-9)
-        cell = max(float(cell), floor)
-        while (sx / cell + 1.0) * (sy / cell + 1.0) > _GRID_MAX_CELLS:
-            cell *= 1.5
-        self.cell = cell
-        self.shape = (np.floor(span / cell) + 1).astype(np.intp)
-        self._last = (self.shape - 1).astype(np.float64)
-
-    def cells(self, points: FloatArray) -> IntArray:
-        """Cell (N, 2) [ix, iy] of each point (N, 2) [m], clamped to the grid."""
-        rel = np.minimum(np.maximum((points - self.origin) / self.cell, 0.0), self._last)
-        cells: IntArray = rel.astype(np.intp)
-        return cells
-
-    def layer(self, lo: FloatArray, hi: FloatArray) -> BoxLayer:
-        """Register boxes lo, hi (S, 2) [m] (finite, lo <= hi) in every cell they touch."""
-        box, cell, flag = _cell_ranges(self.cells(lo), self.cells(hi), int(self.shape[0]))
-        order = np.argsort(cell, kind="stable")
-        count = np.bincount(cell, minlength=int(self.shape[0] * self.shape[1]))
-        return BoxLayer(lo, hi, box[order], flag[order], count, np.cumsum(count) - count)
-
-    def query(self, lo: FloatArray, hi: FloatArray) -> BoxQuery:
-        """Bin query boxes lo, hi (Q, 2) [m] (finite, lo <= hi)."""
-        owner, cell, flag = _cell_ranges(self.cells(lo), self.cells(hi), int(self.shape[0]))
-        return BoxQuery(
-            lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy(), owner, cell, flag
-        )
-
-
-@dataclass(frozen=True)
-class BoxQuery:
-    lo_x: FloatArray  # (Q,) [m] query boxes, one array per coordinate (fast gathers)
-    lo_y: FloatArray
-    hi_x: FloatArray
-    hi_y: FloatArray
-    owner: IntArray  # (E,) query of each registration, non-decreasing
-    cell: IntArray  # (E,) its cell id
-    flag: NDArray[np.uint8]  # (E,) bit 0: first column of the query's range, bit 1: first row
-
-
-class BoxLayer:
-    """Boxes registered in every cell they touch, grouped by cell (CSR)."""
-
-    def __init__(
-        self,
-        lo: FloatArray,
-        hi: FloatArray,
-        box: IntArray,
-        flag: NDArray[np.uint8],
-        count: IntArray,
-        start: IntArray,
-    ) -> None:
-        self.lo_x, self.lo_y = lo[:, 0].copy(), lo[:, 1].copy()
-        self.hi_x, self.hi_y = hi[:, 0].copy(), hi[:, 1].copy()
-        self._box, self._flag, self._count, self._start = box, flag, count, start
-
-    def __len__(self) -> int:
-        return self.lo_x.size
-
-    def pairs(self, q: BoxQuery, exact: bool = True) -> Iterator[tuple[IntArray, IntArray]]:
-        """Batches of (query index (K,), box index (K,)), non-decreasing in the query index.
-
-        Every pair of overlapping boxes comes exactly once: a pair is reported only in the
-        lowest cell of the intersection of the two cell ranges (where the query's or the
-        box's first column meets the query's or the box's first row). With ``exact`` False,
-        pairs whose boxes only share a cell come too.
-        """
-        if self._box.size == 0 or q.cell.size == 0:
-            return
-        cnt = self._count[q.cell]
-        busy = np.flatnonzero(cnt)
-        if busy.size == 0:
-            return
-        cnt = cnt[busy]
-        owner, flag = q.owner[busy], q.flag[busy]
-        cum = np.cumsum(cnt)
-        # per entry: position of its first pair in the layer minus its first pair overall
-        offset = self._start[q.cell[busy]] - (cum - cnt)
-        cuts = np.searchsorted(cum, np.arange(_PAIR_BATCH, int(cum[-1]), _PAIR_BATCH))
-        edges = [0, *np.unique(cuts).tolist(), cnt.size]
-        for e0, e1 in itertools.pairwise(edges):
-            if e1 <= e0:
-                continue
-            n = cnt[e0:e1]
-            base = int(cum[e0] - n[0])
-            qi = np.repeat(owner[e0:e1], n)
-            pos = np.arange(base, base + qi.size) + np.repeat(offset[e0:e1], n)
-            si = self._box.take(pos)
-            keep = (np.repeat(flag[e0:e1], n) | self._flag.take(pos)) == 3
-            if exact:
-                keep &= q.lo_x.take(qi) <= self.hi_x.take(si)
-                keep &= self.lo_x.take(si) <= q.hi_x.take(qi)
-                keep &= q.lo_y.take(qi) <= self.hi_y.take(si)
-                keep &= self.lo_y.take(si) <= q.hi_y.take(qi)
-            idx = np.flatnonzero(keep)
-            yield qi.take(idx), si.take(idx)
-
-
-def _cell_ranges(
-    c0: IntArray, c1: IntArray, nx: int
-) -> tuple[IntArray, IntArray, NDArray[np.uint8]]:
-    """Every cell of each cell range [c0, c1] (n, 2): (range index (E,), cell id (E,), flags
-    (E,): bit 0 = the range's first column, bit 1 = its first row), by range index."""
-    w = c1 - c0 + 1
-    if w.size == 0:
-        return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.uint8)
-    wx_max, wy_max = int(w[:, 0].max()), int(w[:, 1].max())
-    if wx_max * wy_max <= _DENSE_RANGE:
-        # small ranges (rays, discs): a dense (n, wx_max * wy_max) block, then the valid ones
-        ky, kx = np.divmod(np.arange(wx_max * wy_max), wx_max)
-        valid = (kx < w[:, 0:1]) & (ky < w[:, 1:2])
-        flat = np.flatnonzero(valid)
-        owner, k = np.divmod(flat, wx_max * wy_max)
-        kx, ky = kx.take(k), ky.take(k)
-    else:
-        cnt = w[:, 0] * w[:, 1]
-        owner = np.repeat(np.arange(c0.shape[0]), cnt)
-        k = np.arange(owner.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        ky, kx = np.divmod(k, w[:, 0].take(owner))
-    cells = (c0[:, 1].take(owner) + ky) * nx + c0[:, 0].take(owner) + kx
-    flags = (kx == 0).view(np.uint8) | ((ky == 0).view(np.uint8) << 1)
-    return owner, cells, flags
-
-
-def group_boxes(
-    lo: FloatArray, hi: FloatArray, size: int = 4, extent: float = 1.5
-) -> tuple[IntArray, FloatArray, FloatArray]:
-    """Consecutive boxes lo, hi (S, 2) [m] merged into groups of up to ``size`` whose union
-    spans at most ``extent`` [m] along each axis (a rectangle's four edges become one box):
-    (members (G, size), -1 padded; union lo (G, 2); union hi (G, 2)). A pair with a group is
-    a pair with each member, so the broad phase handles a quarter of the boxes."""
-    rows: list[list[int]] = []
-    x0 = y0 = x1 = y1 = 0.0
-    for i, (a, b, c, d) in enumerate(np.concatenate([lo, hi], axis=1).tolist()):
-        if rows and len(rows[-1]) < size:
-            u0, v0, u1, v1 = min(x0, a), min(y0, b), max(x1, c), max(y1, d)
-            if u1 - u0 <= extent and v1 - v0 <= extent:
-                rows[-1].append(i)
-                x0, y0, x1, y1 = u0, v0, u1, v1
-                continue
-        rows.append([i])
-        x0, y0, x1, y1 = a, b, c, d
-    members = np.full((len(rows), size), -1, dtype=np.intp)
-    for g, row in enumerate(rows):
-        members[g, : len(row)] = row
-    safe = np.where(members >= 0, members, members[:, :1])  # pad with the first member
-    return members, lo[safe].min(axis=1), hi[safe].max(axis=1)
-
-
-def use_culling(
-    culling: bool | None, queries: int, shapes: int, *arrays: ArrayLike, cached: bool = True
-) -> bool:
-    """Whether to take the culled path: asked for (or, if None, worth it for ``queries`` x
-    ``shapes`` pairs, and, when the grid is not ``cached`` but built for this call, enough
-    queries to pay for it) and every input finite and moderate (else brute force, whose
-    results the culled path would only reproduce)."""
-    if culling is False:
-        return False
-    if culling is None and (
-        queries * shapes < CULL_MIN_WORK or (not cached and queries < CULL_MIN_QUERIES)
-    ):
-        return False
-    return all(_moderate(a) for a in arrays)
 
 
 def moderate_map(m: StaticMap) -> bool:
@@ -542,17 +359,6 @@ def moderate_map(m: StaticMap) -> bool:
     return m.cached(
         "moderate", lambda: all(_moderate(a) for a in (m.segments, m.circles, m.polygons))
     )
-
-
-def _moderate(a: ArrayLike) -> bool:
-    x = np.asarray(a, dtype=np.float64)
-    return x.size == 0 or bool(np.all(np.abs(x) < _MODERATE))
-
-
-def slack(*arrays: ArrayLike) -> float:
-    """[m] Box growth that float rounding in the exact tests cannot exceed (see SLACK_*)."""
-    scale = max((float(np.abs(a).max()) for a in arrays if np.size(a)), default=0.0)
-    return SLACK_ABS + SLACK_REL * scale
 
 
 def static_boxes(m: StaticMap) -> tuple[FloatArray, FloatArray]:
@@ -623,10 +429,16 @@ def _segment_layer(m: StaticMap) -> SegmentLayer:
 
 
 def _near_gaps(
-    c: FloatArray, r: FloatArray, m: StaticMap, d: FloatArray, owner: IntArray
+    c: FloatArray,
+    r: FloatArray,
+    m: StaticMap,
+    d: FloatArray,
+    owner: IntArray,
+    index: IntArray | None = None,
 ) -> FloatArray:
     """Smallest gap (N,) [m] of each disc to the segments, static circles and discs ``d``
-    (not ``owner``'s own), by a widening search: robot i looks at the boxes within reach
+    (not ``owner``'s own; the discs c, r are robots ``index`` (N,), default 0..N-1), by a
+    widening search: robot i looks at the boxes within reach
     rho of its centre; anything outside is farther than rho, so a gap found below
     rho - r_i (less the rounding slack) is the minimum. Robots not settled look again at
     twice the reach, until the reach covers every box or so few are left that brute force
@@ -659,12 +471,13 @@ def _near_gaps(
     )
     gap = np.full(c.shape[0], np.inf)
     todo = np.arange(c.shape[0])
+    ids = todo if index is None else index
     reach = _CLEARANCE_REACH + (float(r.max()) if r.size else 0.0)
     n_shapes = m.segments.shape[0] + rings.shape[0]
     while todo.size:
         cq, rq = c[todo], r[todo]
         if todo.size * n_shapes <= _BRUTE_REST:  # the few left far from everything
-            gap[todo] = _all_gaps(cq, rq, m, d, owner, todo)
+            gap[todo] = _all_gaps(cq, rq, m, d, owner, ids.take(todo))
             break
         cx, cy = cq[:, 0].copy(), cq[:, 1].copy()
         query = grid.query(cq - reach, cq + reach)
@@ -685,7 +498,8 @@ def _near_gaps(
         for qi, si in ring_layer.pairs(query):
             g = np.hypot(cx.take(qi) - rx.take(si), cy.take(qi) - ry.take(si)) - rq.take(qi)
             g = g - rr.take(si)
-            np.minimum.at(near, qi, np.where(ring_owner.take(si) == todo.take(qi), np.inf, g))
+            own = ring_owner.take(si) == ids.take(todo.take(qi))
+            np.minimum.at(near, qi, np.where(own, np.inf, g))
         found = np.minimum(near_seg - rq, near)
         covers = np.all((cq - reach <= lo_all) & (cq + reach >= hi_all), axis=1)
         done = (found < reach - rq - margin) | covers
@@ -693,3 +507,148 @@ def _near_gaps(
         todo = todo[~done]
         reach *= 2.0
     return gap
+
+
+# --- the block path of ``clearance`` ---------------------------------------------------------
+
+_BLOCK_CELL = 2.0 * (1.0 + 1e-6)  # [m] block grid of the clearance (sonar's too at 4 m range)
+_BLOCK_SPAN = 3  # cells per block side
+_BLOCK_REACH = 1.8  # [m] reach of the one lookup: 2 * 1.8 m < 2 cells, one block
+
+
+@dataclass(frozen=True, eq=False)
+class StaticBlocks:
+    """The map's segment groups (``group_boxes``) and polygons (grown by their slack) on a
+    ``BlockGrid``: blocks, ``box4`` boxes and the exact tests' arrays. A group's missing
+    members point at a NaN segment (index M), which no exact test counts (fmin minima)."""
+
+    grid: BlockGrid
+    seg_blocks: Blocks
+    seg_box: FloatArray  # (G, 4)
+    members: IntArray  # (G, 4) segment indices, M = padding
+    seg: tuple[FloatArray, ...]  # ax, ay, ex, ey, |e|, |e|^2 (M + 1,)
+    poly_blocks: Blocks
+    poly_box: FloatArray  # (P, 4)
+    polys: FloatArray  # (P, V, 2)
+    edge: FloatArray  # (P, V, 2) polygon edge vectors
+
+
+def block_grid(m: StaticMap, cell: float, span: int) -> BlockGrid:
+    """One ``BlockGrid`` per map, cell and span (the sonar and the clearance share it, and
+    with it the discs registered in a tick)."""
+    return m.cached(("block grid", cell, span), lambda: BlockGrid(*static_boxes(m), cell, span))
+
+
+def static_blocks(m: StaticMap, grid: BlockGrid, seg_grow: FloatArray) -> StaticBlocks:
+    """The map on ``grid``, each segment's box grown by seg_grow (M,) [m]."""
+    segs = m.segments
+    lo = np.minimum(segs[:, 0:2], segs[:, 2:4]) - seg_grow[:, None]
+    members, lo, hi = group_boxes(lo, np.maximum(segs[:, 0:2], segs[:, 2:4]) + seg_grow[:, None])
+    ax, ay = segs[:, 0], segs[:, 1]
+    ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
+    arrays = (ax, ay, ex, ey, np.hypot(ex, ey), ex * ex + ey * ey)
+    pad = np.full(1, np.nan)
+    polys = m.polygons
+    p_grow = slack(polys)
+    p_lo = polys.min(axis=1, initial=np.inf) - p_grow
+    p_hi = polys.max(axis=1, initial=-np.inf) + p_grow
+    seg_box = np.concatenate([lo, hi], axis=1).T
+    poly_box = np.concatenate([p_lo, p_hi], axis=1).T
+    return StaticBlocks(
+        grid,
+        grid.register(seg_box),
+        box4(seg_box),
+        np.where(members >= 0, members, segs.shape[0]),
+        tuple(np.concatenate([a, pad]) for a in arrays),
+        grid.register(poly_box),
+        box4(poly_box),
+        polys,
+        np.roll(polys, -1, axis=1) - polys,
+    )
+
+
+def _gap_index(m: StaticMap) -> StaticBlocks:
+    return static_blocks(
+        m, block_grid(m, _BLOCK_CELL, _BLOCK_SPAN), np.full(m.segments.shape[0], slack(m.segments))
+    )
+
+
+def _gaps_blocks(
+    c: FloatArray, r: FloatArray, m: StaticMap, d: FloatArray, owner: IntArray
+) -> tuple[FloatArray, tuple[IntArray, IntArray]]:
+    """``_near_gaps`` with its first round as one block lookup per robot (reach
+    ``_BLOCK_REACH``: every box that round would see, and more, so the same minima and the
+    same settling rule), the robots not settled by it searched as ``_near_gaps`` does; and
+    the (robot, polygon) pairs (K,) of centres strictly inside a polygon, from the same
+    blocks."""
+    idx = m.cached("gap blocks", lambda: _gap_index(m))
+    grid, n = idx.grid, c.shape[0]
+    rings = np.concatenate([m.circles, d], axis=0)  # (C + D, 3) static circles, then discs
+    ring_owner = np.concatenate([np.full(m.circles.shape[0], -1), owner]).astype(np.intp)
+    margin = slack(c, rings)
+    reach = _BLOCK_REACH
+    ct = c.T
+    q_box = np.empty((4, n))
+    np.subtract(ct, reach, out=q_box[:2])
+    np.add(ct, reach, out=q_box[2:])
+    block, fits = grid.blocks(q_box)
+    q4 = query4(q_box)
+    # segments: (K, 4) pairs of a robot and a group's members
+    qi, gi = idx.seg_blocks.gather(block)
+    k = nonzero(overlap(idx.seg_box, q4, qi, gi))
+    qi = qi.take(k)
+    mem = idx.members.take(gi.take(k), axis=0)
+    ax, ay, ex, ey, _, len2 = (a.take(mem) for a in idx.seg)
+    p = c.take(qi, axis=0)
+    dist = _segment_distance(p[:, 0:1], p[:, 1:2], ax, ay, ex, ey, len2)  # (K, 4)
+    near_seg = filled(n, np.inf)
+    np.fmin.at(
+        near_seg, qi, np.fmin(np.fmin(dist[:, 0], dist[:, 1]), np.fmin(dist[:, 2], dist[:, 3]))
+    )
+    # rings: a robot's own skipped
+    near = filled(n, np.inf)
+    if rings.shape[0]:
+        grow = max(margin, m.cached("slack", lambda: slack(m.segments, m.circles)))
+        if grow <= DISC_PAD:  # the tick's shared registration
+            ring_blocks, ring_box = disc_blocks(grid, rings)
+        else:
+            box = disc_boxes(rings, grow)
+            ring_blocks, ring_box = grid.register(box), box4(box)
+        qi, si = ring_blocks.gather(block)
+        keep = overlap(ring_box, q4, qi, si)
+        keep &= ring_owner.take(si) != qi
+        k = nonzero(keep)
+        qi, si = qi.take(k), si.take(k)
+        p, q = c.take(qi, axis=0), rings.take(si, axis=0)
+        g = np.hypot(p[:, 0] - q[:, 0], p[:, 1] - q[:, 1]) - r.take(qi)
+        np.minimum.at(near, qi, g - q[:, 2])
+    gap = np.minimum(near_seg - r, near)
+    late = gap >= reach - r - margin  # not settled: the widening search
+    if fits is not None:
+        late |= ~fits
+    rest = nonzero(late)
+    if rest.size and rest.size * (m.segments.shape[0] + rings.shape[0]) <= _BRUTE_REST:
+        gap[rest] = _all_gaps(c[rest], r[rest], m, d, owner, rest)  # as _near_gaps would
+    elif rest.size:
+        gap[rest] = _near_gaps(c[rest], r[rest], m, d, owner, rest)
+    # polygons holding a centre: in the centre's query block (or, for a robot whose box does
+    # not fit one, in the generic index)
+    if idx.polys.shape[0] == 0:
+        return gap, (rest[:0], rest[:0])
+    qi, pi = idx.poly_blocks.gather(block)
+    pt4 = np.empty((n, 4))
+    pt4[:, :2] = c
+    np.negative(c, out=pt4[:, 2:])
+    k = nonzero(overlap(idx.poly_box, pt4, qi, pi))
+    qi, pi = qi.take(k), pi.take(k)
+    rel = c[qi, None, :] - idx.polys[pi]  # (K, V, 2)
+    e = idx.edge[pi]
+    cross = e[..., 0] * rel[..., 1] - e[..., 1] * rel[..., 0]
+    k = nonzero(np.all(cross > 0, axis=-1) | np.all(cross < 0, axis=-1))
+    qi, pi = qi.take(k), pi.take(k)
+    if fits is not None:
+        bad = nonzero(~fits)
+        qi, pi = qi[fits[qi]], pi[fits[qi]]
+        q2, p2 = _inside_pairs(c[bad], m.cached("polygons", lambda: _polygon_index(m.polygons)))
+        qi, pi = np.concatenate([qi, bad[q2]]), np.concatenate([pi, p2])
+    return gap, (qi, pi)

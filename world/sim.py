@@ -28,6 +28,13 @@ class StepEvents:
     collided: list[tuple[int, str]]  # (robot index, what it hit)
 
 
+def _nan_to_zero(v: np.ndarray) -> np.ndarray:
+    """Wheel speeds as floats with NaN read as 0 (``np.nan_to_num`` without its Python
+    overhead; its mapping of +-inf to +-max float makes no difference after the clip)."""
+    a = np.asarray(v, dtype=float)
+    return np.where(np.isnan(a), 0.0, a)
+
+
 class World:
     """Ground truth. Robots are addressed by *index* (0..N-1); ``ids`` maps to scenario ids."""
 
@@ -93,8 +100,8 @@ class World:
     def step(self, v_right: np.ndarray, v_left: np.ndarray) -> StepEvents:
         """Integrate one ``dt`` with the given wheel speeds (N,) [m/s]; clamps to each robot's
         limit, ignores robots that are no longer driving, moves the movers."""
-        vr = np.clip(np.nan_to_num(v_right, nan=0.0), -self.vmax, self.vmax)
-        vl = np.clip(np.nan_to_num(v_left, nan=0.0), -self.vmax, self.vmax)
+        vr = np.clip(_nan_to_zero(v_right), -self.vmax, self.vmax)
+        vl = np.clip(_nan_to_zero(v_left), -self.vmax, self.vmax)
         frozen = self.status != DRIVING
         vr = np.where(frozen, 0.0, vr)
         vl = np.where(frozen, 0.0, vl)

@@ -11,8 +11,10 @@ missed echoes at grazing angles, cross-talk, the minimum range, firing order and
 noise. Each reading is a single exact ray.
 
 At scale (``culling``): each ray is tested only against the shapes whose box overlaps the
-ray's own box (a ``shapes.BoxGrid`` broad phase), which gives bit-for-bit the ranges of the
-brute-force cast: the same per-pair arithmetic, minus pairs that cannot be hit in range.
+ray's own box (a grid broad phase, world/broadphase.py: ``scan`` takes each ray's candidates
+from one ``BlockGrid`` block, ``cast`` pairs boxes on a ``BoxGrid``), which gives bit-for-bit
+the ranges of the brute-force cast: the same per-pair arithmetic, minus pairs that cannot be
+hit in range.
 """
 
 from __future__ import annotations
@@ -20,17 +22,31 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from world.broadphase import (
+    DISC_PAD,
+    box4,
+    disc_blocks,
+    disc_boxes,
+    filled,
+    nonzero,
+    overlap,
+    query4,
+    radii_of,
+)
 from world.shapes import (
     BoxGrid,
     BoxLayer,
     IntArray,
+    StaticBlocks,
     StaticMap,
+    block_grid,
     expand_groups,
     group_boxes,
     inside_polygons,
     moderate_map,
+    point_in_polygons,
     slack,
-    static_boxes,
+    static_blocks,
     use_culling,
 )
 
@@ -76,11 +92,23 @@ def sensor_rays(poses: ArrayLike, sonar_poses: ArrayLike) -> tuple[FloatArray, F
     """
     p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
     s = np.asarray(sonar_poses, dtype=np.float64).reshape(-1, 3)
-    cos_t, sin_t = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]  # (N, 1)
-    ox = p[:, 0:1] + cos_t * s[None, :, 0] - sin_t * s[None, :, 1]
-    oy = p[:, 1:2] + sin_t * s[None, :, 0] + cos_t * s[None, :, 1]
-    heading = p[:, 2:3] + s[None, :, 2]  # (N, S)
-    return np.stack([ox, oy], axis=-1), np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    ox, oy, dx, dy = _ray_coords(
+        p[:, 0:1], p[:, 1:2], p[:, 2:3], s[None, :, 0], s[None, :, 1], s[None, :, 2]
+    )
+    return np.stack([ox, oy], axis=-1), np.stack([dx, dy], axis=-1)
+
+
+def _ray_coords(
+    x: FloatArray, y: FloatArray, theta: FloatArray, sx: FloatArray, sy: FloatArray, sh: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Sonar origins ox, oy [m] and unit directions dx, dy of robots x, y, theta at body
+    poses sx, sy, sh, elementwise on arrays that broadcast (robots x sonars either way round:
+    the same arithmetic, so the same bits)."""
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    ox = x + cos_t * sx - sin_t * sy
+    oy = y + sin_t * sx + cos_t * sy
+    heading = theta + sh
+    return ox, oy, np.cos(heading), np.sin(heading)
 
 
 def cast(
@@ -321,53 +349,162 @@ def scan(
     reads 0. ``culling``: as in ``cast`` (None: by problem size; the ranges are identical).
     """
     p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    n = p.shape[0]
-    r = np.broadcast_to(np.asarray(radii, dtype=np.float64), (n,))
+    sp = np.asarray(sonar_poses, dtype=np.float64).reshape(-1, 3)
+    n, n_sonars = p.shape[0], sp.shape[0]
+    r = radii_of(radii, n)
     mov = np.zeros((0, 3)) if movers is None else np.asarray(movers, dtype=np.float64)
     mov = mov.reshape(-1, 3)
-    origins, dirs = sensor_rays(p, sonar_poses)
-    n_sonars = origins.shape[1]
-    robots = np.column_stack([p[:, 0], p[:, 1], r])
-    circles = np.concatenate([static_map.circles, robots, mov], axis=0)
-    circle_owner = np.concatenate(
-        [np.full(static_map.circles.shape[0], -1), np.arange(n), np.full(mov.shape[0], -1)]
-    )
-    flat_o, flat_d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
-    ray_owner = np.repeat(np.arange(n), n_sonars)
     m = static_map
+    robots = np.column_stack([p[:, 0], p[:, 1], r])
+    circles = np.concatenate([m.circles, robots, mov], axis=0)
+    circle_owner = np.concatenate(
+        [np.full(m.circles.shape[0], -1), np.arange(n), np.full(mov.shape[0], -1)]
+    )
     n_shapes = m.segments.shape[0] + circles.shape[0]
-    if use_culling(culling, flat_o.shape[0], n_shapes, flat_o, r, mov, max_range) and moderate_map(
-        m
-    ):
+    if use_culling(culling, n * n_sonars, n_shapes, p, sp, r, mov, max_range) and moderate_map(m):
         if not max_range >= 0:
             raise ValueError(f"max_range must be >= 0, got {max_range}")
-        index = m.cached(
-            ("sonar", float(max_range)),
-            lambda: _segment_index(
-                m.segments, float(max_range), BoxGrid(*static_boxes(m), _RAY_CELL * max_range)
-            ),
-        )
-        out = _cast_culled(
-            flat_o, flat_d, index, circles, float(max_range), ray_owner, circle_owner
-        )
-        ranges = np.clip(out, 0.0, max_range)
-    else:
-        ranges = cast(
-            flat_o,
-            flat_d,
-            m.segments,
-            circles,
-            max_range,
-            ray_owner=ray_owner,
-            circle_owner=circle_owner,
-            culling=False,
-        )
-    xmin, ymin, xmax, ymax = static_map.bounds
-    outside = (
-        (flat_o[:, 0] < xmin)
-        | (flat_o[:, 0] > xmax)
-        | (flat_o[:, 1] < ymin)
-        | (flat_o[:, 1] > ymax)
+        return _scan_blocks(p, sp, m, circles, circle_owner, float(max_range))
+    origins, dirs = sensor_rays(p, sp)
+    flat_o, flat_d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
+    ranges = cast(
+        flat_o,
+        flat_d,
+        m.segments,
+        circles,
+        max_range,
+        ray_owner=np.repeat(np.arange(n), n_sonars),
+        circle_owner=circle_owner,
+        culling=False,
     )
-    buried = outside | inside_polygons(origins, static_map, culling=culling).reshape(-1)
+    buried = _outside(flat_o[:, 0], flat_o[:, 1], m.bounds)
+    buried |= inside_polygons(origins, m, culling=culling).reshape(-1)
     return np.where(buried, 0.0, ranges).reshape(n, n_sonars)
+
+
+def _outside(x: FloatArray, y: FloatArray, bounds: FloatArray) -> NDArray[np.bool_]:
+    """Whether each point x, y (any shape) [m] lies outside the bounds rectangle."""
+    xmin, ymin, xmax, ymax = bounds
+    outside: NDArray[np.bool_] = (x < xmin) | (x > xmax) | (y < ymin) | (y > ymax)
+    return outside
+
+
+# --- the block broad phase of ``scan`` ------------------------------------------------------
+
+_BLOCK_SPLIT = 2  # block-grid cells per max_range: a ray's box spans <= 3 cells, one block
+
+
+def _scan_index(m: StaticMap, max_range: float) -> StaticBlocks:
+    """The map on a ``BlockGrid`` for rays of ``max_range``, segments grown as in
+    ``_segment_index``. At 4 m the grid is the clearance's (the discs are shared)."""
+    cell = max(max_range, 0.5) * (1.0 + 1e-6) / _BLOCK_SPLIT  # (1 + 1e-6): no rounding tie
+    segs = m.segments
+    seg_len = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    grow = slack(segs) + _SEGMENT_GROW * (seg_len + max_range)
+    return static_blocks(m, block_grid(m, cell, _BLOCK_SPLIT + 1), grow)
+
+
+def _scan_blocks(
+    p: FloatArray,
+    sp: FloatArray,
+    m: StaticMap,
+    circ: FloatArray,
+    c_own: IntArray,
+    max_range: float,
+) -> FloatArray:
+    """``scan``'s ranges (N, S) for poses p (N, 3), sonar poses sp (S, 3) and circles circ
+    (C, 3) (owners c_own (C,)): each ray is tested against the segment groups and circles
+    registered in its box's block, a superset of the pairs whose boxes overlap (those of
+    ``_cast_culled``), and each robot's transducers against the polygons of their common
+    box's block; so the same minima. Rays are sonar-major inside (ray b = s N + i: every
+    elementwise loop runs over robots). Rays whose box does not fit a block (none unless
+    the grid is coarsened) take the brute-force cast."""
+    index = m.cached(("sonar blocks", max_range), lambda: _scan_index(m, max_range))
+    grid = index.grid
+    n, n_sonars = p.shape[0], sp.shape[0]
+    pt = p.T
+    grid_rays = np.empty((4, n_sonars, n))  # ox oy dx dy, sonar-major
+    ox, oy, dx, dy = _ray_coords(
+        pt[None, 0], pt[None, 1], pt[None, 2], sp[:, 0:1], sp[:, 1:2], sp[:, 2:3]
+    )
+    grid_rays[0], grid_rays[1], grid_rays[2], grid_rays[3] = ox, oy, dx, dy
+    rays = grid_rays.reshape(4, -1)
+    end = rays[2:] * max_range
+    end += rays[:2]
+    box = np.empty((4, rays.shape[1]))
+    np.minimum(rays[:2], end, out=box[:2])
+    np.maximum(rays[:2], end, out=box[2:])
+    block, fits = grid.blocks(box)
+    q4 = query4(box)
+    table = rays.T.copy()  # (B, 4) rows for the pairs' gathers
+    out = filled(table.shape[0], max_range)
+    # segments: (K, 4) pairs of a ray and a group's members
+    qi, gi = index.seg_blocks.gather(block)
+    k = nonzero(overlap(index.seg_box, q4, qi, gi))
+    qi = qi.take(k)
+    mem = index.members.take(gi.take(k), axis=0)
+    ray = table.take(qi, axis=0)
+    ax, ay, ex, ey, seg_len, _ = (a.take(mem) for a in index.seg)
+    t = _ray_segment_hits(
+        ray[:, 0:1], ray[:, 1:2], ray[:, 2:3], ray[:, 3:4], ax, ay, ex, ey, seg_len
+    )
+    np.fmin.at(out, qi, np.fmin(np.fmin(t[:, 0], t[:, 1]), np.fmin(t[:, 2], t[:, 3])))
+    # circles: a ray's own skipped (ray b belongs to robot b mod N)
+    if circ.shape[0]:
+        grow = slack(rays[:2], circ) + _CIRCLE_GROW * (
+            float(np.maximum.reduce(circ[:, 2])) + max_range
+        )
+        if grow <= DISC_PAD:  # the tick's shared registration
+            c_blocks, c_box = disc_blocks(grid, circ)
+        else:
+            c_boxes = disc_boxes(
+                circ, slack(rays[:2], circ) + _CIRCLE_GROW * (circ[:, 2] + max_range)
+            )
+            c_blocks, c_box = grid.register(c_boxes), box4(c_boxes)
+        qi, ci = c_blocks.gather(block)
+        keep = overlap(c_box, q4, qi, ci)
+        keep &= qi % n != c_own.take(ci)
+        k = nonzero(keep)
+        qi, ci = qi.take(k), ci.take(k)
+        ray = table.take(qi, axis=0)
+        c = circ.take(ci, axis=0)
+        t = _ray_circle_hits(ray[:, 0], ray[:, 1], ray[:, 2], ray[:, 3], c[:, 0], c[:, 1], c[:, 2])
+        np.fmin.at(out, qi, t)
+    if fits is not None:  # the brute force for the rest (same ranges)
+        bad = nonzero(~fits)
+        o, d = table[bad, 0:2], table[bad, 2:4]
+        out[bad] = _cast_brute(o, d, m.segments, circ, max_range, bad % n, c_own)
+    ranges = np.clip(out, 0.0, max_range).reshape(n_sonars, n)
+    ox, oy = rays[0].reshape(n_sonars, n), rays[1].reshape(n_sonars, n)
+    buried = _outside(ox, oy, m.bounds) | _inside_blocks(ox, oy, index)
+    return np.where(buried, 0.0, ranges).T
+
+
+def _inside_blocks(ox: FloatArray, oy: FloatArray, index: StaticBlocks) -> NDArray[np.bool_]:
+    """(S, N) whether each transducer ox, oy (S, N) [m] is strictly inside a map polygon,
+    from the polygons of the block of each robot's transducer box (as ``inside_polygons``)."""
+    found = np.zeros(ox.shape, dtype=bool)
+    if index.polys.shape[0] == 0 or ox.size == 0:
+        return found
+    box = np.empty((4, ox.shape[1]))
+    np.minimum.reduce(ox, axis=0, out=box[0])
+    np.minimum.reduce(oy, axis=0, out=box[1])
+    np.maximum.reduce(ox, axis=0, out=box[2])
+    np.maximum.reduce(oy, axis=0, out=box[3])
+    block, fits = index.grid.blocks(box)
+    qi, pi = index.poly_blocks.gather(block)
+    k = nonzero(overlap(index.poly_box, query4(box), qi, pi))
+    if k.size:
+        qi, pi = qi.take(k), pi.take(k)
+        poly, e = index.polys[pi], index.edge[pi]  # (K, V, 2)
+        rel_x = ox[:, qi, None] - poly[:, :, 0]  # (S, K, V)
+        rel_y = oy[:, qi, None] - poly[:, :, 1]
+        cross = e[:, :, 0] * rel_y - e[:, :, 1] * rel_x
+        inside = np.all(cross > 0, axis=-1) | np.all(cross < 0, axis=-1)  # (S, K)
+        j, kk = np.nonzero(inside)
+        found[j, qi.take(kk)] = True
+    if fits is not None:
+        bad = nonzero(~fits)
+        pts = np.stack([ox[:, bad], oy[:, bad]], axis=-1).reshape(-1, 2)
+        found[:, bad] = point_in_polygons(pts, index.polys, culling=False).reshape(-1, bad.size)
+    return found
