@@ -154,6 +154,13 @@ def _fetch_task(
     )
 
 
+def _has_subscribers(pub: zenoh.Publisher) -> bool:
+    """Whether anyone subscribes to ``pub`` now (zenoh-python 1.x returns a MatchingStatus
+    whose ``matching`` says so; its type stub says bool)."""
+    status: Any = pub.matching_status
+    return bool(getattr(status, "matching", status))
+
+
 def _already_running(session: zenoh.Session, world: str, rid: int) -> bool:
     return any(
         r.ok is not None
@@ -255,7 +262,7 @@ def run_agents(
                 # a trace is built and sent only while someone subscribes to it (a viewer):
                 # at 256 robots, traces nobody reads were half of an agent's Zenoh puts
                 trace_pub = trace_pubs[core.task.robot]
-                out = core.on_scan(scan, trace_pub.matching_status.matching)
+                out = core.on_scan(scan, _has_subscribers(trace_pub))
                 if out is None:
                     continue
                 cmd_pubs[core.task.robot].put(m.encode(out[0]))

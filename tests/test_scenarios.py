@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import itertools
+import json
 import math
 import re
 from pathlib import Path
@@ -80,7 +82,11 @@ def test_fig11_reaches_its_goal_through_the_distributed_runtime(tmp_path: Path) 
     assert r["missed_ticks"] == 0
     assert r["path_length_m"] == pytest.approx(16.1, rel=0.15)  # the paper's Table III
     # the movers moved and were recorded (the figure's red tracks)
-    assert (tmp_path / "run" / "trajectory.jsonl").read_text().count('"movers": [[') > 100
+    lines = (tmp_path / "run" / "trajectory.jsonl").read_text().splitlines()
+    movers = [json.loads(line)["movers"] for line in lines]
+    assert len(movers) > 100 and all(len(ms) == 2 for ms in movers)  # fig11 has two movers
+    for k in range(2):  # each travelled (at up to 0.4 m/s for the whole run)
+        assert sum(math.dist(a[k], b[k]) for a, b in itertools.pairwise(movers)) > 1.0
 
 
 @pytest.mark.slow
