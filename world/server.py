@@ -607,11 +607,14 @@ class WorldServer:
 
 
 def _ids(ids: list[int]) -> str:
-    """Ids as runs, "0-3,7,9-10": a 256-robot list stays one short line."""
+    """Ids with runs of three or more shortened, "0-3,7,9,10": a 256-robot list stays one
+    short line (and reads like ``vtpc-agent --id``)."""
     runs: list[list[int]] = []
     for i in sorted(ids):
         if runs and i == runs[-1][1] + 1:
             runs[-1][1] = i
         else:
             runs.append([i, i])
-    return ",".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+    return ",".join(
+        f"{a}-{b}" if b - a >= 2 else ",".join(map(str, range(a, b + 1))) for a, b in runs
+    )
