@@ -87,18 +87,22 @@ def gaps(pose: npt.ArrayLike, points: npt.ArrayLike, radius: float) -> Gaps:
     pts: list[list[float]] = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
     c, s = math.cos(theta), math.sin(theta)
     front = rear = side = rear_side = math.inf
-    for px, py in pts:
+    for px, py in pts:  # a scalar loop: 16 echoes at most, numpy's per-call cost dominates
         dx, dy = px - x, py - y
         bx, by = c * dx + s * dy, c * dy - s * dx  # body frame: x ahead, y to the left
         if -radius < by < radius:
             if bx > 0.0:
-                front = min(front, bx - radius)
-            elif bx < 0.0:
-                rear = min(rear, -bx - radius)
-        elif bx > 0.0:
-            side = min(side, math.hypot(bx, by) - radius)
-        elif bx < 0.0:
-            rear_side = min(rear_side, math.hypot(bx, by) - radius)
+                if bx - radius < front:
+                    front = bx - radius
+            elif bx < 0.0 and -bx - radius < rear:
+                rear = -bx - radius
+        elif bx != 0.0:
+            g = math.hypot(bx, by) - radius
+            if bx > 0.0:
+                if g < side:
+                    side = g
+            elif g < rear_side:
+                rear_side = g
     return Gaps(front, rear, side, rear_side)
 
 
