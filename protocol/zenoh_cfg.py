@@ -16,6 +16,15 @@ import threading
 import zenoh
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+# Transmission queue of the REAL_TIME priority (scans and commands, express, DROP): Zenoh's
+# default holds 2 messages and drops after waiting 1 ms for room. A lockstep world publishes
+# every robot's scan in one burst, and at 256 robots on 2 busy cores ~60 scans a tick were
+# dropped (then re-sent 0.1 s later): 6 ticks/s. 16 slots and a 10 ms wait: 13 ticks/s.
+# (key, ours, Zenoh's default): a config file that sets another value keeps it.
+TX_QUEUE = (
+    ("transport/link/tx/queue/size/real_time", 16, 2),
+    ("transport/link/tx/queue/congestion_control/drop/wait_before_drop", 10_000, 1_000),  # [µs]
+)
 ENV_CONFIG = "VTPC_ZENOH_CONFIG"
 
 
@@ -74,6 +83,9 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
         conf.insert_json5("mode", '"peer"')
     if args.zenoh_config and json.loads(conf.get_json("scouting/multicast/enabled")) is None:
         conf.insert_json5("scouting/multicast/enabled", "false")  # explicit endpoints only
+    for key, ours, zenoh_default in TX_QUEUE:
+        if not args.zenoh_config or json.loads(conf.get_json(key)) == zenoh_default:
+            conf.insert_json5(key, json.dumps(ours))
     connect = args.connect
     listen = args.listen
     if not args.zenoh_config:

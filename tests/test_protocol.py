@@ -4,6 +4,7 @@ bytes become a counted ``BadMessage`` kind, never an exception of another type."
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import msgspec
 import pytest
@@ -106,3 +107,18 @@ def test_zenoh_flags_defaults_and_overrides():
     assert c.get_json("connect/endpoints") == '["tcp/127.0.0.1:9000"]'
     with pytest.raises(ValueError, match="KEY:VALUE"):
         config_from_args(_args("connect", "--cfg", "novalue"))
+
+
+def test_real_time_queue_is_deep_enough_for_a_lockstep_burst(tmp_path: Path):
+    q = "transport/link/tx/queue/size/real_time"
+    wait = "transport/link/tx/queue/congestion_control/drop/wait_before_drop"
+    c = config_from_args(_args("listen"))
+    assert (c.get_json(q), c.get_json(wait)) == ("16", "10000")  # ours, not Zenoh's 2 / 1000
+    assert config_from_args(_args("listen", "--cfg", f"{q}:4")).get_json(q) == "4"  # --cfg wins
+    # a config file that chose its own value keeps it; one that says nothing gets ours
+    own = tmp_path / "own.json5"
+    own.write_text("{ transport: { link: { tx: { queue: { size: { real_time: 3 } } } } } }")
+    assert config_from_args(_args("listen", "--zenoh-config", str(own))).get_json(q) == "3"
+    bare = tmp_path / "bare.json5"
+    bare.write_text("{ mode: 'peer' }")
+    assert config_from_args(_args("listen", "--zenoh-config", str(bare))).get_json(q) == "16"
