@@ -135,7 +135,7 @@ class TrafficRule:
         self._held = 0.0  # [s] held so far
         self._backoff = 0.0  # [s] of back-off left
         self._yield = 0.0  # [s] of pass-on-the-right left
-        self.backoffs = 0  # how many back-offs so far (for the trace / tests)
+        self.backoffs = 0  # how many back-offs so far (diagnostics, tests)
 
     def _draw(self, span: tuple[float, float]) -> float:
         return float(self._rng.uniform(span[0], span[1]))

@@ -19,7 +19,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 # Transmission queue of the REAL_TIME priority (scans and commands, express, DROP): Zenoh's
 # default holds 2 messages and drops after waiting 1 ms for room. A lockstep world publishes
 # every robot's scan in one burst, and at 256 robots on 2 busy cores ~60 scans a tick were
-# dropped (then re-sent 0.1 s later): 6 ticks/s. 16 slots and a 10 ms wait: 13 ticks/s.
+# dropped (then re-sent 0.1 s later): 6 ticks/s. 16 slots and a 10 ms wait: 14 ticks/s.
 # (key, ours, Zenoh's default): a config file that sets another value keeps it.
 TX_QUEUE = (
     ("transport/link/tx/queue/size/real_time", 16, 2),
