@@ -49,9 +49,9 @@ class TrafficParams:
     side_stop: float = 0.06  # [m] side-ahead gap at which it stops going forward
     blocked_k: float = 0.3  # [-] speed factor below which the robot counts as held
     patience: tuple[float, float] = (0.5, 3.0)  # [s] uniform range of the wait before backing off
-    backoff_s: tuple[float, float] = (3.0, 8.0)  # [s] uniform range of a back-off
+    backoff_s: tuple[float, float] = (2.0, 6.0)  # [s] uniform range of a back-off
     backoff_speed: float = 0.5  # [-] share of the top wheel speed when reversing
-    yield_s: float = 15.0  # [s] pass-on-the-right after a back-off
+    yield_s: float = 10.0  # [s] pass-on-the-right after a back-off
     vortex: float = 1.0  # [-] tangential share of a lane echo's repulsion while yielding
     vortex_ahead: float = 0.8  # [m] lane reach beyond the body for the tangential share
     vortex_margin: float = 0.1  # [m] lane half-width beyond the body for the tangential share
