@@ -260,9 +260,10 @@ def run_agents(
                 if core is None:
                     continue
                 # a trace is built and sent only while someone subscribes to it (a viewer):
-                # at 256 robots, traces nobody reads were half of an agent's Zenoh puts
+                # at 256 robots, traces nobody reads were half of an agent's Zenoh puts;
+                # with --no-trace the per-pulse matching query is skipped too
                 trace_pub = trace_pubs[core.task.robot]
-                out = core.on_scan(scan, _has_subscribers(trace_pub))
+                out = core.on_scan(scan, core.trace and _has_subscribers(trace_pub))
                 if out is None:
                     continue
                 cmd_pubs[core.task.robot].put(m.encode(out[0]))
