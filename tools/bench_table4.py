@@ -23,7 +23,6 @@ import io
 import itertools
 import json
 import math
-import signal
 import statistics
 import sys
 import threading
@@ -37,6 +36,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from agents import planners
+from tools.procs import signals_stop
 from world import generate
 from world.scenario import Scenario, ScenarioError, load, loads, task_for
 from world.sim import World
@@ -360,13 +360,8 @@ def cmd_table4(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"vtpc-bench table4: {e}", file=sys.stderr)
         return EXIT_USAGE
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with signals_stop() as stop:
         return _table4(args.out, base, seeds, names, args.timeout, stop)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def _table4(
