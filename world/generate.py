@@ -28,6 +28,7 @@ from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type
 
 from world import shapes
 from world.scenario import (
+    ROBOT_FIELDS,
     Rect,
     RobotDefaults,
     RobotSpec,
@@ -83,33 +84,14 @@ def to_file(sc: Scenario) -> ScenarioFile:
     only the per-robot values that differ from the first robot's written per robot."""
     base = sc.robots[0] if sc.robots else None
     defaults = (
-        RobotDefaults(
-            radius=base.radius,
-            wheel_base=base.wheel_base,
-            max_wheel_speed=base.max_wheel_speed,
-            sonar_range=base.sonar_range,
-            goal_tolerance=base.goal_tolerance,
-            planner=base.planner,
-            traffic=base.traffic,
-        )
-        if base
-        else RobotDefaults()
-    )
-    fields = (
-        "planner",
-        "radius",
-        "wheel_base",
-        "max_wheel_speed",
-        "sonar_range",
-        "goal_tolerance",
-        "traffic",
+        RobotDefaults(**{f: getattr(base, f) for f in ROBOT_FIELDS}) if base else RobotDefaults()
     )
     robots = [
         RobotSpec(
             id=r.id,
             start=r.start,
             goal=r.goal,
-            **{f: getattr(r, f) for f in fields if getattr(r, f) != getattr(defaults, f)},
+            **{f: getattr(r, f) for f in ROBOT_FIELDS if getattr(r, f) != getattr(defaults, f)},
         )
         for r in sc.robots
     ]

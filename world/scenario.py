@@ -42,6 +42,10 @@ class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     traffic: bool = False  # fleet traffic rule (agents/traffic.py); the paper has none
 
 
+# The per-robot settings: RobotSpec's optional overrides, Robot's filled-in values.
+ROBOT_FIELDS: tuple[str, ...] = RobotDefaults.__struct_fields__
+
+
 class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     id: int
     start: Pose
@@ -193,15 +197,7 @@ def _fill(spec: ScenarioFile, text: str) -> Scenario:
             id=r.id,
             start=r.start,
             goal=r.goal,
-            planner=r.planner if r.planner is not None else d.planner,
-            radius=r.radius if r.radius is not None else d.radius,
-            wheel_base=r.wheel_base if r.wheel_base is not None else d.wheel_base,
-            max_wheel_speed=r.max_wheel_speed
-            if r.max_wheel_speed is not None
-            else d.max_wheel_speed,
-            sonar_range=r.sonar_range if r.sonar_range is not None else d.sonar_range,
-            goal_tolerance=r.goal_tolerance if r.goal_tolerance is not None else d.goal_tolerance,
-            traffic=r.traffic if r.traffic is not None else d.traffic,
+            **{f: getattr(d, f) if (v := getattr(r, f)) is None else v for f in ROBOT_FIELDS},
         )
         for r in spec.robots
     ]
