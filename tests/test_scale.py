@@ -6,7 +6,9 @@ from __future__ import annotations
 import csv
 import math
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from hypothesis import strategies as st
 
 from tools import bench_scale
 from tools.procs import script
+from world import shapes, sonar
 from world.scenario import loads
 from world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
 from world.sim import World
@@ -134,10 +137,11 @@ def test_culled_cast_equals_brute_force_on_raw_shapes(
     np.testing.assert_array_equal(culled, brute)
 
 
-def test_world_uses_the_culled_path_and_agrees() -> None:
-    # 100 robots in the cluttered circle: large enough for the default (None) to cull
-    w = World(loads(bench_scale.scale_scenario(100, cluttered=True, max_time=5.0)))
-    for _ in range(20):
+def _stepped_world_agrees_with_brute_force(n: int, steps: int) -> None:
+    """The n-robot cluttered circle ``steps`` ticks into the swap: the World's scans and
+    clearances equal the brute-force ones bit for bit."""
+    w = World(loads(bench_scale.scale_scenario(n, cluttered=True, max_time=5.0)))
+    for _ in range(steps):
         ranges = w.scans()
         w.step(*bench_scale.standin_commands(w, ranges))
     brute = scan(w.poses, w.radii, w.sonar_poses, w.map, w.movers.positions, 4.0, culling=False)
@@ -147,6 +151,24 @@ def test_world_uses_the_culled_path_and_agrees() -> None:
         w.clearance(),
         clearance(w.poses[:, :2], w.radii, w.map, w.discs(), owner, culling=False),
     )
+
+
+def test_world_uses_the_culled_path_and_agrees(monkeypatch: pytest.MonkeyPatch) -> None:
+    # 100 robots in the cluttered circle: large enough for the default (None) to cull
+    calls = {"scan": 0, "clearance": 0}
+
+    def counted(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            calls[name] += 1
+            return fn(*args, **kwargs)
+
+        return wrapper
+
+    # the culled kernels themselves: were the World to brute-force, neither would run
+    monkeypatch.setattr(sonar, "_scan_blocks", counted("scan", sonar._scan_blocks))
+    monkeypatch.setattr(shapes, "_gaps_blocks", counted("clearance", shapes._gaps_blocks))
+    _stepped_world_agrees_with_brute_force(100, 20)
+    assert calls["scan"] >= 21 and calls["clearance"] >= 21, calls
 
 
 # --- the radius rule and the scenarios ------------------------------------------------------
@@ -234,16 +256,7 @@ def test_bench_scale_world_only(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_culled_equals_brute_force_at_1000_robots() -> None:
     """The 1000-robot cluttered circle (35k wall segments) part-way into the swap."""
-    w = World(loads(bench_scale.scale_scenario(1000, cluttered=True, max_time=5.0)))
-    for _ in range(40):
-        ranges = w.scans()
-        w.step(*bench_scale.standin_commands(w, ranges))
-    brute = scan(w.poses, w.radii, w.sonar_poses, w.map, w.movers.positions, 4.0, culling=False)
-    np.testing.assert_array_equal(w.scans(), np.minimum(brute, w.sonar_range[:, None]))
-    owner = np.arange(w.n)
-    np.testing.assert_array_equal(
-        w.clearance(), clearance(w.poses[:, :2], w.radii, w.map, w.discs(), owner, culling=False)
-    )
+    _stepped_world_agrees_with_brute_force(1000, 40)
 
 
 def test_bench_scale_in_process(tmp_path: Path) -> None:
