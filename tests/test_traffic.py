@@ -138,6 +138,9 @@ def test_patience_is_seeded_per_robot() -> None:
 
     assert first_backoff(7, 2) == first_backoff(7, 2)  # deterministic
     assert len({first_backoff(7, k) for k in range(6)}) > 1  # but robots differ
+    # each robot's first back-off comes on the pulse its own [seed, robot] patience runs out
+    for k in range(6):
+        assert first_backoff(7, k) == math.ceil(_patience(7, k) / DT - 1e-9) - 1, k
 
 
 @settings(max_examples=300, deadline=None)
@@ -210,4 +213,7 @@ def test_traffic_flag_reaches_the_task() -> None:
     sc = loads(generate.dumps(generate.circle(2, 4.0, seed=9)))
     t = task_for(sc, 1)
     assert t.params.traffic is True and t.params.traffic_seed == 9
+    # and off when the scenario says so: the flag is carried, not always on
+    off = task_for(loads(generate.dumps(generate.circle(2, 4.0, seed=9, traffic=False))), 1)
+    assert off.params.traffic is False and off.params.traffic_seed == 9
     assert traffic.TrafficParams().vortex > 0  # the share the planner switches on
