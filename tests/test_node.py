@@ -52,6 +52,10 @@ def test_no_trace_builds_none_and_commands_the_same():
     assert with_trace is not None and without is not None and unwatched is not None
     assert without[1] is None and unwatched[1] is None and with_trace[1] is not None
     assert unwatched[0].waypoint == with_trace[0].waypoint
+    assert (unwatched[0].v_right, unwatched[0].v_left) == (
+        with_trace[0].v_right,
+        with_trace[0].v_left,
+    )
     assert (without[0].v_right, without[0].v_left, without[0].waypoint) == (
         with_trace[0].v_right,
         with_trace[0].v_left,
@@ -113,15 +117,24 @@ def test_world_clamps_wheel_speeds_and_ignores_nan():
     from world.scenario import loads
     from world.sim import World
 
-    w = World(
-        loads(
-            'name = "t"\nbounds = [0.0, 0.0, 10.0, 10.0]\n[[robots]]\nid = 0\n'
-            "start = [5.0, 5.0, 0.0]\ngoal = [9.0, 5.0]\nmax_wheel_speed = 0.5\n"
+    def world() -> World:
+        return World(
+            loads(
+                'name = "t"\nbounds = [0.0, 0.0, 10.0, 10.0]\n[[robots]]\nid = 0\n'
+                "start = [5.0, 5.0, 0.0]\ngoal = [9.0, 5.0]\nmax_wheel_speed = 0.5\n"
+            )
         )
-    )
+
+    w = world()
     w.step(np.array([1e9]), np.array([1e9]))
     # clamped to 0.5 m/s on both wheels: straight 0.5 m/s * 0.05 s = 0.025 m
     assert w.poses[0, 0] == pytest.approx(5.025) and w.poses[0, 1] == pytest.approx(5.0)
     w.step(np.array([math.nan]), np.array([0.5]))
     # NaN reads as 0: vR = 0, vL = 0.5 -> v = 0.25 m/s, a clockwise arc (theta decreases)
     assert w.poses[0, 2] < 0
+    # exactly the pose of the same two steps commanded (0.5, 0.5) then (0, 0.5)
+    ref = world()
+    ref.step(np.array([0.5]), np.array([0.5]))
+    ref.step(np.array([0.0]), np.array([0.5]))
+    np.testing.assert_array_equal(w.poses, ref.poses)
+    assert ref.poses[0, 0] > 5.025  # and the second step did move the reference forward
