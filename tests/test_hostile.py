@@ -143,3 +143,7 @@ def test_hostile_session_changes_nothing(tmp_path: Path):
     lines = {n: (tmp_path / f"{n}-run" / "trajectory.jsonl").read_text() for n in results}
     assert lines["clean"] == lines["attacked"]  # bit-identical: no robot moved by the attacker
     assert clean["ticks"] == attacked["ticks"]
+    # the counters tell attack from noise: a clean run drops none of the hostile kinds (a
+    # loaded machine may still make the world re-send a scan and get a command twice)
+    assert clean["all_reached"] and clean["collisions"] == 0
+    assert set(clean["rejected"]) <= {"duplicate", "stale_tick"}, clean["rejected"]
