@@ -57,6 +57,7 @@ class VtpcPlanner:
     (agents/traffic.py) on the wheel speeds and, while it yields, on the way-point."""
 
     name = "vtpc"
+    target_circle = True  # the paper's obstacle reduction (Fig. 8); `apf` turns it off
 
     def __init__(self, task: Task) -> None:
         p = task.params
@@ -69,6 +70,7 @@ class VtpcPlanner:
             k_attr=p.k_attr,
             lookahead=p.lookahead,
             mode=p.mode,
+            target_circle=self.target_circle,
         )
         self.controller = fuzzy.FuzzyController(task.max_wheel_speed)
         self.traffic: traffic.TrafficRule | None = None

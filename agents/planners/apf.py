@@ -27,18 +27,13 @@ Not done here: no local-minimum escape beyond VTPC's F = 0 sideways step, no mem
 
 from __future__ import annotations
 
-import dataclasses
-
 from agents.planners import VtpcPlanner, register
-from protocol.messages import Task
 
 
 @register("apf")
 class ApfPlanner(VtpcPlanner):
-    """VTPC without the target circle + the same Sugeno controller."""
+    """VTPC without the target circle + the same Sugeno controller (and, with
+    ``task.params.traffic``, the same traffic rule: its yielding params keep the ablation)."""
 
     name = "apf"
-
-    def __init__(self, task: Task) -> None:
-        super().__init__(task)
-        self.params = dataclasses.replace(self.params, target_circle=False)
+    target_circle = False
