@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import math
 import os
 import platform
@@ -231,13 +230,14 @@ def run_distributed(
     """Run the scenario file through ``vtpc-world`` + agent processes in lockstep, sampling
     every process's RSS; returns the row of figures (metrics.json plus what is measured
     here). Every process started is ended on return."""
+    from tools.run import agent_groups, read_metrics
+
     sc = load(str(path))
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
     ep = f"tcp/127.0.0.1:{free_port()}"
-    ids = [r.id for r in sc.robots]
-    groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
+    groups = agent_groups([r.id for r in sc.robots], hosts_per_process)
     # every agent process imports numpy, scipy and zenoh before its token is up: on a small
     # machine N of them take a while
     agent_timeout = 60.0 + 3.0 * len(groups)
@@ -263,8 +263,7 @@ def run_distributed(
             logs / "world.log",
         )
         procs.append(world)
-        for g in groups:
-            name = f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}"
+        for name, g in groups:
             procs.append(
                 Proc(
                     name,
@@ -295,14 +294,7 @@ def run_distributed(
         clock.close()
         for pr in reversed(procs):
             pr.stop()
-    mpath = out / "metrics.json"
-    if not mpath.exists():
-        raise RuntimeError(
-            f"{sc.name}: the world exited with {code} and wrote no metrics; "
-            f"see {logs / 'world.log'}"
-        )
-    metrics: dict[str, Any] = json.loads(mpath.read_text())
-    return figures(sc, metrics, peak, procs, clock)
+    return figures(sc, read_metrics(out, sc.name, code, logs), peak, procs, clock)
 
 
 class _TickClock:

@@ -70,10 +70,7 @@ def run_scenario(
         viz_p = _start_viz(world, ep, logs, rrd, viz, world_p) if (rrd or viz) else None
         if viz_p is not None:
             procs.append(viz_p)
-        ids = [r.id for r in sc.robots]
-        groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
-        for g in groups:
-            name = f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}"
+        for name, g in agent_groups([r.id for r in sc.robots], hosts_per_process):
             aargs = [
                 script("vtpc-agent"),
                 "--id",
@@ -109,13 +106,7 @@ def run_scenario(
                 f"(the recording keeps what it logged; see {logs}/viz.log)",
                 file=sys.stderr,
             )
-        mpath = out / "metrics.json"
-        if not mpath.exists():
-            raise RuntimeError(
-                f"{sc.name}: the world exited with {code} and wrote no metrics; "
-                f"see {logs}/world.log"
-            )
-        metrics: dict[str, Any] = json.loads(mpath.read_text())
+        metrics = read_metrics(out, sc.name, code, logs)
         metrics["_world_exit"] = code
         if viz_p is not None:
             metrics["_viz_exit"] = viz_p.stop()
@@ -123,6 +114,25 @@ def run_scenario(
     finally:
         for pr in reversed(procs):
             pr.stop()
+
+
+def agent_groups(ids: list[int], hosts_per_process: int) -> list[tuple[str, list[int]]]:
+    """The robot ids shared out ``hosts_per_process`` at a time, each group with the name of
+    its agent process (``agent-ID`` or ``agent-FIRST-LAST``, also its log file's stem)."""
+    groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
+    return [(f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}", g) for g in groups]
+
+
+def read_metrics(out: Path, name: str, code: int, logs: Path) -> dict[str, Any]:
+    """The run folder's metrics.json; RuntimeError (pointing at ``logs``/world.log) if the
+    world, which exited with ``code``, wrote none."""
+    mpath = out / "metrics.json"
+    if not mpath.exists():
+        raise RuntimeError(
+            f"{name}: the world exited with {code} and wrote no metrics; see {logs}/world.log"
+        )
+    metrics: dict[str, Any] = json.loads(mpath.read_text())
+    return metrics
 
 
 VIZ_READY_S = 30.0  # [s] longest wait for the bridge's ready line (a spawned viewer is slow)
