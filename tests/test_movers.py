@@ -29,6 +29,15 @@ def _gaps(track: np.ndarray, radius: float) -> np.ndarray:
     return shapes.clearance(track, np.full(track.shape[0], radius), ROOM)
 
 
+def _walker(
+    start: tuple[float, float], waypoints: list[tuple[float, float]], *, loop: bool
+) -> Mover:
+    """A scripted mover: a 0.2 m disc at 0.5 m/s along ``waypoints`` from ``start``."""
+    return Mover(
+        radius=0.2, start=start, max_speed=0.5, motion="waypoints", waypoints=waypoints, loop=loop
+    )
+
+
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(-(2**63), 2**63 - 1),
@@ -103,14 +112,7 @@ def test_state_round_trip_continues_identically() -> None:
 
 def test_waypoints_legs_at_max_speed_and_loop() -> None:
     # 0.5 m/s for 0.1 s ticks = 0.05 m a tick: 20 ticks to (1, 8) -> (1, 9), 1 m.
-    m = Mover(
-        radius=0.2,
-        start=(1.0, 8.0),
-        max_speed=0.5,
-        motion="waypoints",
-        waypoints=[(1.0, 9.0), (3.0, 9.0)],
-        loop=True,
-    )
+    m = _walker((1.0, 8.0), [(1.0, 9.0), (3.0, 9.0)], loop=True)
     tr = simulate([m], ROOM, 0, 0.1, 120)[:, 0]
     assert tr[10] == pytest.approx((1.0, 8.5))
     assert tr[20] == pytest.approx((1.0, 9.0))
@@ -122,47 +124,28 @@ def test_waypoints_legs_at_max_speed_and_loop() -> None:
 
 
 def test_waypoints_without_loop_stop_at_the_last_point() -> None:
-    m = Mover(
-        radius=0.2,
-        start=(1.0, 8.0),
-        max_speed=0.5,
-        motion="waypoints",
-        waypoints=[(1.0, 9.0)],
-        loop=False,
-    )
+    m = _walker((1.0, 8.0), [(1.0, 9.0)], loop=False)
     tr = simulate([m], ROOM, 0, 0.1, 50)[:, 0]
     assert tr[20] == pytest.approx((1.0, 9.0))
     assert np.array_equal(tr[20:], np.repeat(tr[20:21], 31, axis=0))
 
 
 def test_single_point_loop_does_not_hang() -> None:
-    m = Mover(
-        radius=0.2,
-        start=(1.0, 8.0),
-        max_speed=0.5,
-        motion="waypoints",
-        waypoints=[(1.0, 8.0)],
-        loop=True,
-    )
+    m = _walker((1.0, 8.0), [(1.0, 8.0)], loop=True)
     tr = simulate([m], ROOM, 0, 0.1, 5)[:, 0]
     assert np.array_equal(tr, np.full((6, 2), (1.0, 8.0)))
 
 
 def test_a_scripted_leg_through_a_wall_waits_in_front_of_it_and_is_reported() -> None:
     # (1, 3) -> (3, 3) crosses the wall x = 2 (faces at 1.9 and 2.1)
-    m = Mover(
-        radius=0.2,
-        start=(1.0, 3.0),
-        max_speed=0.5,
-        motion="waypoints",
-        waypoints=[(3.0, 3.0)],
-        loop=False,
-    )
+    m = _walker((1.0, 3.0), [(3.0, 3.0)], loop=False)
     problems = check([m], ROOM)
     assert len(problems) == 1 and problems[0].startswith("$.movers[0].waypoints[0]: ")
     tr = simulate([m], ROOM, 0, DT, 200)[:, 0]
     assert np.all(_gaps(tr, 0.2) > MARGIN)
     assert tr[-1, 0] < 1.9 - 0.2  # stopped on its side of the wall
+    # ... in front of it: it walked the leg up to the wall (0.675 m) rather than never moving
+    assert tr[-1, 0] > 1.9 - 0.2 - 0.1 and tr[-1, 1] == pytest.approx(3.0)
 
 
 def test_check_reports_bad_starts_and_areas_by_field() -> None:
