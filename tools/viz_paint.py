@@ -320,10 +320,11 @@ class Painter:
             if r.status == "collided":
                 colours[i] = RED
         pos, th = self.pose[:, :2], self.pose[:, 2]
-        body = rr.Points2D(pos)
         if self.body_colours is None or not np.array_equal(colours, self.body_colours):
             body = rr.Points2D(pos, colors=colours)  # only when a status colour changes
             self.body_colours = colours
+        else:
+            body = rr.Points2D(pos)
         rec.log("world/robots/body", body)
         heading = sc.radii[:, None] * np.column_stack([np.cos(th), np.sin(th)])
         rec.log("world/robots/heading", rr.Arrows2D(origins=pos, vectors=heading))
