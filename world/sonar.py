@@ -189,12 +189,20 @@ def _cast_brute(
 SegmentIndex = tuple[BoxGrid, BoxLayer, IntArray, tuple[FloatArray, ...]]
 
 
+def _segment_grow(segs: FloatArray, max_range: float) -> tuple[FloatArray, FloatArray]:
+    """The segments' (M, 4) lengths (M,) [m] and box growth (M,) [m] for rays of
+    ``max_range``: the rounding bound of ``_SEGMENT_GROW``, plus the slack. One formula for
+    ``_segment_index`` and ``_scan_index``, whose pairs must cover the former's."""
+    seg_len = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    return seg_len, slack(segs) + _SEGMENT_GROW * (seg_len + max_range)
+
+
 def _segment_index(segs: FloatArray, max_range: float, grid: BoxGrid) -> SegmentIndex:
     """The segments (M, 4) in groups (``shapes.group_boxes``: a rectangle's edges share one
     box) registered on ``grid`` with boxes grown for rays of ``max_range`` [m], the groups'
     members (G, 4) and the segments' start, direction and length arrays (M,)."""
-    seg_len = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
-    grow = (slack(segs) + _SEGMENT_GROW * (seg_len + max_range))[:, None]
+    seg_len, grow = _segment_grow(segs, max_range)
+    grow = grow[:, None]
     members, lo, hi = group_boxes(
         np.minimum(segs[:, 0:2], segs[:, 2:4]) - grow, np.maximum(segs[:, 0:2], segs[:, 2:4]) + grow
     )
@@ -398,9 +406,7 @@ def _scan_index(m: StaticMap, max_range: float) -> StaticBlocks:
     """The map on a ``BlockGrid`` for rays of ``max_range``, segments grown as in
     ``_segment_index``. At 4 m the grid is the clearance's (the discs are shared)."""
     cell = max(max_range, 0.5) * (1.0 + 1e-6) / _BLOCK_SPLIT  # (1 + 1e-6): no rounding tie
-    segs = m.segments
-    seg_len = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
-    grow = slack(segs) + _SEGMENT_GROW * (seg_len + max_range)
+    _, grow = _segment_grow(m.segments, max_range)
     return static_blocks(m, block_grid(m, cell, _BLOCK_SPLIT + 1), grow)
 
 
