@@ -457,15 +457,11 @@ def _scan_blocks(
     np.fmin.at(out, qi, np.fmin(np.fmin(t[:, 0], t[:, 1]), np.fmin(t[:, 2], t[:, 3])))
     # circles: a ray's own skipped (ray b belongs to robot b mod N)
     if circ.shape[0]:
-        grow = slack(rays[:2], circ) + _CIRCLE_GROW * (
-            float(np.maximum.reduce(circ[:, 2])) + max_range
-        )
-        if grow <= DISC_PAD:  # the tick's shared registration
-            c_blocks, c_box = disc_blocks(grid, circ)
+        s = slack(rays[:2], circ)
+        if s + _CIRCLE_GROW * (float(np.maximum.reduce(circ[:, 2])) + max_range) <= DISC_PAD:
+            c_blocks, c_box = disc_blocks(grid, circ)  # the tick's shared registration
         else:
-            c_boxes = disc_boxes(
-                circ, slack(rays[:2], circ) + _CIRCLE_GROW * (circ[:, 2] + max_range)
-            )
+            c_boxes = disc_boxes(circ, s + _CIRCLE_GROW * (circ[:, 2] + max_range))
             c_blocks, c_box = grid.register(c_boxes), box4(c_boxes)
         qi, ci = c_blocks.gather(block)
         keep = overlap(c_box, q4, qi, ci)
