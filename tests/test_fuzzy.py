@@ -278,3 +278,11 @@ def test_memberships_are_scikit_fuzzys_own_functions() -> None:
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+    # ... while it does load the memberships (else the probe above would hold vacuously)
+    probe2 = (
+        "import sys, agents.node; f = sys.modules['agents.fuzzy']; "
+        "print(f.skfuzzy.trimf(__import__('numpy').array([0.5]), [0, 1, 2]).tolist(), "
+        "sorted({'scipy', 'networkx', 'skfuzzy'} & {*sys.modules}))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe2], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[0.5] []"
