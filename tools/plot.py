@@ -1,6 +1,7 @@
 """Run figures in the paper's style (§V): start orange, goal green, static obstacles black,
 movers' trajectories red, each robot's path in its own colour (the first green, as in the
-paper). Drawn with Pillow so the figure needs nothing beyond what rerun-sdk brings."""
+paper). Drawn with Pillow so the figure needs nothing beyond what rerun-sdk brings. Also the
+small-multiple line charts of ``vtpc-bench scale`` (``chart``)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -116,3 +118,88 @@ def draw(
 def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
     paths, movers = read_paths(run_dir)
     return draw(sc, out, paths, movers, title=title)
+
+
+# --- line charts against N (vtpc-bench scale) ----------------------------------------------
+
+CHART_COLOURS = [(30, 80, 230), (220, 60, 0), (0, 150, 60)]
+
+
+def chart(
+    rows: Sequence[dict[str, Any]],
+    panels: Sequence[tuple[str, list[tuple[str, str]]]],
+    out: Path,
+    title: str,
+) -> Path:
+    """Small multiples: one line chart per panel ``(title, [(row key, legend)])``, x = the
+    rows' ``n`` (log scale), y from 0 (``vtpc-bench scale``'s figures)."""
+    cols = 2 if len(panels) > 1 else 1
+    nrows = math.ceil(len(panels) / cols)
+    pw, ph = 460, 260
+    img = Image.new("RGB", (cols * pw, nrows * ph + 30), "white")
+    d = ImageDraw.Draw(img)
+    font = ImageFont.load_default()
+    d.text((10, 8), title, fill=(0, 0, 0), font=font)
+    ns = [float(r["n"]) for r in rows]
+    for k, (ptitle, series) in enumerate(panels):
+        x0, y0 = (k % cols) * pw, 30 + (k // cols) * ph
+        _panel(
+            d,
+            font,
+            (x0, y0, x0 + pw, y0 + ph),
+            ptitle,
+            ns,
+            [(label, [float(r.get(key) or 0.0) for r in rows]) for key, label in series],
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(out)
+    return out
+
+
+def _panel(
+    d: ImageDraw.ImageDraw,
+    font: Any,
+    box: tuple[int, int, int, int],
+    title: str,
+    ns: Sequence[float],
+    series: Sequence[tuple[str, Sequence[float]]],
+) -> None:
+    left, top, right, bottom = box[0] + 55, box[1] + 22, box[2] - 15, box[3] - 35
+    d.text((box[0] + 55, box[1] + 4), title, fill=(0, 0, 0), font=font)
+    d.rectangle((left, top, right, bottom), outline=(0, 0, 0))
+    ymax = _nice(max([v for _, ys in series for v in ys] + [0.0]))
+    lx = [math.log2(max(n, 1.0)) for n in ns]
+    xlo, xhi = (min(lx), max(lx)) if lx else (0.0, 1.0)
+    xspan = (xhi - xlo) or 1.0
+
+    def px(i: int, v: float) -> tuple[float, float]:
+        return (left + (lx[i] - xlo) / xspan * (right - left), bottom - v / ymax * (bottom - top))
+
+    for f in (0.0, 0.5, 1.0):
+        y = bottom - f * (bottom - top)
+        d.line((left, y, right, y), fill=(225, 225, 225))
+        v = f * ymax
+        d.text(
+            (box[0] + 4, y - 6), f"{v:.0f}" if v >= 10 else f"{v:.3g}", fill=(0, 0, 0), font=font
+        )
+    for i, n in enumerate(ns):
+        x, _ = px(i, 0.0)
+        d.line((x, bottom, x, bottom + 4), fill=(0, 0, 0))
+        d.text((x - 8, bottom + 6), f"{n:g}", fill=(0, 0, 0), font=font)
+    d.text((right - 60, bottom + 20), "N (log)", fill=(0, 0, 0), font=font)
+    for s, (label, ys) in enumerate(series):
+        colour = CHART_COLOURS[s % len(CHART_COLOURS)]
+        pts = [px(i, v) for i, v in enumerate(ys)]
+        if len(pts) > 1:
+            d.line(pts, fill=colour, width=2)
+        for x, y in pts:
+            d.ellipse((x - 3, y - 3, x + 3, y + 3), fill=colour)
+        d.text((left + 190 + 85 * s, box[1] + 4), label, fill=colour, font=font)
+
+
+def _nice(v: float) -> float:
+    """The smallest of 1, 2, 5 x 10^k at or above v (1 for v <= 0)."""
+    if v <= 0:
+        return 1.0
+    e = 10.0 ** math.floor(math.log10(v))
+    return next(m * e for m in (1.0, 2.0, 5.0, 10.0) if m * e >= v * (1 - 1e-12))
