@@ -106,6 +106,9 @@ def test_no_back_off_into_something_behind() -> None:
     out = [r.apply((0, 0, 0), scene, 0.5, 0.5) for _ in range(200)]  # 10 s, patience <= 3 s
     assert r.backoffs >= 1  # it tried ...
     assert all(vr >= 0.0 and vl >= 0.0 for vr, vl in out)  # ... and never reversed
+    # nor crept forward: the front echo is inside the stop gap (k = 0) and the controller
+    # asked for no turn (0.5, 0.5), so every pulse is a standstill
+    assert all(o == (0.0, 0.0) for o in out)
 
 
 def test_back_off_slows_for_a_neighbour_behind_and_beside() -> None:
@@ -123,6 +126,7 @@ def test_back_off_slows_for_a_neighbour_behind_and_beside() -> None:
     scene = [(0.28, 0.0), (x, y)]
     out = [r.apply((0, 0, 0), scene, 0.5, 0.5) for _ in range(200)]
     assert r.backoffs >= 1 and all(vr >= 0.0 and vl >= 0.0 for vr, vl in out)
+    assert all(o == (0.0, 0.0) for o in out)  # held in front too: a standstill throughout
 
 
 def test_patience_is_seeded_per_robot() -> None:
