@@ -27,7 +27,7 @@ import statistics
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +108,11 @@ class Replay:
     echoes: int = 0  # Σ echo points over pulses
     compared: int = 0  # commands compared with the record
     identical: int = 0  # ... that matched bit for bit
+
+    def __iadd__(self, other: Replay) -> Replay:
+        for f in fields(self):
+            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
+        return self
 
 
 def replay(sc: Scenario, run_dir: Path, planner: str, ticks: int | None = None) -> Replay:
@@ -414,10 +419,8 @@ def _table4(
                 flush=True,
             )
             if name in ("vtpc", "apf"):
-                rp = counts.setdefault(name, Replay())
-                one = replay(sc, run_dir, name)
-                for f in ("pulses", "considered", "echoes", "compared", "identical"):
-                    setattr(rp, f, getattr(rp, f) + getattr(one, f))
+                counts[name] = counts.get(name, Replay())
+                counts[name] += replay(sc, run_dir, name)
 
     table = [summary(n, runs[n]) for n in names]
     md = markdown(table, COLUMNS)
