@@ -307,13 +307,19 @@ def clearance(
         ex, ey = nxt[pi, :, 0] - ax, nxt[pi, :, 1] - ay
         depth = _segment_distance(c[qi, 0:1], c[qi, 1:2], ax, ay, ex, ey, ex * ex + ey * ey)
         np.minimum.at(gap, qi, -(depth.min(axis=1) + r[qi]))
-    xmin, ymin, xmax, ymax = m.bounds
-    outside = (c[:, 0] < xmin) | (c[:, 0] > xmax) | (c[:, 1] < ymin) | (c[:, 1] > ymax)
+    outside = outside_bounds(c[:, 0], c[:, 1], m.bounds)
     if np.any(outside):
         wall = np.min(point_segment_distance(c, m.segments[:4]), axis=1)
         gap = np.where(outside, np.minimum(gap, -(wall + r)), gap)
     result: FloatArray = gap
     return result
+
+
+def outside_bounds(x: FloatArray, y: FloatArray, bounds: FloatArray) -> NDArray[np.bool_]:
+    """Whether each point x, y (any shape) [m] lies outside the bounds rectangle."""
+    xmin, ymin, xmax, ymax = bounds
+    outside: NDArray[np.bool_] = (x < xmin) | (x > xmax) | (y < ymin) | (y > ymax)
+    return outside
 
 
 def _all_gaps(

@@ -44,6 +44,7 @@ from world.shapes import (
     group_boxes,
     inside_polygons,
     moderate_map,
+    outside_bounds,
     point_in_polygons,
     slack,
     static_blocks,
@@ -385,16 +386,9 @@ def scan(
         circle_owner=circle_owner,
         culling=False,
     )
-    buried = _outside(flat_o[:, 0], flat_o[:, 1], m.bounds)
+    buried = outside_bounds(flat_o[:, 0], flat_o[:, 1], m.bounds)
     buried |= inside_polygons(origins, m, culling=culling).reshape(-1)
     return np.where(buried, 0.0, ranges).reshape(n, n_sonars)
-
-
-def _outside(x: FloatArray, y: FloatArray, bounds: FloatArray) -> NDArray[np.bool_]:
-    """Whether each point x, y (any shape) [m] lies outside the bounds rectangle."""
-    xmin, ymin, xmax, ymax = bounds
-    outside: NDArray[np.bool_] = (x < xmin) | (x > xmax) | (y < ymin) | (y > ymax)
-    return outside
 
 
 # --- the block broad phase of ``scan`` ------------------------------------------------------
@@ -478,7 +472,7 @@ def _scan_blocks(
         out[bad] = _cast_brute(o, d, m.segments, circ, max_range, bad % n, c_own)
     ranges = np.clip(out, 0.0, max_range).reshape(n_sonars, n)
     ox, oy = rays[0].reshape(n_sonars, n), rays[1].reshape(n_sonars, n)
-    buried = _outside(ox, oy, m.bounds) | _inside_blocks(ox, oy, index)
+    buried = outside_bounds(ox, oy, m.bounds) | _inside_blocks(ox, oy, index)
     return np.where(buried, 0.0, ranges).T
 
 
