@@ -624,19 +624,18 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
     rows: list[dict[str, Any]] = []
     mode = "world" if world_only_mode else ("inproc" if args.in_process else "distributed")
     columns = MODES[mode][0]
+    max_time = (
+        args.max_time
+        if args.max_time is not None
+        else (WORLD_ONLY_TIME if world_only_mode else None)
+    )
     ok = True
     for n in ns:
         if stop.is_set():
             print("vtpc-bench scale: interrupted", file=sys.stderr)
             return 130
-        max_time = (
-            args.max_time
-            if args.max_time is not None
-            else (WORLD_ONLY_TIME if world_only_mode else None)
-        )
         text = scale_scenario(n, cluttered=args.cluttered, max_time=max_time, seed=args.seed)
-        sc = load_text(text, out / "scenarios")
-        path = out / "scenarios" / f"{sc.name}.toml"
+        sc, path = load_text(text, out / "scenarios")
         t0 = time.monotonic()
         if world_only_mode:
             row = world_only(sc, sc.max_time)
@@ -669,11 +668,12 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
     return 0 if ok else 1
 
 
-def load_text(text: str, folder: Path) -> Scenario:
-    """Load the scenario TOML and write it into ``folder`` as NAME.toml."""
+def load_text(text: str, folder: Path) -> tuple[Scenario, Path]:
+    """Load the scenario TOML and write it into ``folder`` as NAME.toml; both."""
     sc = loads(text, "<vtpc-bench scale>")
-    (folder / f"{sc.name}.toml").write_text(text)
-    return sc
+    path = folder / f"{sc.name}.toml"
+    path.write_text(text)
+    return sc, path
 
 
 def write_report(
