@@ -416,6 +416,16 @@ def _inside_pairs(points: FloatArray, index: PolygonIndex) -> tuple[IntArray, In
     return np.concatenate(out_q), np.concatenate(out_p)
 
 
+def group_segments(
+    segs: FloatArray, grow: FloatArray | float
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """``group_boxes`` of the segments' (M, 4) boxes, each grown by ``grow`` [m] (a float
+    or one per segment, (M,))."""
+    g = grow[:, None] if isinstance(grow, np.ndarray) else grow
+    lo = np.minimum(segs[:, 0:2], segs[:, 2:4]) - g
+    return group_boxes(lo, np.maximum(segs[:, 0:2], segs[:, 2:4]) + g)
+
+
 SegmentLayer = tuple[BoxGrid, "BoxLayer", IntArray, tuple[FloatArray, ...]]
 
 
@@ -425,10 +435,7 @@ def _segment_layer(m: StaticMap) -> SegmentLayer:
     |e|^2 arrays."""
     segs = m.segments
     grid = BoxGrid(*static_boxes(m), _CLEARANCE_CELL)
-    grow = slack(segs)
-    members, lo, hi = group_boxes(
-        np.minimum(segs[:, 0:2], segs[:, 2:4]) - grow, np.maximum(segs[:, 0:2], segs[:, 2:4]) + grow
-    )
+    members, lo, hi = group_segments(segs, slack(segs))
     ax, ay = segs[:, 0].copy(), segs[:, 1].copy()
     ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
     return grid, grid.layer(lo, hi), members, (ax, ay, ex, ey, ex * ex + ey * ey)
@@ -548,8 +555,7 @@ def block_grid(m: StaticMap, cell: float, span: int) -> BlockGrid:
 def static_blocks(m: StaticMap, grid: BlockGrid, seg_grow: FloatArray) -> StaticBlocks:
     """The map on ``grid``, each segment's box grown by seg_grow (M,) [m]."""
     segs = m.segments
-    lo = np.minimum(segs[:, 0:2], segs[:, 2:4]) - seg_grow[:, None]
-    members, lo, hi = group_boxes(lo, np.maximum(segs[:, 0:2], segs[:, 2:4]) + seg_grow[:, None])
+    members, lo, hi = group_segments(segs, seg_grow)
     ax, ay = segs[:, 0], segs[:, 1]
     ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
     arrays = (ax, ay, ex, ey, np.hypot(ex, ey), ex * ex + ey * ey)

@@ -41,7 +41,7 @@ from world.shapes import (
     StaticMap,
     block_grid,
     expand_groups,
-    group_boxes,
+    group_segments,
     inside_polygons,
     moderate_map,
     outside_bounds,
@@ -203,10 +203,7 @@ def _segment_index(segs: FloatArray, max_range: float, grid: BoxGrid) -> Segment
     box) registered on ``grid`` with boxes grown for rays of ``max_range`` [m], the groups'
     members (G, 4) and the segments' start, direction and length arrays (M,)."""
     seg_len, grow = _segment_grow(segs, max_range)
-    grow = grow[:, None]
-    members, lo, hi = group_boxes(
-        np.minimum(segs[:, 0:2], segs[:, 2:4]) - grow, np.maximum(segs[:, 0:2], segs[:, 2:4]) + grow
-    )
+    members, lo, hi = group_segments(segs, grow)
     ax, ay = segs[:, 0].copy(), segs[:, 1].copy()
     return grid, grid.layer(lo, hi), members, (ax, ay, segs[:, 2] - ax, segs[:, 3] - ay, seg_len)
 
