@@ -511,9 +511,12 @@ class WorldServer:
         for i in ev.reached:
             log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
             self._event(m.Reached(w.tick, w.t, w.ids[i]))
-        for i, what in ev.collided:
-            log.warning("robot %d collided with %s at t=%.2f s", w.ids[i], what, w.t)
-            self._event(m.Collided(w.tick, w.t, w.ids[i], what))
+        for c in ev.collided:
+            fault = "driving into it" if c.at_fault else "not at fault"
+            log.warning(
+                "robot %d collided with %s at t=%.2f s (%s)", w.ids[c.index], c.other, w.t, fault
+            )
+            self._event(m.Collided(w.tick, w.t, w.ids[c.index], c.other))
         states = self._robot_states()  # once per tick, for the state key and the record
         self._publish_state(states)
         self._record_tick(cmds, states)

@@ -201,6 +201,37 @@ def _segment_distance(
     return dist
 
 
+def nearest_point(m: StaticMap, x: float, y: float) -> FloatArray:
+    """(2,) [m] the point of the static map (edges and circle rims) nearest to (x, y)."""
+    best, point = np.inf, np.array([x, y], dtype=float)
+    s = m.segments
+    if len(s):
+        ex, ey = s[:, 2] - s[:, 0], s[:, 3] - s[:, 1]
+        len2 = ex * ex + ey * ey
+        long = len2 > 1e-24
+        u = np.where(
+            long,
+            np.clip(
+                ((x - s[:, 0]) * ex + (y - s[:, 1]) * ey) / np.where(long, len2, 1.0), 0.0, 1.0
+            ),
+            0.0,
+        )
+        px, py = s[:, 0] + u * ex, s[:, 1] + u * ey
+        d = np.hypot(px - x, py - y)
+        k = int(np.argmin(d))
+        best, point = float(d[k]), np.array([px[k], py[k]])
+    for cx, cy, r in m.circles:
+        dc = float(np.hypot(x - cx, y - cy))
+        if abs(dc - r) < best:
+            best = abs(dc - r)
+            point = (
+                np.array([cx, cy])
+                if dc == 0
+                else np.array([cx + (x - cx) * r / dc, cy + (y - cy) * r / dc])
+            )
+    return point
+
+
 def point_in_polygons(
     points: ArrayLike, polygons: ArrayLike, *, culling: bool | None = None
 ) -> NDArray[np.bool_]:

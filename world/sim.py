@@ -22,10 +22,26 @@ DRIVING, REACHED, COLLIDED = 0, 1, 2
 STATUS_NAMES = ("driving", "reached", "collided")
 
 
+AT_FAULT_SPEED = 1e-3  # [m/s] closing speed above which a robot was driving into the contact
+
+
+@dataclass(frozen=True)
+class Collision:
+    """One robot's collision: ``other`` is ``"robot K"`` (scenario id), ``"mover J"`` or
+    ``"static"``; ``at_fault`` when the robot's own velocity had a component of more than
+    ``AT_FAULT_SPEED`` toward the contact (a robot standing or turning in place that is hit
+    is not at fault)."""
+
+    index: int  # robot index (0..N-1)
+    other: str
+    at_fault: bool
+    t: float  # [s] sim time of the tick at which the overlap was found
+
+
 @dataclass(frozen=True)
 class StepEvents:
     reached: list[int]  # robot indices that reached this step
-    collided: list[tuple[int, str]]  # (robot index, what it hit)
+    collided: list[Collision]
 
 
 def _nan_to_zero(v: np.ndarray) -> np.ndarray:
@@ -119,17 +135,28 @@ class World:
         self.status[reached_now] = REACHED
         return StepEvents(
             reached=reached_now.tolist(),
-            collided=[(int(i), self._what_hit(int(i))) for i in collided_now],
+            collided=[self._collision(int(i)) for i in collided_now],
         )
 
-    def _what_hit(self, i: int) -> str:
+    def _collision(self, i: int) -> Collision:
+        """What robot ``i`` hit and whether it was driving into it: the direction to the
+        contact is toward the overlapping disc's centre, or (static) toward the nearest
+        point of the map."""
+        x, y, th = self.poses[i]
+        heading = np.array([np.cos(th), np.sin(th)])
         discs = self.discs()
         d = np.hypot(*(discs[:, :2] - self.poses[i, :2]).T) - discs[:, 2] - self.radii[i]
         d[i] = np.inf
         if d.size and d.min() < 0:
             j = int(np.argmin(d))
-            return f"robot {self.ids[j]}" if j < self.n else f"mover {j - self.n}"
-        return "static obstacle"
+            other = f"robot {self.ids[j]}" if j < self.n else f"mover {j - self.n}"
+            toward = discs[j, :2] - self.poses[i, :2]
+        else:
+            other = "static"
+            toward = shapes.nearest_point(self.map, float(x), float(y)) - self.poses[i, :2]
+        norm = float(np.hypot(*toward))
+        closing = float(self.v[i]) * float(heading @ toward) / norm if norm > 0 else 0.0
+        return Collision(i, other, closing > AT_FAULT_SPEED, round(self.t, 9))
 
     def done(self) -> bool:
         return bool(np.all(self.status != DRIVING))
