@@ -23,7 +23,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from agents import planners
-from agents.planners.dstar import DStarLite
+from agents.nav.dstar_lite import DStarLite
 from tools.bench_table4 import replay, seeded_scenario
 from world.scenario import Scenario, load, loads, task_for
 from world.sim import COLLIDED, DRIVING, REACHED, World

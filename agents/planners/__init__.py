@@ -9,12 +9,14 @@ mutable state, as in ir-sim's behaviour registry).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
 from agents import fuzzy, traffic, vtpc
+from agents.nav import governor
 from protocol.messages import Task
 
 
@@ -41,13 +43,27 @@ def register(name: str) -> Callable[[Factory], Factory]:
 
 
 def make(name: str, task: Task) -> Planner:
+    """The planner `name` for `task`, behind the safety governor (agents/nav/governor.py)
+    unless the task switches it off."""
     try:
         factory = REGISTRY[name]
     except KeyError:
         raise ValueError(
             f"unknown planner {name!r}; known planners: {', '.join(sorted(REGISTRY))}"
         ) from None
-    return factory(task)
+    planner = factory(task)
+    if not getattr(task.params, "governor", True):
+        return planner
+    kinematic = getattr(task, "dynamics", "kinematic") == "kinematic"
+    return governor.Governed(
+        planner,
+        task.radius,
+        task.wheel_base,
+        math.inf if kinematic else float(getattr(task, "max_decel", 0.6)),
+        task.dt,
+        task.sonar_poses,
+        task.sonar_range,
+    )
 
 
 @register("vtpc")
@@ -99,4 +115,4 @@ class VtpcPlanner:
         return vr, vl, res
 
 
-from agents.planners import apf, dstar, dwa, pso  # noqa: E402,F401  # register the baselines
+from agents.planners import apf, dstar, dwa, nav, pso  # noqa: E402,F401  # register the baselines

@@ -1,0 +1,221 @@
+"""D* Lite: an incremental shortest path on an 8-connected grid (the search under `dstar`
+and `vtpc-nav`'s route, agents/nav/route.py).
+
+Reference: Koenig & Likhachev, "D* Lite", AAAI 2002 (the optimised version, Fig. 4: keys
+[min(g, rhs) + h(s_start, s) + km; min(g, rhs)], km grows by h(s_last, s_start) as the robot
+moves, so queued keys stay lower bounds without re-keying the queue). The search runs from
+the goal to the robot; when cells change only their neighbours' rhs values are updated and
+`compute_shortest_path` repairs g incrementally.
+
+What the reference leaves open, and what we chose:
+
+- Graph: moves of 1 and √2 cells. Entering cell v costs the move's length [m] times v's
+  weight (1 free, in between = allowed but dear, ∞ blocked); leaving a cell costs nothing
+  extra, so a robot whose own cell got blocked can still drive out, and the goal cell always
+  weighs 1. The heuristic is the octile distance (consistent: every weight is >= 1).
+  Diagonal moves between two blocked cells are allowed (an inflation margin keeps paths
+  away from them).
+- Keys are rounded to 1e-9 m: the same costs summed in another order differ by an ulp, and
+  an exact comparison can then rank a key that ties with the start's just above it and stop
+  the search one expansion early (hypothesis found two such cases; tests/test_planners.py).
+- Path extraction follows argmin c(s, s') + g(s'); ties go to the cell nearest the straight
+  line from the start to the goal, so the path is a staircase along it rather than an L.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable
+
+INF = math.inf
+SQRT2 = math.sqrt(2.0)
+# neighbour offsets (di, dj) and their lengths in cells, in a fixed order (deterministic ties)
+_NEIGHBOURS = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1))
+_LENGTHS = (1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2)
+
+Key = tuple[float, float]
+_TIE = 1e-9  # [m] path costs this close are a tie
+_KEY_DIGITS = 9  # keys are rounded to 1e-9 m: sums of the same costs in another order differ
+# by an ulp, and an exact comparison would then order a key that ties with the start's
+# above it and stop the search one expansion early
+
+
+class DStarLite:
+    """D* Lite on an nx x ny 8-connected grid of `res` [m] cells; cells are flat indices
+    i·ny + j. Entering cell v costs the move's length [m] times `weight[v]` (1 = free,
+    ∞ = blocked, in between = allowed but dear); g values are in metres."""
+
+    def __init__(
+        self,
+        nx: int,
+        ny: int,
+        res: float,
+        start: int,
+        goal: int,
+        blocked: Iterable[int] = (),
+        weights: list[float] | None = None,
+    ) -> None:
+        self.nx, self.ny, self.res = nx, ny, res
+        n = nx * ny
+        self.weight = list(weights) if weights is not None else [1.0] * n
+        for c in blocked:
+            self.weight[c] = INF
+        self.goal = goal
+        self.weight[goal] = 1.0
+        self.start = start
+        self.last = start
+        self.km = 0.0
+        self.g = [INF] * n
+        self.rhs = [INF] * n
+        self.rhs[goal] = 0.0
+        self._open: dict[int, Key] = {goal: self.key(goal)}
+        self._heap: list[tuple[Key, int]] = [(self._open[goal], goal)]
+        self.expanded = 0  # [-] vertices expanded so far (for tests and traces)
+        # neighbour table: for each cell, its (neighbour, length [m]) pairs inside the grid
+        self._nbrs: list[tuple[tuple[int, float], ...]] = []
+        for i in range(nx):
+            for j in range(ny):
+                self._nbrs.append(
+                    tuple(
+                        ((i + di) * ny + (j + dj), ln * res)
+                        for (di, dj), ln in zip(_NEIGHBOURS, _LENGTHS, strict=True)
+                        if 0 <= i + di < nx and 0 <= j + dj < ny
+                    )
+                )
+
+    # -- the reference's primitives ----------------------------------------------------------
+
+    def h(self, a: int, b: int) -> float:
+        """Octile distance [m] between cells `a` and `b`: consistent, as every weight >= 1."""
+        di = abs(a // self.ny - b // self.ny)
+        dj = abs(a % self.ny - b % self.ny)
+        return self.res * (max(di, dj) + (SQRT2 - 1.0) * min(di, dj))
+
+    def key(self, s: int) -> Key:
+        m = min(self.g[s], self.rhs[s])
+        return (round(m + self.h(self.start, s) + self.km, _KEY_DIGITS), round(m, _KEY_DIGITS))
+
+    def _push(self, s: int) -> None:
+        k = self.key(s)
+        self._open[s] = k
+        heapq.heappush(self._heap, (k, s))
+
+    def _top(self) -> tuple[Key, int] | None:
+        heap, open_ = self._heap, self._open
+        while heap:
+            k, s = heap[0]
+            if open_.get(s) == k:
+                return k, s
+            heapq.heappop(heap)  # stale entry (removed or re-keyed)
+        return None
+
+    def update_vertex(self, u: int) -> None:
+        if u != self.goal:
+            g, weight = self.g, self.weight
+            best = INF
+            for s, c in self._nbrs[u]:
+                v = c * weight[s] + g[s]
+                if v < best:
+                    best = v
+            self.rhs[u] = best
+        self._open.pop(u, None)
+        if self.g[u] != self.rhs[u]:
+            self._push(u)
+
+    def compute_shortest_path(self) -> None:
+        g, rhs, open_, weight = self.g, self.rhs, self._open, self.weight
+        while True:
+            top = self._top()
+            if top is None:
+                break
+            k_old, u = top
+            k_start = self.key(self.start)
+            if not (k_old < k_start or rhs[self.start] != g[self.start]):
+                break
+            k_new = self.key(u)
+            if k_old < k_new:
+                open_[u] = k_new
+                heapq.heappush(self._heap, (k_new, u))
+                continue
+            self.expanded += 1
+            del open_[u]
+            if g[u] > rhs[u]:
+                g[u] = rhs[u]
+                wu = weight[u]
+                if wu == INF:
+                    continue  # nothing may enter u: its predecessors gain nothing from it
+                for s, c in self._nbrs[u]:
+                    v = c * wu + g[u]
+                    if s != self.goal and v < rhs[s]:
+                        rhs[s] = v
+                        open_.pop(s, None)
+                        if g[s] != rhs[s]:
+                            self._push(s)
+            else:
+                g[u] = INF
+                self.update_vertex(u)
+                for s, _c in self._nbrs[u]:
+                    self.update_vertex(s)
+
+    # -- the robot's side ----------------------------------------------------------------------
+
+    def move_start(self, s: int) -> None:
+        """The robot is now in cell `s` (km grows by the heuristic distance moved)."""
+        if s != self.start:
+            self.km += self.h(self.last, s)
+            self.last = s
+            self.start = s
+
+    def set_weight(self, cells: Iterable[int], weight: float) -> list[int]:
+        """Give `cells` the entry weight `weight` (>= 1, ∞ = blocked); returns those that
+        changed. The goal keeps weight 1."""
+        changed = []
+        for c in cells:
+            if c != self.goal and self.weight[c] != weight:
+                self.weight[c] = weight
+                changed.append(c)
+        # an edge u -> c changed for every neighbour u of a changed cell c
+        for c in changed:
+            for u, _ in self._nbrs[c]:
+                self.update_vertex(u)
+        return changed
+
+    def set_blocked(self, cells: Iterable[int], value: bool) -> list[int]:
+        """Block (weight ∞) or free (weight 1) `cells`; returns those that changed."""
+        return self.set_weight(cells, INF if value else 1.0)
+
+    def cost(self) -> float:
+        """Cost [m] of the shortest path from the start to the goal (∞ if there is none)."""
+        return self.g[self.start]
+
+    def path(self, max_len: int | None = None) -> list[int]:
+        """Cells from the start towards the goal by argmin c(s, s') + g(s'), at most `max_len`
+        cells (all the way by default); [start] alone when there is no path. Ties (an
+        8-connected grid has many equal-cost paths) go to the cell nearest the straight line
+        from the start to the goal, then to the first in neighbour order."""
+        out = [self.start]
+        if self.g[self.start] == INF:
+            return out
+        limit = max_len if max_len is not None else self.nx * self.ny
+        ny = self.ny
+        si, sj = divmod(self.start, ny)
+        gi, gj = divmod(self.goal, ny)
+        di, dj = gi - si, gj - sj
+        s = self.start
+        g, weight = self.g, self.weight
+        while s != self.goal and len(out) <= limit:
+            best, nxt, off = INF, -1, INF
+            for t, c in self._nbrs[s]:
+                v = c * weight[t] + g[t]
+                if v < best - _TIE:
+                    best, nxt, off = v, t, abs((t // ny - si) * dj - (t % ny - sj) * di)
+                elif v <= best + _TIE and v < INF:
+                    o = abs((t // ny - si) * dj - (t % ny - sj) * di)  # |cross| ∝ offset
+                    if o < off:
+                        best, nxt, off = min(best, v), t, o
+            if nxt < 0:
+                break
+            out.append(nxt)
+            s = nxt
+        return out

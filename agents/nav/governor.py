@@ -1,0 +1,166 @@
+"""Safety governor: never command a forward (or reverse) speed that cannot stop, under the
+braking limit, before the nearest echo in the path the command sweeps (not in the paper).
+
+It sits after any planner (agents/planners/__init__.py wraps every planner in it unless
+the task switches it off) and changes only the linear part v = (vR + vL)/2 of the wheel
+speeds; the turning part is kept, so a robot held by it still turns towards its way-point
+(a disc turning in place sweeps no new ground).
+
+The check, per pulse, from the robot's own echoes (world-frame points) only:
+
+1. The command (v, ω) is followed as an arc from the robot's pose; sample it every
+   `step` [m] out to the distance needed to stop from v plus `reach` [m].
+2. The free length d is the arc length of the first sample whose disc of radius
+   ``radius + margin`` holds an echo (∞ if none does).
+3. v is capped (ω kept, and the tighter arc checked again) at the largest speed that can stop within d - `buffer`: a command holds for
+   one pulse `dt` before the next one can brake, then the robot brakes at `decel`, so
+   v·dt + v²/(2·decel) <= d - buffer, i.e. v <= decel·(√(dt² + 2·(d - buffer)/decel) - dt).
+   With no braking limit (the paper's pure kinematics) the cap is (d - buffer)/dt.
+4. Echoes that close in on the robot (a tracked echo's velocity, agents/nav/tracks.py) are
+   moved to where they will be when the robot would have stopped: ``closing`` [m/s] per
+   echo adds closing·t_stop to the distance needed.
+
+A reverse command (v < 0) is checked the same way behind the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from agents.vtpc import PlanResult, echo_points
+
+if TYPE_CHECKING:
+    from agents.planners import Planner
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GovernorParams:
+    margin: float = 0.05  # [m] kept between the disc and an echo when stopped
+    buffer: float = 0.02  # [m] distance left over after stopping
+    step: float = 0.05  # [m] arc sampling step
+    reach: float = 0.3  # [m] looked beyond the stopping distance
+
+
+def stop_speed(free: float, decel: float, dt: float) -> float:
+    """[m/s] the largest v >= 0 with v·dt + v²/(2·decel) <= free [m] (0 when free <= 0);
+    `decel` <= 0 or ∞ means no braking limit: free/dt."""
+    if free <= 0.0:
+        return 0.0
+    if not (0.0 < decel < math.inf):
+        return free / dt
+    return decel * (math.sqrt(dt * dt + 2.0 * free / decel) - dt)
+
+
+def free_length(
+    pose: npt.ArrayLike,
+    v: float,
+    omega: float,
+    points: npt.ArrayLike,
+    clearance: float,
+    length: float,
+    step: float,
+) -> float:
+    """[m] arc length the disc can travel along the arc (sign of `v` picks forward or back,
+    curvature omega/v) from `pose` (3,) before an echo of `points` (E, 2) comes within
+    `clearance` [m] of its centre, looking `length` [m] ahead; ∞ if none does."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if pts.shape[0] == 0 or length <= 0.0:
+        return math.inf
+    x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
+    s = np.arange(0.0, length + step, step)  # (T,) arc lengths [m]
+    sign = 1.0 if v >= 0.0 else -1.0
+    kappa = omega / v if v != 0.0 else 0.0  # [1/m] curvature of the path travelled
+    dth = sign * kappa * s  # heading change along the arc
+    if abs(kappa) > 1e-9:
+        px = x + (np.sin(th + dth) - math.sin(th)) / (sign * kappa)
+        py = y - (np.cos(th + dth) - math.cos(th)) / (sign * kappa)
+    else:
+        px = x + sign * s * math.cos(th)
+        py = y + sign * s * math.sin(th)
+    d2 = (px[:, None] - pts[None, :, 0]) ** 2 + (py[:, None] - pts[None, :, 1]) ** 2  # (T, E)
+    hit = np.flatnonzero((d2 < clearance * clearance).any(axis=1))
+    if hit.size == 0:
+        return math.inf
+    return float(s[int(hit[0])])
+
+
+def govern(
+    pose: npt.ArrayLike,
+    v_right: float,
+    v_left: float,
+    points: npt.ArrayLike,
+    radius: float,
+    wheel_base: float,
+    decel: float,
+    dt: float,
+    params: GovernorParams = GovernorParams(),
+    closing: float = 0.0,
+) -> tuple[float, float]:
+    """(v_right, v_left) [m/s] with the linear part capped so the robot can stop before the
+    nearest echo of `points` (E, 2) [m] in its swept path (module docstring); `closing`
+    [m/s] >= 0 is how fast the nearest obstacle comes towards the robot."""
+    v = 0.5 * (v_right + v_left)
+    if v == 0.0:
+        return v_right, v_left
+    omega = (v_right - v_left) / wheel_base
+    turn = 0.5 * (v_right - v_left)
+    capped = False
+    # A slower v on the same ω is a tighter arc: check it again (three rounds converge
+    # in practice: each cap only shortens the stopping distance).
+    for _ in range(3):
+        av = abs(v)
+        t_stop = dt + (av / decel if 0.0 < decel < math.inf else 0.0)
+        need = av * t_stop + params.reach + closing * t_stop
+        free = free_length(pose, v, omega, points, radius + params.margin, need, params.step)
+        if not math.isfinite(free):
+            break
+        cap = stop_speed(free - params.buffer - closing * t_stop, decel, dt)
+        if av <= cap:
+            break
+        v, capped = math.copysign(cap, v), True
+        if cap == 0.0:
+            break
+    if not capped:
+        return v_right, v_left
+    return v + turn, v - turn
+
+
+class Governed:
+    """Any planner with the governor after it: the planner's wheel speeds, capped, from the
+    same scan's echo points (beam axes, world frame)."""
+
+    def __init__(
+        self,
+        planner: Planner,
+        radius: float,
+        wheel_base: float,
+        decel: float,
+        dt: float,
+        sonar_poses: npt.ArrayLike,
+        max_range: float,
+        params: GovernorParams = GovernorParams(),
+    ) -> None:
+        self.planner = planner
+        self.name = planner.name
+        self.radius, self.wheel_base, self.decel, self.dt = radius, wheel_base, decel, dt
+        self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)
+        self.max_range = float(max_range)
+        self.params = params
+        self.holds = 0  # pulses at which the governor capped the planner (diagnostics)
+
+    def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, PlanResult]:
+        vr, vl, res = self.planner.step(pose, ranges)
+        points = echo_points(pose, ranges, self.sonar_poses, self.max_range)
+        gr, gl = govern(
+            pose, vr, vl, points, self.radius, self.wheel_base, self.decel, self.dt, self.params
+        )
+        if (gr, gl) != (vr, vl):
+            self.holds += 1
+        return gr, gl, res

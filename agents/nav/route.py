@@ -1,0 +1,269 @@
+"""A route from the robot's own sonar: an occupancy grid built online and D* Lite on it.
+
+Used by `dstar` (which drives the route with the fuzzy controller) and by `vtpc-nav` (whose
+route way-point becomes VTPC's variable target). The robot knows only its task and its
+scans: no map, no bounds.
+
+What we chose:
+
+- Grid: `resolution` = 0.2 m cells; D* Lite (agents/nav/dstar_lite.py) searches it from the
+  goal to the robot and repairs incrementally as cells change.
+- Occupancy from sonar. A beam's reading is the nearest echo inside its cone (the `ray`
+  model: on its axis). Every cell the beam's cone passes (sampled every resolution/2 along
+  `rays` sub-rays spread over the beam width; one sub-ray, the axis, for an ideal ray) up to
+  one cell before its reading — or to the full range with no echo — gets one "miss"; the
+  cell of the echo on the beam's axis gets one "hit" of weight 3. Nothing lies nearer than
+  the reading anywhere in the cone, so the whole cone is free up to it; where the echo lies
+  across the cone is not known, and the axis is the likeliest place (a wider beam's
+  neighbours carve the rest). Evidence is kept in [0, 4] and a cell is occupied at >= 2. One
+  echo marks a cell at once; two to three beams through it clear it, so the trail of another
+  robot fades once the sonars see through it. Misses are applied before hits within a scan.
+- Inflation: a cell is blocked when an occupied cell's centre lies within the robot radius
+  of its centre (the 5-cell cross at 0.2 m cells), in the margin when one lies within radius
+  + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m). Entering a margin cell
+  costs `SOFT_WEIGHT` times its length: allowed but dear. A hard margin would wall two robots
+  in forever once they stop face to face, each inside the other's margin.
+- Extent: the search window is the box around start and goal grown by `margin` = 4 m (the
+  sonar range) on every side. If the robot leaves the window, the window grows to take it
+  in; if no path exists inside it, the margin doubles (once per pulse, up to 16 m). Either
+  way the evidence is copied into the larger grid and D* Lite restarts from scratch on it
+  (incremental repair only holds on a fixed graph).
+- Way-point: the point `lookahead` along the path from the robot, the exact goal when the
+  path ends closer than that; cell centres are path vertices, the goal replaces the last.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from agents.nav.dstar_lite import INF, DStarLite
+
+FloatArray = npt.NDArray[np.float64]
+
+# Occupancy evidence and inflation (module docstring).
+_HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 4, 2
+SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
+
+
+def _disc(r_cells: float) -> list[tuple[int, int]]:
+    """Cell offsets (di, dj) with centres within `r_cells` [cells] of the centre cell."""
+    reach = math.floor(r_cells)
+    return [
+        (di, dj)
+        for di in range(-reach, reach + 1)
+        for dj in range(-reach, reach + 1)
+        if di * di + dj * dj <= r_cells * r_cells
+    ]
+
+
+def sub_rays(beam_width: float, rays: int) -> FloatArray:
+    """(R,) [rad] heading offsets of the sub-rays that carve one beam's cone: `rays` spread
+    evenly over [-beam_width/2, beam_width/2], or the axis alone for an ideal ray."""
+    if beam_width <= 0.0 or rays <= 1:
+        return np.zeros(1)
+    return np.linspace(-0.5 * beam_width, 0.5 * beam_width, rays)
+
+
+class SonarRoute:
+    """The robot's occupancy grid and D* Lite route to `goal` (module docstring)."""
+
+    def __init__(
+        self,
+        start: npt.ArrayLike,
+        goal: npt.ArrayLike,
+        radius: float,
+        sonar_poses: npt.ArrayLike,
+        max_range: float,
+        beam_width: float = 0.0,  # [rad] full cone width; 0 = ideal rays
+        resolution: float = 0.2,  # [m] cell size
+        inflation: float = 0.2,  # [m] added to the robot radius
+        margin: float = 4.0,  # [m] first search window around start and goal
+        max_margin: float = 16.0,  # [m] the window stops growing here
+        rays: int = 5,  # sub-rays per cone
+    ) -> None:
+        self.goal = np.array(goal, dtype=float).reshape(2)
+        self.start = np.array(start, dtype=float).reshape(-1)[:2].copy()
+        self.sonar_poses = np.array(sonar_poses, dtype=float).reshape(-1, 3)
+        self.max_range = float(max_range)
+        self.res = float(resolution)
+        self.margin = float(margin)
+        self.max_margin = float(max_margin)
+        self._offsets = sub_rays(beam_width, rays)
+        self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
+        self._soft = _disc((radius + inflation) / self.res)
+        self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
+        self.evidence = np.zeros((0, 0), dtype=np.int8)
+        self._build(self.start)
+
+    # -- the grid window -----------------------------------------------------------------------
+
+    def _build(self, pos: npt.NDArray[np.float64]) -> None:
+        """(Re)build the window around start, goal and `pos` (2,) [m] with the current margin,
+        keeping the evidence gathered so far, and restart D* Lite on it."""
+        lo = np.minimum(np.minimum(self.start, self.goal), pos) - self.margin
+        hi = np.maximum(np.maximum(self.start, self.goal), pos) + self.margin
+        i0, j0 = (int(v) for v in np.floor(lo / self.res))
+        i1, j1 = (int(v) for v in np.ceil(hi / self.res))
+        onx, ony = self.evidence.shape
+        if self.evidence.size:  # the new window always holds the old one
+            i0, j0 = min(i0, self.i0), min(j0, self.j0)
+            i1, j1 = max(i1, self.i0 + onx), max(j1, self.j0 + ony)
+        nx, ny = i1 - i0, j1 - j0
+        ev = np.zeros((nx, ny), dtype=np.int8)
+        if self.evidence.size:  # copy the old window's evidence into the new one
+            oi, oj = self.i0 - i0, self.j0 - j0
+            ev[oi : oi + onx, oj : oj + ony] = self.evidence
+        self.i0, self.j0, self.nx, self.ny = i0, j0, nx, ny
+        self.evidence = ev
+        self.occupied = ev >= _OCCUPIED
+        n = nx * ny
+        self.hard = [0] * n  # occupied cells whose hard disc covers each cell
+        self.soft = [0] * n  # ... whose soft disc does
+        for i, j in zip(*np.nonzero(self.occupied), strict=True):
+            self._cover(int(i), int(j), +1)
+        weights = [self._weight(c) for c in range(n)]
+        start = self._cell(pos)
+        goal = self._cell(self.goal)
+        self.ds = DStarLite(nx, ny, self.res, start, goal, weights=weights)
+        self.ds.compute_shortest_path()
+
+    def _cell(self, xy: npt.NDArray[np.float64]) -> int:
+        i = min(max(math.floor(xy[0] / self.res) - self.i0, 0), self.nx - 1)
+        j = min(max(math.floor(xy[1] / self.res) - self.j0, 0), self.ny - 1)
+        return i * self.ny + j
+
+    def _inside(self, xy: npt.NDArray[np.float64]) -> bool:
+        i = math.floor(xy[0] / self.res) - self.i0
+        j = math.floor(xy[1] / self.res) - self.j0
+        return 0 <= i < self.nx and 0 <= j < self.ny
+
+    def _centre(self, c: int) -> tuple[float, float]:
+        i, j = divmod(c, self.ny)
+        return ((i + self.i0 + 0.5) * self.res, (j + self.j0 + 0.5) * self.res)
+
+    def _weight(self, c: int) -> float:
+        """Entry weight of cell `c`: ∞ inside a hard disc, SOFT_WEIGHT inside a soft one."""
+        return INF if self.hard[c] else (SOFT_WEIGHT if self.soft[c] else 1.0)
+
+    def _cover(self, i: int, j: int, delta: int) -> list[int]:
+        """Add `delta` (±1) to the cover counts of the hard and soft discs around cell (i, j);
+        returns the cells whose count went from 0 to 1 or back (their weight may change)."""
+        flips = []
+        ny, nx = self.ny, self.nx
+        for disc, cover in ((self._hard, self.hard), (self._soft, self.soft)):
+            for di, dj in disc:
+                a, b = i + di, j + dj
+                if 0 <= a < nx and 0 <= b < ny:
+                    c = a * ny + b
+                    before = cover[c]
+                    cover[c] = before + delta
+                    if (before == 0) != (cover[c] == 0):
+                        flips.append(c)
+        return flips
+
+    def blocked_at(self, xy: npt.ArrayLike) -> bool:
+        """Whether the cell holding `xy` (2,) [m] is inside a hard disc (False outside)."""
+        p = np.asarray(xy, dtype=float).reshape(2)
+        return self._inside(p) and self.hard[self._cell(p)] > 0
+
+    # -- sonar -> grid -------------------------------------------------------------------------
+
+    def integrate(self, pose: npt.NDArray[np.float64], ranges: npt.ArrayLike) -> None:
+        """Misses along every cone, hits at every echo; D* Lite hears of each flipped cell."""
+        x, y, th = (float(v) for v in pose)
+        sp = self.sonar_poses
+        c, s = math.cos(th), math.sin(th)
+        ox = x + c * sp[:, 0] - s * sp[:, 1]
+        oy = y + s * sp[:, 0] + c * sp[:, 1]
+        heading = th + sp[:, 2]
+        r = np.minimum(
+            np.nan_to_num(np.asarray(ranges, dtype=float), nan=self.max_range), self.max_range
+        )
+        hit = r < self.max_range
+        free_len = np.where(hit, r - self.res, r)  # stop one cell short of an echo
+        step = 0.5 * self.res
+        t = step * np.arange(0, math.ceil(self.max_range / step) + 1)  # (T,)
+        along = t[None, :] <= free_len[:, None]  # (S, T)
+        fxs, fys = [], []
+        for off in self._offsets.tolist():
+            dx, dy = np.cos(heading + off), np.sin(heading + off)
+            fxs.append((ox[:, None] + dx[:, None] * t[None, :])[along])
+            fys.append((oy[:, None] + dy[:, None] * t[None, :])[along])
+        fx = fxs[0] if len(fxs) == 1 else np.concatenate(fxs)
+        fy = fys[0] if len(fys) == 1 else np.concatenate(fys)
+        free = self._flat(fx, fy)
+        dx, dy = np.cos(heading), np.sin(heading)
+        hits = self._flat(ox[hit] + dx[hit] * r[hit], oy[hit] + dy[hit] * r[hit])
+        free = np.setdiff1d(free, hits)  # unique, sorted: a hit wins within one scan
+        ev = self.evidence.reshape(-1)
+        ev[free] = np.maximum(ev[free] - _MISS, 0)
+        ev[hits] = np.minimum(ev[hits] + _HIT, _EVIDENCE_MAX)
+        touched = np.union1d(free, hits)
+        occ = self.occupied.reshape(-1)
+        now = ev[touched] >= _OCCUPIED
+        changed = touched[now != occ[touched]]
+        if changed.size == 0:
+            return
+        occ[changed] = ~occ[changed]
+        flipped: set[int] = set()
+        for cell in changed.tolist():
+            i, j = divmod(cell, self.ny)
+            flipped.update(self._cover(i, j, +1 if occ[cell] else -1))
+        by_weight: dict[float, list[int]] = {}
+        for cc in sorted(flipped):  # sorted: the same update order in every process
+            by_weight.setdefault(self._weight(cc), []).append(cc)
+        for weight, cells in sorted(by_weight.items()):
+            self.ds.set_weight(cells, weight)
+
+    def _flat(
+        self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.int64]:
+        """Unique flat indices of the cells holding points (xs, ys) [m] inside the window."""
+        i = np.floor(xs / self.res).astype(np.int64) - self.i0
+        j = np.floor(ys / self.res).astype(np.int64) - self.j0
+        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        flat: npt.NDArray[np.int64] = np.unique(i[ok] * self.ny + j[ok])
+        return flat
+
+    # -- one pulse -------------------------------------------------------------------------------
+
+    def update(self, pose: npt.NDArray[np.float64], ranges: npt.ArrayLike) -> None:
+        """Take in this pulse's scan at `pose` (3,) and repair the route."""
+        pos = pose[:2]
+        if not self._inside(pos):
+            self._build(pos)
+        self.ds.move_start(self._cell(pos))  # km first, then the changed cells (Fig. 4)
+        self.integrate(pose, ranges)
+        self.ds.compute_shortest_path()
+        if self.ds.cost() == INF and self.margin < self.max_margin:
+            # one doubling per pulse: a rebuild takes a while, and lockstep waits at most
+            # --step-timeout for this pulse's command (the robot stands still meanwhile)
+            self.margin *= 2.0
+            self._build(pos)
+
+    def has_path(self) -> bool:
+        return self.ds.cost() < INF
+
+    def waypoint(self, pos: npt.NDArray[np.float64], lookahead: float) -> FloatArray | None:
+        """The point `lookahead` [m] along the path from `pos` (2,) [m]; None with no path."""
+        if self.ds.cost() == INF:
+            return None
+        cells = self.ds.path(max_len=math.ceil(lookahead / self.res) + 2)
+        pts = [self._centre(c) for c in cells[1:]]
+        if cells[-1] == self.ds.goal:
+            pts[-1:] = [(float(self.goal[0]), float(self.goal[1]))]
+        if not pts:
+            return self.goal.copy()
+        left = lookahead
+        px, py = float(pos[0]), float(pos[1])
+        for qx, qy in pts:
+            seg = math.hypot(qx - px, qy - py)
+            if seg >= left:
+                f = left / seg
+                return np.array([px + f * (qx - px), py + f * (qy - py)])
+            left -= seg
+            px, py = qx, qy
+        return np.array([px, py])  # the path (and so the goal) ends within the look-ahead
