@@ -10,9 +10,13 @@ echoes, nothing is shared):
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
    and along slaloms. With no route (every way blocked, e.g. by robots standing in a door)
    VTPC heads for the goal itself, as in the paper.
-2. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
+2. **Moving echoes** (agents/nav/tracks.py, agents/nav/avoid.py): echoes clustered and
+   tracked from pulse to pulse in the world frame, each with a velocity estimate; a
+   velocity-obstacle check rolls the command out against every track that drives at the
+   robot and, when the gap would close, picks the escape that keeps the largest one.
+3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing.
-3. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
+4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
    registry: no forward speed that cannot stop before the nearest echo in the swept path.
 """
 
@@ -24,6 +28,7 @@ import math
 import numpy as np
 
 from agents import fuzzy, traffic, vtpc
+from agents.nav import avoid, freespace, tracks
 from agents.nav.route import SonarRoute
 from agents.planners import register
 from agents.planners.dstar import beam_width
@@ -36,6 +41,9 @@ class NavPlanner:
 
     name = "vtpc-nav"
     route_lookahead = 1.2  # [m] how far along the route VTPC's variable target lies
+    keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
+    ahead_range = 4.0  # [m]
+    ahead_angle = 0.8  # [rad]
 
     def __init__(self, task: Task) -> None:
         p = task.params
@@ -69,13 +77,69 @@ class NavPlanner:
             beam_width=beam_width(task),
         )
 
+        self.tracker = tracks.EchoTracker(task.dt)
+        self.empty = freespace.EmptySpace(self.sonar_poses, self.max_range, beam_width(task))
+        self.radius, self.wheel_base, self.dt = task.radius, task.wheel_base, task.dt
+        self.vmax = task.max_wheel_speed
+        kinematic = getattr(task, "dynamics", "kinematic") == "kinematic"
+        self.accel = (
+            (math.inf, math.inf, math.inf)
+            if kinematic
+            else (
+                float(getattr(task, "max_accel", 0.3)),
+                float(getattr(task, "max_decel", 0.6)),
+                float(getattr(task, "max_rot_accel", 1.74)),
+            )
+        )
+        self._last: np.ndarray | None = None
+        self.escapes = 0  # pulses at which the moving-echo layer changed the command
+
+    def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
+        """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
+        last, self._last = self._last, pose.copy()
+        if last is None:
+            return 0.0, 0.0
+        d = pose[:2] - last[:2]
+        v = float(d[0] * math.cos(last[2]) + d[1] * math.sin(last[2])) / self.dt
+        w = math.remainder(float(pose[2] - last[2]), math.tau) / self.dt
+        return v, w
+
+    def _keep_right(
+        self, pose: np.ndarray, target: np.ndarray, live: list[tracks.Track]
+    ) -> np.ndarray:
+        """The target moved `keep_right` [m] to the robot's right while a moving echo comes
+        at it from ahead (within ±`ahead_angle` of the heading and `ahead_range` [m]): two
+        robots that meet head-on both keep right and pass left shoulder to left shoulder."""
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for t in live:
+            if t.seen < 3 or t.missed:
+                continue
+            d = t.near - pose[:2]
+            dist = math.hypot(*d)
+            if not 0.0 < dist < self.ahead_range:
+                continue
+            bx, by = c * d[0] + s * d[1], c * d[1] - s * d[0]
+            if bx <= 0.0 or abs(math.atan2(by, bx)) > self.ahead_angle:
+                continue
+            if float(t.vel @ d) / dist > -0.1:  # not coming at the robot
+                continue
+            return target + self.keep_right * np.array([s, -c])
+        return target
+
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
         pose = np.asarray(pose, dtype=float).reshape(3)
         pos = pose[:2]
+        current = self._velocity(pose)
+        r = np.asarray(ranges, dtype=float)
+        fresh = self.empty.moving(pose, r)[r < self.max_range]
+        self.moving = fresh  # (E,) which of this pulse's echoes are of something moving
         self.route.update(pose, ranges)
         target = self.route.waypoint(pos, self.route_lookahead)
         if target is None:
             target = self.goal
+        points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
+        live = self.tracker.update(points[fresh], pos)
+        target = self._keep_right(pose, target, live)
         rule = self.traffic
         params = self.yield_params if rule.yielding else self.params
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
@@ -83,4 +147,22 @@ class NavPlanner:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = rule.apply(pose, res.points, vr, vl)
+        danger = avoid.threats(live, pos)
+        if danger:
+            static = points[~fresh]
+            nr, nl = avoid.choose(
+                pose,
+                vr,
+                vl,
+                current,
+                danger,
+                static,
+                self.radius,
+                self.wheel_base,
+                self.vmax,
+                self.accel,
+            )
+            if (nr, nl) != (vr, vl):
+                self.escapes += 1
+                vr, vl = nr, nl
         return vr, vl, res

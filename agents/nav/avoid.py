@@ -1,0 +1,128 @@
+"""Getting out of the way of what moves: a velocity-obstacle check on tracked echoes (not in
+the paper).
+
+A *threat* is a track (agents/nav/tracks.py) seen for at least `min_seen` pulses whose own
+velocity closes on the robot faster than `min_closing` [m/s], within `reach` [m]. Its body
+is taken as a disc of `obstacle_radius` [m] behind its nearest echo (the echo is on the
+surface that faces the robot) moving on at the estimated velocity.
+
+With no threat the planner's command passes unchanged. With one, each candidate command
+(v, ω) — the planner's own first, then a fixed grid inside the wheel limits — is rolled
+out for `horizon` [s] under the acceleration limits from the robot's current (v, ω), and
+scored by the smallest predicted gap to every threat (and, over the first `static_s` [s],
+to this scan's other echoes, so an escape does not run into a wall). The planner's command
+stands if its gap is at least `safe` [m]; otherwise the candidate with the largest gap
+(capped at `safe` + `slack`, so that among safe ones the one nearest the planner's wins).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from agents.nav.tracks import Track
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AvoidParams:
+    min_seen: int = 3  # [pulses]
+    min_closing: float = 0.1  # [m/s] own closing speed of a threat
+    reach: float = 3.0  # [m]
+    obstacle_radius: float = 0.3  # [m]
+    horizon: float = 2.5  # [s]
+    step: float = 0.1  # [s] roll-out step
+    safe: float = 0.15  # [m] predicted gap that needs no change
+    slack: float = 0.25  # [m] gap beyond `safe` that still scores
+    static_s: float = 1.0  # [s] roll-out time checked against the static echoes
+    static_margin: float = 0.05  # [m]
+
+
+def threats(
+    tracks: list[Track], pos: npt.ArrayLike, p: AvoidParams = AvoidParams()
+) -> list[tuple[FloatArray, FloatArray]]:
+    """(centre (2,), velocity (2,)) [m, m/s] of every track that drives at the robot."""
+    here = np.asarray(pos, dtype=float).reshape(2)
+    out = []
+    for t in tracks:
+        if t.seen < p.min_seen or t.missed > 0:
+            continue
+        to_robot = here - t.near
+        d = math.hypot(float(to_robot[0]), float(to_robot[1]))
+        if d <= 0.0 or d > p.reach:
+            continue
+        if float(t.vel @ to_robot) / d < p.min_closing:
+            continue
+        out.append((t.near - to_robot / d * p.obstacle_radius, t.vel.copy()))
+    return out
+
+
+def _candidates(vmax: float, wheel_base: float) -> FloatArray:
+    """(C, 2) (v, ω) inside |v| + |ω|·L/2 <= vmax."""
+    out = []
+    for v in np.linspace(-vmax, vmax, 9):
+        for w in np.linspace(-2.0, 2.0, 9):
+            if abs(v) + abs(w) * wheel_base / 2 <= vmax + 1e-9:
+                out.append((v, w))
+    return np.array(out, dtype=float)
+
+
+def choose(
+    pose: npt.ArrayLike,
+    v_right: float,
+    v_left: float,
+    current: tuple[float, float],
+    danger: list[tuple[FloatArray, FloatArray]],
+    static_points: npt.ArrayLike,
+    radius: float,
+    wheel_base: float,
+    vmax: float,
+    accel: tuple[float, float, float],
+    p: AvoidParams = AvoidParams(),
+) -> tuple[float, float]:
+    """(v_right, v_left) [m/s]: the planner's, or the escape with the largest predicted gap
+    (module docstring). `current` = (v, ω) now; `accel` = (accelerate [m/s²], brake [m/s²],
+    rotate [rad/s²]), each ∞ for none."""
+    if not danger:
+        return v_right, v_left
+    x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
+    own = np.array([[0.5 * (v_right + v_left), (v_right - v_left) / wheel_base]])
+    cand = np.vstack([own, _candidates(vmax, wheel_base)])  # (C, 2)
+    n = cand.shape[0]
+    px, py, pth = np.full(n, x), np.full(n, y), np.full(n, th)
+    v, w = np.full(n, current[0]), np.full(n, current[1])
+    acc, dec, rot = accel
+    centres = np.array([c for c, _ in danger])  # (K, 2)
+    vels = np.array([u for _, u in danger])
+    stat = np.asarray(static_points, dtype=float).reshape(-1, 2)
+    gap = np.full(n, np.inf)
+    reach_o = radius + p.obstacle_radius
+    steps = round(p.horizon / p.step)
+    for k in range(1, steps + 1):
+        dt = p.step
+        speeding = np.abs(cand[:, 0]) > np.abs(v)
+        lim = np.where(speeding, acc, dec) * dt
+        v = v + np.clip(cand[:, 0] - v, -lim, lim)
+        w = w + np.clip(cand[:, 1] - w, -rot * dt, rot * dt)
+        pth = pth + w * dt
+        px = px + v * np.cos(pth) * dt
+        py = py + v * np.sin(pth) * dt
+        obs = centres + vels * (k * dt)  # (K, 2)
+        d = np.hypot(px[:, None] - obs[None, :, 0], py[:, None] - obs[None, :, 1]) - reach_o
+        gap = np.minimum(gap, d.min(axis=1))
+        if stat.shape[0] and k * dt <= p.static_s + 1e-9:
+            ds = np.hypot(px[:, None] - stat[None, :, 0], py[:, None] - stat[None, :, 1])
+            hit = ds.min(axis=1) < radius + p.static_margin
+            gap = np.where(hit, -np.inf, gap)
+    if gap[0] >= p.safe:
+        return v_right, v_left
+    score = np.minimum(gap, p.safe + p.slack)
+    # among equal scores, the one nearest the planner's command (normalised distance)
+    near = np.hypot((cand[:, 0] - own[0, 0]) / vmax, (cand[:, 1] - own[0, 1]) / 2.0)
+    best = int(np.lexsort((near, -score))[0])
+    vb, wb = cand[best]
+    return float(vb + wb * wheel_base / 2), float(vb - wb * wheel_base / 2)

@@ -1,0 +1,103 @@
+"""Which echoes are of something that moved: echoes inside space the robot's own sonar saw
+empty a moment ago (not in the paper).
+
+A sonar reading r says more than "an echo at r": nothing lies nearer than r anywhere in
+that transducer's beam (its cone, `beam_width` wide; for an ideal ray, within `lateral`
+[m] of its axis). Keep the last readings as such empty sectors, every `every`-th pulse over
+`window` pulses. An echo of the static map can never lie inside one of them (that reading
+would have been shorter), so an echo that does is of something that moved there: another
+robot or a mover. With the cone the echo's place across the beam is unknown, so the test
+asks it of every point of the echo's arc (the points at its range across the cone,
+`arc_step` [m] apart): only when all are inside past empty sectors is the echo "moving".
+`slack` [m] keeps readings within it of a sector's end out (range noise).
+
+The test errs on the safe side: an echo of something that stopped where it was never seen
+empty, or at the edge of what the robot has looked at, counts as static.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+class EmptySpace:
+    """Past empty sectors and the moving-echo test (module docstring)."""
+
+    def __init__(
+        self,
+        sonar_poses: npt.ArrayLike,
+        max_range: float,
+        beam_width: float,
+        window: int = 40,  # [pulses]
+        every: int = 4,  # [pulses]
+        slack: float = 0.05,  # [m]
+        lateral: float = 0.05,  # [m] half-width of an ideal ray's empty strip
+        arc_step: float = 0.1,  # [m]
+    ) -> None:
+        self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)
+        self.max_range = float(max_range)
+        self.half = 0.5 * float(beam_width)
+        self.every, self.slack, self.lateral, self.arc_step = every, slack, lateral, arc_step
+        self._past: deque[FloatArray] = deque(maxlen=max(1, window // every))
+        self._pulse = 0
+
+    def _beams(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> FloatArray:
+        """(S, 4) origin x, y [m], heading [rad], range [m] of each beam (world frame)."""
+        x, y, th = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
+        sp = self.sonar_poses
+        c, s = math.cos(th), math.sin(th)
+        r = np.minimum(np.nan_to_num(np.asarray(ranges, dtype=float), nan=0.0), self.max_range)
+        return np.column_stack(
+            [x + c * sp[:, 0] - s * sp[:, 1], y + s * sp[:, 0] + c * sp[:, 1], th + sp[:, 2], r]
+        )
+
+    def seen_empty(self, pts: npt.ArrayLike) -> BoolArray:
+        """(P,) whether each point (P, 2) [m] lies inside some kept empty sector."""
+        p = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if not self._past or p.shape[0] == 0:
+            return np.zeros(p.shape[0], dtype=bool)
+        b = np.vstack(self._past)  # (B, 4)
+        dx = p[:, None, 0] - b[None, :, 0]
+        dy = p[:, None, 1] - b[None, :, 1]
+        dist = np.hypot(dx, dy)
+        inside_range = dist < b[None, :, 3] - self.slack
+        ux, uy = np.cos(b[:, 2]), np.sin(b[:, 2])
+        along = dx * ux + dy * uy
+        if self.half > 0.0:
+            across = np.abs(dx * uy - dy * ux)
+            in_beam = (along > 0.0) & (across <= along * math.tan(self.half))
+        else:
+            in_beam = (along > 0.0) & (np.abs(dx * uy - dy * ux) <= self.lateral)
+        seen: BoolArray = (inside_range & in_beam).any(axis=1)
+        return seen
+
+    def moving(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> BoolArray:
+        """(S,) for each beam: an echo whose whole arc lies in space seen empty (module
+        docstring); then this scan joins the kept sectors. Beams without an echo: False."""
+        beams = self._beams(pose, ranges)
+        echo = beams[:, 3] < self.max_range
+        out = np.zeros(beams.shape[0], dtype=bool)
+        idx = np.flatnonzero(echo)
+        if idx.size and self._past:
+            pts, owner = [], []
+            for k in idx.tolist():
+                ox, oy, h, r = beams[k].tolist()
+                n = max(1, math.ceil(2.0 * self.half * r / self.arc_step) + 1)
+                ang = h + np.linspace(-self.half, self.half, n) if n > 1 else np.array([h])
+                pts.append(np.column_stack([ox + r * np.cos(ang), oy + r * np.sin(ang)]))
+                owner.append(np.full(n, k))
+            allp, own = np.vstack(pts), np.concatenate(owner)
+            seen = self.seen_empty(allp)
+            out[idx] = True
+            np.logical_and.at(out, own, seen)
+        if self._pulse % self.every == 0:
+            self._past.append(beams)
+        self._pulse += 1
+        return out

@@ -1,0 +1,138 @@
+"""Moving echoes: clusters of this pulse's echo points tracked from pulse to pulse, each with
+a velocity estimate (not in the paper).
+
+The agent knows its own pose (the paper's perfect odometry), so echo points are taken to
+the world frame before tracking: the robot's own motion is compensated by construction,
+and a static surface's echoes stay put (up to sliding along the surface as the nearest
+point moves with the robot).
+
+Per pulse:
+1. Cluster: echo points closer than `link` [m] to one another form one object (single
+   linkage; 16 points at most, so a plain loop).
+2. Associate: each cluster goes to the nearest track whose predicted position lies within
+   `gate` [m], nearest pairs first; the rest start new tracks (velocity 0).
+3. Filter: an alpha-beta filter on the cluster centroid, gains `alpha`, `beta` per pulse.
+   A track unseen for `max_miss` pulses is dropped.
+
+What the estimate is good for: the *closing* component of a track's own velocity towards
+the robot. Sliding of a static surface's nearest point is along the surface, across the
+line of sight, so it does not look like something coming at the robot; an object that
+drives at the robot does (agents/nav/avoid.py uses exactly that).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class Track:
+    id: int
+    pos: FloatArray  # (2,) [m] filtered centroid, world frame
+    vel: FloatArray  # (2,) [m/s]
+    near: FloatArray  # (2,) [m] this pulse's point of the cluster nearest to the robot
+    seen: int = 1  # pulses with an associated cluster
+    missed: int = 0  # pulses since the last one
+    points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    @property
+    def speed(self) -> float:
+        return math.hypot(float(self.vel[0]), float(self.vel[1]))
+
+
+def clusters(points: npt.ArrayLike, link: float) -> list[list[int]]:
+    """Single-linkage groups of `points` (E, 2) [m] closer than `link` [m], in index order."""
+    pts: list[list[float]] = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+    n = len(pts)
+    label = list(range(n))
+
+    def root(a: int) -> int:
+        while label[a] != a:
+            label[a] = label[label[a]]
+            a = label[a]
+        return a
+
+    l2 = link * link
+    for i in range(n):
+        xi, yi = pts[i]
+        for j in range(i + 1, n):
+            dx, dy = pts[j][0] - xi, pts[j][1] - yi
+            if dx * dx + dy * dy < l2:
+                ri, rj = root(i), root(j)
+                if ri != rj:
+                    label[max(ri, rj)] = min(ri, rj)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return list(groups.values())
+
+
+class EchoTracker:
+    """Tracks of this robot's echoes (module docstring); deterministic, state per pulse."""
+
+    def __init__(
+        self,
+        dt: float,
+        link: float = 0.35,  # [m]
+        gate: float = 0.45,  # [m]
+        alpha: float = 0.5,  # [-]
+        beta: float = 0.15,  # [-]
+        max_miss: int = 4,  # [pulses]
+    ) -> None:
+        self.dt, self.link, self.gate = dt, link, gate
+        self.alpha, self.beta, self.max_miss = alpha, beta, max_miss
+        self.tracks: list[Track] = []
+        self._next = 0
+
+    def update(self, points: npt.ArrayLike, robot: npt.ArrayLike) -> list[Track]:
+        """Advance one pulse with this scan's world-frame echo `points` (E, 2) [m] seen from
+        `robot` (2,) [m]; returns the live tracks."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        here = np.asarray(robot, dtype=float).reshape(2)
+        groups = clusters(pts, self.link)
+        cents = [pts[g].mean(axis=0) for g in groups]
+        pred = [t.pos + t.vel * self.dt for t in self.tracks]
+        pairs = sorted(
+            (float(np.hypot(*(c - p))), ci, ti)
+            for ci, c in enumerate(cents)
+            for ti, p in enumerate(pred)
+        )
+        used_c: set[int] = set()
+        used_t: set[int] = set()
+        for d, ci, ti in pairs:
+            if d > self.gate:
+                break
+            if ci in used_c or ti in used_t:
+                continue
+            used_c.add(ci)
+            used_t.add(ti)
+            t = self.tracks[ti]
+            resid = cents[ci] - pred[ti]
+            t.pos = pred[ti] + self.alpha * resid
+            t.vel = t.vel + (self.beta / self.dt) * resid
+            t.seen += 1
+            t.missed = 0
+            self._attach(t, pts[groups[ci]], here)
+        for ti, t in enumerate(self.tracks):
+            if ti not in used_t:
+                t.pos = pred[ti]
+                t.missed += 1
+        for ci, c in enumerate(cents):
+            if ci not in used_c:
+                t = Track(self._next, c.copy(), np.zeros(2), c.copy())
+                self._next += 1
+                self._attach(t, pts[groups[ci]], here)
+                self.tracks.append(t)
+        self.tracks = [t for t in self.tracks if t.missed <= self.max_miss]
+        return self.tracks
+
+    @staticmethod
+    def _attach(t: Track, pts: FloatArray, here: FloatArray) -> None:
+        t.points = pts
+        t.near = pts[int(np.argmin(np.hypot(*(pts - here).T)))].copy()
