@@ -75,7 +75,7 @@ class EmptySpace:
             in_beam = (along > 0.0) & (across <= along * math.tan(self.half))
         else:
             in_beam = (along > 0.0) & (np.abs(dx * uy - dy * ux) <= self.lateral)
-        seen: BoolArray = (inside_range & in_beam).any(axis=1)
+        seen: BoolArray = np.asarray((inside_range & in_beam).any(axis=1), dtype=bool)
         return seen
 
     def moving(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> BoolArray:

@@ -12,8 +12,9 @@ The check, per pulse, from the robot's own echoes (world-frame points) only:
    `step` [m] out to the distance needed to stop from v plus `reach` [m].
 2. The free length d is the arc length of the first sample whose disc of radius
    ``radius + margin`` holds an echo (∞ if none does).
-3. v is capped (ω kept, and the tighter arc checked again) at the largest speed that can stop within d - `buffer`: a command holds for
-   one pulse `dt` before the next one can brake, then the robot brakes at `decel`, so
+3. v is capped (ω kept, and the tighter arc checked again) at the largest speed that can
+   stop within d - `buffer`: a command holds for one pulse `dt` before the next one can
+   brake, then the robot brakes at `decel`, so
    v·dt + v²/(2·decel) <= d - buffer, i.e. v <= decel·(√(dt² + 2·(d - buffer)/decel) - dt).
    With no braking limit (the paper's pure kinematics) the cap is (d - buffer)/dt.
 4. Echoes that close in on the robot (a tracked echo's velocity, agents/nav/tracks.py) are
