@@ -17,6 +17,7 @@ stands if its gap is at least `safe` [m]; otherwise the candidate with the large
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -61,6 +62,7 @@ def threats(
     return out
 
 
+@functools.cache
 def _candidates(vmax: float, wheel_base: float) -> FloatArray:
     """(C, 2) (v, ω) inside |v| + |ω|·L/2 <= vmax."""
     out = []

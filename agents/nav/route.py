@@ -171,8 +171,15 @@ class SonarRoute:
 
     # -- sonar -> grid -------------------------------------------------------------------------
 
-    def integrate(self, pose: npt.NDArray[np.float64], ranges: npt.ArrayLike) -> None:
-        """Misses along every cone, hits at every echo; D* Lite hears of each flipped cell."""
+    def integrate(
+        self,
+        pose: npt.NDArray[np.float64],
+        ranges: npt.ArrayLike,
+        static: npt.NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Misses along every cone, hits at every echo (only at the beams `static` (S,)
+        marks, when given: an echo of something moving is no wall); D* Lite hears of each
+        flipped cell."""
         x, y, th = (float(v) for v in pose)
         sp = self.sonar_poses
         c, s = math.cos(th), math.sin(th)
@@ -182,8 +189,9 @@ class SonarRoute:
         r = np.minimum(
             np.nan_to_num(np.asarray(ranges, dtype=float), nan=self.max_range), self.max_range
         )
-        hit = r < self.max_range
-        free_len = np.where(hit, r - self.res, r)  # stop one cell short of an echo
+        echo = r < self.max_range
+        free_len = np.where(echo, r - self.res, r)  # stop one cell short of an echo
+        hit = echo if static is None else echo & static
         step = 0.5 * self.res
         t = step * np.arange(0, math.ceil(self.max_range / step) + 1)  # (T,)
         along = t[None, :] <= free_len[:, None]  # (S, T)
@@ -230,13 +238,19 @@ class SonarRoute:
 
     # -- one pulse -------------------------------------------------------------------------------
 
-    def update(self, pose: npt.NDArray[np.float64], ranges: npt.ArrayLike) -> None:
-        """Take in this pulse's scan at `pose` (3,) and repair the route."""
+    def update(
+        self,
+        pose: npt.NDArray[np.float64],
+        ranges: npt.ArrayLike,
+        static: npt.NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Take in this pulse's scan at `pose` (3,) and repair the route; `static` as in
+        `integrate`."""
         pos = pose[:2]
         if not self._inside(pos):
             self._build(pos)
         self.ds.move_start(self._cell(pos))  # km first, then the changed cells (Fig. 4)
-        self.integrate(pose, ranges)
+        self.integrate(pose, ranges, static)
         self.ds.compute_shortest_path()
         if self.ds.cost() == INF and self.margin < self.max_margin:
             # one doubling per pulse: a rebuild takes a while, and lockstep waits at most

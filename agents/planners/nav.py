@@ -131,9 +131,10 @@ class NavPlanner:
         pos = pose[:2]
         current = self._velocity(pose)
         r = np.asarray(ranges, dtype=float)
-        fresh = self.empty.moving(pose, r)[r < self.max_range]
+        moving = self.empty.moving(pose, r)
+        fresh = moving[r < self.max_range]
         self.moving = fresh  # (E,) which of this pulse's echoes are of something moving
-        self.route.update(pose, ranges)
+        self.route.update(pose, ranges, ~moving)
         target = self.route.waypoint(pos, self.route_lookahead)
         if target is None:
             target = self.goal
