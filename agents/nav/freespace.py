@@ -9,7 +9,9 @@ would have been shorter), so an echo that does is of something that moved there:
 robot or a mover. With the cone the echo's place across the beam is unknown, so the test
 asks it of every point of the echo's arc (the points at its range across the cone,
 `arc_step` [m] apart): only when all are inside past empty sectors is the echo "moving".
-`slack` [m] keeps readings within it of a sector's end out (range noise).
+`slack` [m] keeps points within it of a sector's end out (range noise, and the arc's
+samples next to a wall, a hair in front of it); an ideal ray's strip needs more, `ray_slack`
+[m], or a ray that grazes a wall would seem to see through the echoes of its neighbours.
 
 The test errs on the safe side: an echo of something that stopped where it was never seen
 empty, or at the edge of what the robot has looked at, counts as static.
@@ -38,13 +40,15 @@ class EmptySpace:
         window: int = 40,  # [pulses]
         every: int = 4,  # [pulses]
         slack: float = 0.05,  # [m]
+        ray_slack: float = 0.3,  # [m]
         lateral: float = 0.05,  # [m] half-width of an ideal ray's empty strip
         arc_step: float = 0.1,  # [m]
     ) -> None:
         self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)
         self.max_range = float(max_range)
         self.half = 0.5 * float(beam_width)
-        self.every, self.slack, self.lateral, self.arc_step = every, slack, lateral, arc_step
+        self.every, self.lateral, self.arc_step = every, lateral, arc_step
+        self.slack = slack if self.half > 0.0 else ray_slack
         self._past: deque[FloatArray] = deque(maxlen=max(1, window // every))
         self._pulse = 0
 

@@ -1,0 +1,157 @@
+"""The layers of the default stack, `vtpc-nav` (agents/nav/): each tested alone on numbers
+worked out by hand, then the composed planner on maps a reactive planner cannot do."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agents.nav import avoid, freespace, governor, tracks
+from agents.vtpc import echo_points
+from world.sonar import P3DX_SONAR
+
+# -- governor -------------------------------------------------------------------------------
+
+
+def test_stop_speed_exact() -> None:
+    # v·dt + v²/(2a) = d with dt = 0.05, a = 0.6, d = 0.2:
+    # v = a(√(dt² + 2d/a) - dt) = 0.6(√(0.0025 + 0.6667) - 0.05) = 0.6(0.81803 - 0.05) = 0.46082
+    v = governor.stop_speed(0.2, 0.6, 0.05)
+    assert v == pytest.approx(0.6 * (math.sqrt(0.0025 + 0.4 / 0.6) - 0.05), rel=1e-12)
+    assert v * 0.05 + v * v / 1.2 == pytest.approx(0.2, rel=1e-12)
+    assert governor.stop_speed(0.0, 0.6, 0.05) == 0.0
+    assert governor.stop_speed(-1.0, 0.6, 0.05) == 0.0
+    assert governor.stop_speed(0.1, math.inf, 0.05) == pytest.approx(2.0)  # 0.1 m / 0.05 s
+
+
+def test_free_length_straight_ahead() -> None:
+    # robot at the origin facing +x, an echo at (1.02, 0); clearance 0.3: the disc centre
+    # may come to 0.72 m, so the first 0.05 m sample nearer than 0.3 to the echo is 0.75 m
+    free = governor.free_length((0, 0, 0), 0.5, 0.0, [[1.02, 0.0]], 0.3, 2.0, 0.05)
+    assert free == pytest.approx(0.75)
+    # an echo 0.4 m to the side is outside a 0.3 m corridor: nothing in the path
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, [[1.0, 0.4]], 0.3, 2.0, 0.05) == math.inf
+    # reversing looks behind
+    assert governor.free_length((0, 0, 0), -0.5, 0.0, [[-1.02, 0.0]], 0.3, 2.0, 0.05) == (
+        pytest.approx(0.75)
+    )
+
+
+def test_govern_caps_only_what_cannot_stop() -> None:
+    # an echo 0.5 m ahead of the centre, radius 0.25 + margin 0.05: free 0.2 m (sampled
+    # 0.25 m: first sample with the echo inside 0.3 m); full speed 0.5 cannot stop there
+    vr, vl = governor.govern((0, 0, 0), 0.5, 0.5, [[0.5, 0.0]], 0.25, 0.33, 0.6, 0.05)
+    v = 0.5 * (vr + vl)
+    assert 0.0 <= v < 0.5
+    # the cap is the stop speed of the free length less the buffer
+    free = governor.free_length((0, 0, 0), 0.5, 0.0, [[0.5, 0.0]], 0.3, 1.0, 0.05)
+    assert v == pytest.approx(governor.stop_speed(free - 0.02, 0.6, 0.05))
+    # nothing near: unchanged, bit for bit
+    assert governor.govern((0, 0, 0), 0.5, 0.4, [[5.0, 5.0]], 0.25, 0.33, 0.6, 0.05) == (0.5, 0.4)
+    # turning in place is never capped
+    assert governor.govern((0, 0, 0), 0.3, -0.3, [[0.3, 0.0]], 0.25, 0.33, 0.6, 0.05) == (
+        0.3,
+        -0.3,
+    )
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    d=st.floats(0.3, 3.0),
+    v0=st.floats(0.0, 0.5),
+    decel=st.floats(0.2, 2.0),
+)
+def test_governed_robot_stops_before_a_wall(d: float, v0: float, decel: float) -> None:
+    """Invariant: driving straight at a point obstacle at d, with the governor after a
+    planner that always asks for full speed and braking limited to `decel`, the disc never
+    touches it (centre never nearer than the radius)."""
+    dt, radius, vmax = 0.05, 0.25, 0.5
+    x, v = 0.0, min(v0, governor.stop_speed(d - radius - 0.07, decel, dt))
+    wall = np.array([[d, 0.0]])
+    for _ in range(400):
+        vr, _vl = governor.govern((x, 0.0, 0.0), vmax, vmax, wall, radius, 0.33, decel, dt)
+        v = min(max(vr, v - decel * dt), v + 0.3 * dt)  # the world's acceleration limits
+        x += v * dt
+        assert d - x > radius - 1e-9
+    assert d - x < radius + 0.2  # and it does get close (it is not just standing still)
+
+
+# -- empty space -----------------------------------------------------------------------------
+
+
+def _one_beam(heading: float = 0.0) -> np.ndarray:
+    return np.array([[0.0, 0.0, heading]])
+
+
+def test_echo_inside_space_seen_empty_is_moving() -> None:
+    es = freespace.EmptySpace(_one_beam(), 4.0, math.radians(30), window=8, every=1)
+    assert es.moving((0, 0, 0), [3.0]).tolist() == [False]  # nothing kept yet
+    # the same beam now reads 1.5 m: its arc at 1.5 m lies inside the earlier 3 m cone
+    assert es.moving((0, 0, 0), [1.5]).tolist() == [True]
+    # a reading beyond the earlier one is not in space seen empty
+    assert es.moving((0, 0, 0), [3.5]).tolist() == [False]
+
+
+def test_static_wall_never_moving_while_the_robot_drives_along_it() -> None:
+    """A wall at y = 1, the robot driving along y = 0: every echo of it is of the static
+    map, and no past reading can have seen through it (each stopped at the wall)."""
+    es = freespace.EmptySpace(P3DX_SONAR, 4.0, 0.0)
+    from world import shapes, sonar
+
+    m = shapes.build_static_map((-5.0, -5.0, 30.0, 5.0), [], [([(-5, 1.0), (30, 1.0)], 0.1)], [])
+    for k in range(200):
+        pose = np.array([[0.05 * k, 0.0, 0.0]])
+        r = sonar.scan(pose, np.array([0.25]), P3DX_SONAR, m, np.zeros((0, 3)), 4.0)[0]
+        assert not es.moving(pose[0], r).any()
+
+
+# -- tracks ----------------------------------------------------------------------------------
+
+
+def test_tracker_estimates_a_constant_velocity() -> None:
+    tr = tracks.EchoTracker(0.05)
+    for k in range(60):
+        p = np.array([[2.0 - 0.4 * 0.05 * k, 0.0], [2.05 - 0.02 * k, 0.1]])
+        live = tr.update(p, (0.0, 0.0))
+    assert len(live) == 1
+    assert live[0].vel == pytest.approx([-0.4, 0.0], abs=0.02)
+    assert live[0].seen == 60
+
+
+def test_clusters_link_near_points_only() -> None:
+    assert tracks.clusters([[0, 0], [0.2, 0], [0.4, 0], [2, 2]], 0.3) == [[0, 1, 2], [3]]
+
+
+# -- escapes ---------------------------------------------------------------------------------
+
+
+def test_a_threat_from_the_side_makes_the_robot_move_out_of_its_path() -> None:
+    """A mover 1.2 m to the robot's left comes straight at it at 0.4 m/s while the planner
+    asks the robot to stand still: the escape it picks keeps a gap of >= `safe` over the
+    horizon in its own roll-out, where standing still would be hit (gap < 0)."""
+    t = tracks.Track(0, np.array([0.0, 1.2]), np.array([0.0, -0.4]), np.array([0.0, 1.2]), seen=5)
+    danger = avoid.threats([t], (0.0, 0.0))
+    assert len(danger) == 1
+    vr, vl = avoid.choose(
+        (0, 0, 0), 0.0, 0.0, (0.0, 0.0), danger, [], 0.25, 0.33, 0.5, (0.3, 0.6, 1.74)
+    )
+    assert (vr, vl) != (0.0, 0.0)
+    assert abs(0.5 * (vr + vl)) > 0.2  # it drives, forward or back, out of the way
+
+
+def test_no_threat_no_change() -> None:
+    receding = tracks.Track(0, np.array([2.0, 0]), np.array([0.4, 0]), np.array([2.0, 0]), seen=9)
+    assert avoid.threats([receding], (0, 0)) == []
+    assert avoid.choose((0, 0, 0), 0.3, 0.2, (0, 0), [], [], 0.25, 0.33, 0.5, (1, 1, 1)) == (
+        0.3,
+        0.2,
+    )
+
+
+def test_echo_points_are_beam_order() -> None:
+    pts = echo_points((0, 0, 0), [1.0, 4.0], [[0, 0, 0], [0, 0, math.pi / 2]], 4.0)
+    assert pts.tolist() == [[1.0, 0.0]]
