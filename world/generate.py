@@ -67,12 +67,19 @@ def _table(d: dict[str, Any]) -> list[str]:
     return [f"{k} = {_scalar(v)}" for k, v in d.items() if v is not None]
 
 
-def dumps(sf: ScenarioFile) -> str:
+def dumps(sf: ScenarioFile, *, omit_defaults: bool = False) -> str:
     """TOML text of a scenario file, fields in the order of DESIGN.md; ``loads`` reads it back
-    to an equal ``ScenarioFile``. Fields left at ``None`` are omitted."""
+    to an equal ``ScenarioFile``. Fields left at ``None`` are omitted. ``omit_defaults``: the
+    ``[robot]`` table keeps only values that differ from ``RobotDefaults()``, so the file
+    names no planner and follows the loader's defaults as they change."""
     d: dict[str, Any] = msgspec.to_builtins(sf)
     lines = [f"{k} = {_scalar(d[k])}" for k in _TOP_ORDER if k in d]
-    lines += ["", "[robot]", *_table(d["robot"])]
+    robot: dict[str, Any] = d["robot"]
+    if omit_defaults:
+        base = msgspec.to_builtins(RobotDefaults())
+        robot = {k: v for k, v in robot.items() if v != base[k]}
+    if robot or not omit_defaults:
+        lines += ["", "[robot]", *_table(robot)]
     for key in _TABLE_ARRAYS:
         for item in d.get(key, []):
             lines += ["", f"[[{key}]]", *_table(item)]
