@@ -8,8 +8,10 @@
     vtpc-scenario circle --robots N --radius R [-o FILE]
     vtpc-scenario clutter --seed S --obstacles M --size W,H [-o FILE]
     vtpc-scenario corridor [--length L] [--width W] [--robots 1|2] [-o FILE]
+    vtpc-scenario family NAME --seed S [-o FILE]   one scenario of a vtpc-bench suite family
 
-Generators write TOML to ``-o FILE`` or stdout; the logic lives in ``world.generate``.
+Generators write TOML to ``-o FILE`` or stdout; the logic lives in ``world.generate`` and
+``world.families`` (whose files name no planner and no robot settings: the defaults apply).
 Errors are one line each, ``file: $.field.path: reason``; never a traceback.
 """
 
@@ -23,7 +25,7 @@ from pathlib import Path
 
 import msgspec
 
-from world import generate, shapes
+from world import families, generate, shapes
 from world.scenario import Scenario, ScenarioError, ScenarioFile, builtin_names, load
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
@@ -139,8 +141,8 @@ def _run_title(sc: Scenario, run: Path) -> str:
         return sc.name
 
 
-def _emit(sf: ScenarioFile, output: Path | None) -> int:
-    text = generate.dumps(sf)
+def _emit(sf: ScenarioFile, output: Path | None, omit_defaults: bool = False) -> int:
+    text = generate.dumps(sf, omit_defaults=omit_defaults)
     if output is None:
         sys.stdout.write(text)
         return EXIT_OK
@@ -191,6 +193,10 @@ def cmd_corridor(args: argparse.Namespace) -> int:
         max_wheel_speed=args.max_wheel_speed,
     )
     return _emit(sf, args.output)
+
+
+def cmd_family(args: argparse.Namespace) -> int:
+    return _emit(families.scenario(args.family, args.seed), args.output, omit_defaults=True)
 
 
 # --- parser --------------------------------------------------------------------------------
@@ -279,6 +285,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--robots", type=int, default=1, choices=(1, 2))
     g.set_defaults(func=cmd_corridor)
+
+    g = sub.add_parser("family", help="one seeded scenario of a `vtpc-bench suite` family")
+    g.add_argument(
+        "family", choices=list(families.FAMILIES), metavar="NAME", help=", ".join(families.FAMILIES)
+    )
+    g.add_argument("--seed", type=int, required=True, metavar="S")
+    g.add_argument("-o", "--output", type=Path, metavar="FILE", help="default: stdout")
+    g.set_defaults(func=cmd_family)
     return p
 
 
