@@ -122,7 +122,7 @@ def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
 
 # --- line charts against N (vtpc-bench scale) ----------------------------------------------
 
-CHART_COLOURS = [(30, 80, 230), (220, 60, 0), (0, 150, 60)]
+CHART_COLOURS = [(30, 80, 230), (220, 60, 0), (0, 150, 60), (150, 0, 170), (120, 120, 120)]
 
 
 def chart(
@@ -203,3 +203,48 @@ def _nice(v: float) -> float:
         return 1.0
     e = 10.0 ** math.floor(math.log10(v))
     return next(m * e for m in (1.0, 2.0, 5.0, 10.0) if m * e >= v * (1 - 1e-12))
+
+
+# --- grouped bars per category (vtpc-bench suite) ------------------------------------------
+
+
+def bars(
+    groups: Sequence[str],
+    series: Sequence[tuple[str, Sequence[float]]],
+    out: Path,
+    title: str,
+    ymax: float = 1.0,
+) -> Path:
+    """One group of bars per category of ``groups``, one bar per ``(legend, values)`` series
+    (values in group order, y from 0 to ``ymax``). ``chart`` draws lines against a numeric,
+    log-scaled N; categories such as scenario families need bars."""
+    bar, pad = 14, 18  # [px] one bar's width, the space between groups
+    left, top, bottom = 55, 50, 70
+    plot_w = max(300, len(groups) * (len(series) * bar + pad))
+    w, h = left + plot_w + 20, top + 240 + bottom
+    img = Image.new("RGB", (w, h), "white")
+    d = ImageDraw.Draw(img)
+    font = ImageFont.load_default()
+    d.text((10, 8), title, fill=BLACK, font=font)
+    y0, y1 = h - bottom, top
+    for f in (0.0, 0.25, 0.5, 0.75, 1.0):
+        y = y0 - f * (y0 - y1)
+        d.line((left, y, left + plot_w, y), fill=(225, 225, 225))
+        d.text((8, y - 6), f"{f * ymax:.2g}", fill=BLACK, font=font)
+    d.rectangle((left, y1, left + plot_w, y0), outline=BLACK)
+    group_w = plot_w / max(1, len(groups))
+    for g, name in enumerate(groups):
+        x = left + g * group_w + (group_w - len(series) * bar) / 2
+        for s, (_, values) in enumerate(series):
+            v = min(max(float(values[g]), 0.0), ymax)
+            colour = CHART_COLOURS[s % len(CHART_COLOURS)]
+            d.rectangle((x + s * bar, y0 - v / ymax * (y0 - y1), x + (s + 1) * bar - 2, y0), colour)
+        d.text((left + g * group_w + 4, y0 + 6 + 12 * (g % 2)), name, fill=BLACK, font=font)
+    for s, (label, _) in enumerate(series):
+        colour = CHART_COLOURS[s % len(CHART_COLOURS)]
+        lx = left + 110 * s
+        d.rectangle((lx, 28, lx + 10, 38), colour)
+        d.text((lx + 14, 27), label, fill=BLACK, font=font)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(out)
+    return out
