@@ -42,8 +42,9 @@ class Subcommand:
 SUBCOMMANDS: dict[str, Subcommand] = {}
 
 # Subcommands kept in their own modules, each with a ``register(subparsers)`` function
-# (``vtpc-bench scale``, ``soak``); a module that is not in this checkout is skipped.
-MODULES = ("tools.bench_scale", "tools.bench_soak", "tools.bench_table4")
+# (``vtpc-bench scale``, ``soak``, ``table4``, ``suite``); a module that is not in this
+# checkout is skipped.
+MODULES = ("tools.bench_scale", "tools.bench_soak", "tools.bench_table4", "tools.bench_suite")
 
 
 def subcommand(

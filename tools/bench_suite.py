@@ -1,0 +1,529 @@
+"""``vtpc-bench suite``: every scenario family (world/families.py) x seeds x planners.
+
+    vtpc-bench suite --out DIR [--families a,b] [--seeds 1-6] [--planners a,b] [--jobs N]
+                     [--distributed K]
+
+Each (scenario, planner) pair runs whole in one worker of a process pool: tools/inproc.py,
+the world and every robot's planner in lockstep without Zenoh (the same trajectories as a
+distributed run), --jobs of them at a time. DIR gets ``scenarios/NAME.toml`` (any of them
+runs with ``vtpc-run``), ``suite.md`` and ``suite.csv`` (one row per family x planner and an
+``all`` row per planner), ``suite_runs.csv`` (one row per scenario x planner x robot) and
+``suite.png`` (per-family success per planner). ``--distributed K`` then runs K of the pairs,
+evenly spaced over the list, through ``tools.run.run_scenario`` (one ``vtpc-world`` and one
+``vtpc-agent`` process per robot over Zenoh) and checks that every robot's reached, collided,
+time to goal and path length equal the in-process run's.
+
+Exit 0 when every run finished and the distributed sample matched; 1 otherwise (a planner's
+failures are results, not errors); 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+import platform
+import re
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from tools.bench_scale import markdown, to_csv
+from tools.procs import signals_stop
+from world import families
+from world.scenario import RobotDefaults, loads, task_for
+
+HELP = "the generated scenario families x planners, in process and in parallel"
+DEFAULT_SEEDS = "1-6"  # 11 families x 6 seeds = 66 scenarios
+BASELINES = ("vtpc", "dstar")  # the paper's planner and the sonar-map baseline
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+PATH_TOL = 2e-6  # [m] both sides round path lengths to 1e-6 m
+
+
+def default_planners() -> list[str]:
+    """The loader's default planner (the one a scenario naming none runs), then the baselines."""
+    return list(dict.fromkeys([RobotDefaults().planner, *BASELINES]))
+
+
+@dataclass(frozen=True)
+class Job:
+    family: str
+    seed: int
+    name: str
+    planner: str
+    text: str  # the scenario's TOML
+    cost: float  # robots x max_time: longest first keeps the pool busy to the end
+
+
+# --- argument parsing ----------------------------------------------------------------------
+
+
+_SEEDS = re.compile(r"(-?\d+)(?:-(-?\d+))?")
+
+
+def seed_list(text: str) -> list[int]:
+    """``"1-6"``, ``"1,3,5"`` or ``"1-3,7"`` -> sorted distinct seeds."""
+    seeds: set[int] = set()
+    for part in (p.strip() for p in text.split(",")):
+        m = _SEEDS.fullmatch(part)
+        if m is None or (m[2] is not None and int(m[2]) < int(m[1])):
+            raise argparse.ArgumentTypeError(
+                f"--seeds {text!r}: expected a range A-B or a comma list, e.g. 1-6 or 1,4,9"
+            )
+        seeds.update(range(int(m[1]), int(m[2] or m[1]) + 1))
+    return sorted(seeds)
+
+
+def _names(text: str) -> list[str]:
+    return list(dict.fromkeys(p.strip() for p in text.split(",") if p.strip()))
+
+
+def family_list(text: str) -> list[str]:
+    names = _names(text)
+    bad = [n for n in names if n not in families.FAMILIES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"--families: unknown {', '.join(bad) or '(none given)'}; "
+            f"families: {', '.join(families.FAMILIES)}"
+        )
+    return names
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help=__doc__.split("\n")[0])
+    p.add_argument(
+        "--families",
+        type=family_list,
+        default=list(families.FAMILIES),
+        metavar="A,B",
+        help=f"default: all ({','.join(families.FAMILIES)})",
+    )
+    p.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=seed_list(DEFAULT_SEEDS),
+        metavar="1-6|1,3",
+        help=f"seeds per family (default {DEFAULT_SEEDS})",
+    )
+    p.add_argument(
+        "--planners",
+        type=_names,
+        metavar="A,B",
+        help=f"default: {','.join(default_planners())} (the scenario default, then the baselines)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="worker processes (default: the CPU count)",
+    )
+    p.add_argument(
+        "--distributed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also run K sampled (scenario, planner) pairs as real processes and compare",
+    )
+
+
+def register(subparsers: Any) -> None:
+    """Add ``suite`` to an argparse subparsers object."""
+    p = subparsers.add_parser("suite", help=HELP, description=HELP)
+    configure(p)
+    p.set_defaults(func=cmd_suite)
+
+
+# --- running -------------------------------------------------------------------------------
+
+
+def make_jobs(fams: Sequence[str], seeds: Sequence[int], planner_names: Sequence[str]) -> list[Job]:
+    """Every (family, seed, planner), in that order."""
+    jobs = []
+    for fam in fams:
+        for seed in seeds:
+            text = families.text(fam, seed)
+            sc = loads(text, f"{fam} seed {seed}")
+            for pl in planner_names:
+                jobs.append(Job(fam, seed, sc.name, pl, text, len(sc.robots) * sc.max_time))
+    return jobs
+
+
+def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
+    """One in-process run; a planner that raises gives ``{"error": ...}``, never a crash."""
+    from tools import inproc
+
+    sc = loads(job.text, job.name)
+    try:
+        return inproc.run(sc, job.planner, stop)
+    except Exception as e:  # a planner's bug is this run's result, not the suite's end
+        return {"error": f"{type(e).__name__}: {e}", "robots": [], "n": len(sc.robots)}
+
+
+def _work(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:
+    return item[0], run_job(item[1])
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which ends the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_all(
+    jobs: Sequence[Job], n_workers: int, stop: threading.Event
+) -> tuple[list[dict[str, Any] | None], bool]:
+    """Every job's result (None where it never ran) and whether all of them ran; progress
+    (done/total) on stderr."""
+    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    order = sorted(range(len(jobs)), key=lambda i: -jobs[i].cost)
+    t0 = time.monotonic()
+
+    def report(i: int, res: dict[str, Any], done: int) -> None:
+        results[i] = res
+        j = jobs[i]
+        robots = res["robots"]
+        what = (
+            f"ERROR {res['error']}"
+            if "error" in res
+            else f"{sum(r['reached'] for r in robots)}/{len(robots)} reached, "
+            f"{sum(r['collisions'] for r in robots)} collided "
+            f"({sum(r['collisions_at_fault'] for r in robots)} at fault), {res['wall_s']:.1f} s"
+        )
+        print(
+            f"suite: {done}/{len(jobs)} {j.name} {j.planner}: {what} "
+            f"[{time.monotonic() - t0:.0f} s]",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    if n_workers <= 1:
+        for done, i in enumerate(order, 1):
+            if stop.is_set():
+                return results, False
+            report(i, run_job(jobs[i], stop), done)
+        return results, not stop.is_set()
+    ctx = multiprocessing.get_context("spawn")  # nothing inherited from this process's state
+    with ctx.Pool(min(n_workers, len(jobs)), initializer=_ignore_sigint) as pool:
+        it = pool.imap_unordered(_work, [(i, jobs[i]) for i in order])
+        done = 0
+        while done < len(jobs):
+            try:
+                i, res = it.next(timeout=0.5)
+            except multiprocessing.TimeoutError:
+                if stop.is_set():
+                    pool.terminate()
+                    return results, False
+                continue
+            done += 1
+            report(i, res, done)
+    return results, True
+
+
+# --- tables --------------------------------------------------------------------------------
+
+# (key, markdown title, digits); the CSV uses the keys
+FAMILY_COLUMNS = (
+    ("family", "family", 0),
+    ("planner", "planner", 0),
+    ("scenarios", "scenarios", 0),
+    ("success", "success", 2),
+    ("reached", "robots reached", 0),
+    ("robots", "robots", 0),
+    ("collisions_at_fault", "collisions at fault", 0),
+    ("collisions_other", "collisions not at fault", 0),
+    ("path_ratio", "path / straight", 3),
+    ("time_to_goal_s", "time to goal [s]", 1),
+    ("errors", "errors", 0),
+    ("wall_s", "wall [s]", 1),
+)
+RUN_COLUMNS = (
+    ("family", "family", 0),
+    ("seed", "seed", 0),
+    ("scenario", "scenario", 0),
+    ("planner", "planner", 0),
+    ("robot", "robot", 0),
+    ("reached", "reached", 0),
+    ("time_to_goal_s", "time to goal [s]", 2),
+    ("path_length_m", "path [m]", 3),
+    ("straight_line_m", "straight [m]", 3),
+    ("path_ratio", "path / straight", 3),
+    ("collisions", "collisions", 0),
+    ("collisions_at_fault", "at fault", 0),
+    ("collided_with", "collided with", 0),
+    ("min_clearance_m", "min clearance [m]", 3),
+    ("finish", "finish", 0),
+    ("sim_time_s", "sim time [s]", 1),
+    ("wall_s", "wall [s]", 1),
+    ("error", "error", 0),
+)
+
+
+def run_rows(jobs: Sequence[Job], results: Sequence[dict[str, Any] | None]) -> list[dict[str, Any]]:
+    """One row per (scenario, planner, robot) that ran."""
+    rows = []
+    for job, res in zip(jobs, results, strict=True):
+        if res is None:
+            continue
+        base = {
+            "family": job.family,
+            "seed": job.seed,
+            "scenario": job.name,
+            "planner": job.planner,
+        }
+        if "error" in res:
+            sc = loads(job.text, job.name)
+            rows += [
+                {**base, "robot": r.id, "reached": False, "error": res["error"]} for r in sc.robots
+            ]
+            continue
+        for r in res["robots"]:
+            ratio = r["path_length_m"] / r["straight_line_m"] if r["straight_line_m"] > 0 else None
+            rows.append(
+                {
+                    **base,
+                    "robot": r["id"],
+                    **{k: r[k] for k in ("reached", "time_to_goal_s", "path_length_m")},
+                    **{k: r[k] for k in ("straight_line_m", "collisions", "collisions_at_fault")},
+                    "path_ratio": round(ratio, 4) if ratio is not None else None,
+                    "collided_with": ";".join(r["collided_with"]),
+                    "min_clearance_m": r["min_clearance_m"],
+                    "finish": res["finish"],
+                    "sim_time_s": res["sim_time_s"],
+                    "wall_s": res["wall_s"],
+                }
+            )
+    return rows
+
+
+def summarise(family: str, planner: str, rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """A family x planner row from its per-robot rows."""
+    by_run: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_run.setdefault(r["scenario"], []).append(r)
+    arrived = [r for r in rows if r["reached"]]
+
+    def mean(key: str) -> float | None:
+        vals = [r[key] for r in arrived if r.get(key) is not None]
+        return round(sum(vals) / len(vals), 4) if vals else None
+
+    fault = sum(int(r.get("collisions_at_fault") or 0) for r in rows)
+    return {
+        "family": family,
+        "planner": planner,
+        "scenarios": len(by_run),
+        "success": round(
+            sum(all(r["reached"] for r in rs) for rs in by_run.values()) / len(by_run), 4
+        )
+        if by_run
+        else 0.0,
+        "reached": len(arrived),
+        "robots": len(rows),
+        "collisions_at_fault": fault,
+        "collisions_other": sum(int(r.get("collisions") or 0) for r in rows) - fault,
+        "path_ratio": mean("path_ratio"),
+        "time_to_goal_s": mean("time_to_goal_s"),
+        "errors": len({r["scenario"] for r in rows if r.get("error")}),
+        "wall_s": round(sum({r["scenario"]: r.get("wall_s") or 0.0 for r in rows}.values()), 1),
+    }
+
+
+def family_rows(
+    fams: Sequence[str], planner_names: Sequence[str], runs: Sequence[dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """Per family and planner (planners side by side), then an ``all`` row per planner."""
+    out = []
+    for fam in [*fams, "all"]:
+        for pl in planner_names:
+            rows = [r for r in runs if r["planner"] == pl and fam in ("all", r["family"])]
+            if rows:
+                out.append(summarise(fam, pl, rows))
+    return out
+
+
+def _dashes(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: ("-" if v is None else v) for k, v in r.items()} for r in rows]
+
+
+NOTES = """\
+success: the fraction of scenarios in which every robot reached its goal. robots reached:
+robots that reached, of all robots run. Collisions are the world's (world/sim.py): a robot's
+disc overlapping anything ends its run; "at fault" when its own velocity had a component
+toward the contact, "not at fault" when it was hit standing or turning. path / straight and
+time to goal: means over the robots that reached. wall: the in-process runs' wall time, summed.
+Every scenario names no planner and keeps the loader's robot defaults (`world.scenario`); the
+planner column is the one every robot ran. The scenarios are in `scenarios/` (run one with
+`vtpc-run scenarios/NAME.toml --planner P`); `suite_runs.csv` has one row per robot.
+"""
+
+
+# --- distributed sample --------------------------------------------------------------------
+
+
+def sample(n: int, k: int) -> list[int]:
+    """``k`` of ``range(n)``, evenly spaced (the middle one for k = 1)."""
+    k = min(k, n)
+    return sorted({int((i + 0.5) * n / k) for i in range(k)})
+
+
+def compare(inproc_rows: Sequence[dict[str, Any]], metrics: dict[str, Any]) -> list[str]:
+    """Differences between a run's in-process robot rows and its metrics.json robots."""
+    out = []
+    dist = {r["id"]: r for r in metrics["robots"]}
+    for a in inproc_rows:
+        b = dist.get(a["id"])
+        if b is None:
+            out.append(f"robot {a['id']}: missing from the distributed run")
+            continue
+        pairs = {
+            "reached": (a["reached"], b["reached"]),
+            "collided": (a["collisions"] > 0, b["collisions"] > 0),
+            "time to goal": (a["time_to_goal_s"], b["time_to_goal_s"]),
+        }
+        for what, (x, y) in pairs.items():
+            if x != y:
+                out.append(f"robot {a['id']}: {what} {x} in process, {y} distributed")
+        if abs(a["path_length_m"] - b["path_length_m"]) > PATH_TOL:
+            out.append(
+                f"robot {a['id']}: path {a['path_length_m']:.6f} m in process, "
+                f"{b['path_length_m']:.6f} m distributed"
+            )
+    return out
+
+
+def run_distributed(
+    jobs: Sequence[Job],
+    results: Sequence[dict[str, Any] | None],
+    k: int,
+    out: Path,
+    stop: threading.Event,
+) -> tuple[list[str], bool]:
+    """Markdown lines about the sample and whether every sampled run matched."""
+    from tools.run import run_scenario
+
+    lines: list[str] = []
+    ok = True
+    picks = [i for i in sample(len(jobs), k) if results[i] is not None]
+    for n, i in enumerate(picks, 1):
+        if stop.is_set():
+            return lines, False
+        job, res = jobs[i], results[i]
+        assert res is not None
+        folder = out / "distributed" / f"{job.name}-{job.planner}"
+        t0 = time.monotonic()
+        print(f"suite: distributed {n}/{len(picks)} {job.name} {job.planner} ...", file=sys.stderr)
+        try:
+            metrics = run_scenario(
+                str((out / "scenarios" / f"{job.name}.toml").resolve()),
+                folder,
+                planner=job.planner,
+                stop=stop,
+            )
+            diffs = compare(res["robots"], metrics) if "error" not in res else [res["error"]]
+        except RuntimeError as e:
+            diffs = [str(e)]
+        ok &= not diffs
+        verdict = "same" if not diffs else "DIFFERENT: " + "; ".join(diffs)
+        reached = sum(r["reached"] for r in res["robots"])
+        line = (
+            f"- `{job.name}` with `{job.planner}` ({len(res['robots'])} robots, {reached} reached"
+            f"; {time.monotonic() - t0:.1f} s as processes): {verdict}"
+        )
+        print(f"suite: distributed {job.name} {job.planner}: {verdict}", file=sys.stderr)
+        lines.append(line)
+    return lines, ok
+
+
+# --- command -------------------------------------------------------------------------------
+
+
+def cmd_suite(args: argparse.Namespace) -> int:
+    planner_names: list[str] = args.planners or default_planners()
+    if args.jobs < 1 or args.distributed < 0:
+        print("vtpc-bench suite: --jobs must be >= 1 and --distributed >= 0", file=sys.stderr)
+        return EXIT_USAGE
+    jobs = make_jobs(args.families, args.seeds, planner_names)
+    probe = loads(jobs[0].text)
+    from agents import planners
+
+    for pl in planner_names:
+        try:
+            planners.make(pl, task_for(probe, 0, pl))
+        except ValueError as e:
+            print(f"vtpc-bench suite: --planners: {e}", file=sys.stderr)
+            return EXIT_USAGE
+    out: Path = args.out
+    (out / "scenarios").mkdir(parents=True, exist_ok=True)
+    for job in jobs:
+        (out / "scenarios" / f"{job.name}.toml").write_text(job.text)
+    with signals_stop() as stop:
+        t0 = time.monotonic()
+        results, complete = run_all(jobs, args.jobs, stop)
+        wall = time.monotonic() - t0
+        runs = run_rows(jobs, results)
+        table = family_rows(args.families, planner_names, runs)
+        dist_lines: list[str] = []
+        dist_ok = True
+        if complete and args.distributed:
+            dist_lines, dist_ok = run_distributed(jobs, results, args.distributed, out, stop)
+    write_report(out, args, planner_names, table, runs, wall, dist_lines)
+    print(markdown(_dashes(table), FAMILY_COLUMNS), end="")
+    for line in dist_lines:
+        print(line)
+    print(
+        f"suite: {len(jobs)} runs in {wall:.1f} s on {args.jobs} workers; wrote "
+        f"{out / 'suite.md'}, suite.csv, suite_runs.csv, suite.png",
+        file=sys.stderr,
+    )
+    if stop.is_set() or not complete:
+        return EXIT_INTERRUPTED
+    errors = any(r.get("error") for r in runs)
+    return EXIT_OK if dist_ok and not errors else EXIT_FAILED
+
+
+def write_report(
+    out: Path,
+    args: argparse.Namespace,
+    planner_names: Sequence[str],
+    table: Sequence[dict[str, Any]],
+    runs: Sequence[dict[str, Any]],
+    wall: float,
+    dist_lines: Sequence[str],
+) -> None:
+    from tools.plot import bars
+
+    seeds = ",".join(map(str, args.seeds))
+    scenarios = len({r["scenario"] for r in runs})
+    head = (
+        f"# vtpc-bench suite\n\n`vtpc-bench suite --families {','.join(args.families)} "
+        f"--seeds {seeds} --planners {','.join(planner_names)} --jobs {args.jobs}`\n\n"
+        f"{datetime.now():%Y-%m-%d %H:%M}, {platform.node()}: {os.cpu_count()} CPUs; "
+        f"{scenarios} scenarios x {len(planner_names)} planners in {wall:.1f} s wall "
+        f"({args.jobs} workers, in process). Default planner (scenarios name none): "
+        f"`{RobotDefaults().planner}`.\n\n"
+    )
+    dist = ""
+    if dist_lines:
+        dist = "\n## Distributed sample (real processes over Zenoh)\n\n" + "\n".join(dist_lines)
+        dist += "\n"
+    md = head + markdown(_dashes(table), FAMILY_COLUMNS) + "\n" + NOTES + dist
+    (out / "suite.md").write_text(md)
+    (out / "suite.csv").write_text(to_csv(table, FAMILY_COLUMNS))
+    (out / "suite_runs.csv").write_text(to_csv(runs, RUN_COLUMNS))
+    groups = [*args.families, "all"]
+    series = [
+        (
+            pl,
+            [
+                next((r["success"] for r in table if r["family"] == g and r["planner"] == pl), 0.0)
+                for g in groups
+            ],
+        )
+        for pl in planner_names
+    ]
+    bars(groups, series, out / "suite.png", "vtpc-bench suite: success (every robot reached)")
