@@ -501,8 +501,8 @@ class WorldServer:
         t_step = time.perf_counter()
         vr = np.zeros(w.n)
         vl = np.zeros(w.n)
-        for i, c in cmds.items():
-            vr[i], vl[i] = c.v_right, c.v_left
+        for i, cmd in cmds.items():
+            vr[i], vl[i] = cmd.v_right, cmd.v_left
         before = w.poses[:, :2].copy()
         ev = w.step(vr, vl)
         self.metrics.step_s.append(time.perf_counter() - t_step + self._scan_s)
