@@ -471,12 +471,14 @@ def cmd_suite(args: argparse.Namespace) -> int:
         dist_ok = True
         if complete and args.distributed:
             dist_lines, dist_ok = run_distributed(jobs, results, args.distributed, out, stop)
-    write_report(out, args, planner_names, table, runs, wall, dist_lines)
+    ran = sum(r is not None for r in results)
+    wall_note = f"{ran} of {len(jobs)} runs in {wall:.1f} s{'' if complete else ' (interrupted)'}"
+    write_report(out, args, planner_names, table, runs, wall_note, dist_lines)
     print(markdown(_dashes(table), FAMILY_COLUMNS), end="")
     for line in dist_lines:
         print(line)
     print(
-        f"suite: {len(jobs)} runs in {wall:.1f} s on {args.jobs} workers; wrote "
+        f"suite: {wall_note} on {args.jobs} workers; wrote "
         f"{out / 'suite.md'}, suite.csv, suite_runs.csv, suite.png",
         file=sys.stderr,
     )
@@ -492,7 +494,7 @@ def write_report(
     planner_names: Sequence[str],
     table: Sequence[dict[str, Any]],
     runs: Sequence[dict[str, Any]],
-    wall: float,
+    wall_note: str,
     dist_lines: Sequence[str],
 ) -> None:
     from tools.plot import bars
@@ -503,7 +505,7 @@ def write_report(
         f"# vtpc-bench suite\n\n`vtpc-bench suite --families {','.join(args.families)} "
         f"--seeds {seeds} --planners {','.join(planner_names)} --jobs {args.jobs}`\n\n"
         f"{datetime.now():%Y-%m-%d %H:%M}, {platform.node()}: {os.cpu_count()} CPUs; "
-        f"{scenarios} scenarios x {len(planner_names)} planners in {wall:.1f} s wall "
+        f"{scenarios} scenarios x {len(planner_names)} planners: {wall_note} wall "
         f"({args.jobs} workers, in process). Default planner (scenarios name none): "
         f"`{RobotDefaults().planner}`.\n\n"
     )
