@@ -40,6 +40,11 @@ class NavPlanner:
     """Route way-point -> VTPC -> Sugeno wheel speeds -> traffic rule (module docstring)."""
 
     name = "vtpc-nav"
+    # the layers, each switched off by one ablation (`vtpc-nav-no-route`, ...; README)
+    use_route = True
+    use_tracks = True
+    use_traffic = True
+    governed = True  # read by agents/planners/__init__.py `make`
     route_lookahead = 1.2  # [m] how far along the route VTPC's variable target lies
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
@@ -134,30 +139,32 @@ class NavPlanner:
         moving = self.empty.moving(pose, r)
         fresh = moving[r < self.max_range]
         self.moving = fresh  # (E,) which of this pulse's echoes are of something moving
-        self.route.update(pose, ranges, ~moving)
-        target = self.route.waypoint(pos, self.route_lookahead)
+        target: np.ndarray | None = None
+        if self.use_route:
+            self.route.update(pose, ranges, ~moving)
+            target = self.route.waypoint(pos, self.route_lookahead)
         if target is None:
             target = self.goal
         points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
-        live = self.tracker.update(points[fresh], pos)
+        live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
         target = self._keep_right(pose, target, live)
-        rule = self.traffic
-        params = self.yield_params if rule.yielding else self.params
+        rule = self.traffic if self.use_traffic else None
+        params = self.yield_params if rule is not None and rule.yielding else self.params
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
         if math.hypot(*(self.goal - pos)) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
-        vr, vl = rule.apply(pose, res.points, vr, vl)
+        if rule is not None:
+            vr, vl = rule.apply(pose, res.points, vr, vl)
         danger = avoid.threats(live, pos)
         if danger:
-            static = points[~fresh]
             nr, nl = avoid.choose(
                 pose,
                 vr,
                 vl,
                 current,
                 danger,
-                static,
+                points[~fresh],
                 self.radius,
                 self.wheel_base,
                 self.vmax,
@@ -167,3 +174,28 @@ class NavPlanner:
                 self.escapes += 1
                 vr, vl = nr, nl
         return vr, vl, res
+
+
+# Ablations: the stack with one layer off (README, "The default stack, layer by layer").
+@register("vtpc-nav-no-route")
+class NoRoute(NavPlanner):
+    name = "vtpc-nav-no-route"
+    use_route = False
+
+
+@register("vtpc-nav-no-tracks")
+class NoTracks(NavPlanner):
+    name = "vtpc-nav-no-tracks"
+    use_tracks = False
+
+
+@register("vtpc-nav-no-traffic")
+class NoTraffic(NavPlanner):
+    name = "vtpc-nav-no-traffic"
+    use_traffic = False
+
+
+@register("vtpc-nav-no-governor")
+class NoGovernor(NavPlanner):
+    name = "vtpc-nav-no-governor"
+    governed = False
