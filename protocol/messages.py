@@ -49,6 +49,9 @@ class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     mode: Literal["sum", "closest"] = "sum"  # sum over relevant echoes, or the closest only
     traffic: bool = False  # the fleet traffic rule (agents/traffic.py) on top of the planner
     traffic_seed: int = 0  # seeds the rule's random back-off (with the robot id)
+    # When VTPC picks a new way-point: every pulse ("pulse", our default), or only once the
+    # robot has reached the last one ("waypoint", Algorithm 1 lines 13-17)
+    replan: Literal["pulse", "waypoint"] = "pulse"
 
 
 class Task(msgspec.Struct, frozen=True):

@@ -66,10 +66,21 @@ def make(name: str, task: Task) -> Planner:
     )
 
 
+# [m] with `replan = "waypoint"`, how near the robot must come to its way-point before VTPC
+# plans the next one: a small fraction of the 0.6 m spacing (the controller slows inside 0.3 m)
+WAYPOINT_REACHED = 0.05
+# [s] ... or once it has been driven to this long without reaching it (a way-point the
+# robot cannot reach — behind a corner, or circled by the controller — would hold it for
+# ever; Algorithm 1 does not say what then)
+WAYPOINT_PATIENCE = 3.0
+
+
 @register("vtpc")
 class VtpcPlanner:
     """The paper's two levels: VTPC way-point (agents/vtpc.py) + Sugeno wheel speeds
-    (agents/fuzzy.py); with ``task.params.traffic`` the fleet traffic rule
+    (agents/fuzzy.py), re-planned every pulse or, with ``task.params.replan ==
+    "waypoint"``, when the way-point is reached (Algorithm 1); with ``task.params.traffic``
+    the fleet traffic rule
     (agents/traffic.py) on the wheel speeds and, while it yields, on the way-point."""
 
     name = "vtpc"
@@ -89,6 +100,11 @@ class VtpcPlanner:
             target_circle=self.target_circle,
         )
         self.controller = fuzzy.FuzzyController(task.max_wheel_speed)
+        self.replan_at_waypoint = p.replan == "waypoint"
+        self._held: vtpc.PlanResult | None = None  # the way-point being driven to
+        self._held_s = 0.0  # [s] since it was planned
+        self.dt = task.dt
+        self.plans = 0  # VTPC iterations so far (Table III's CT / PT)
         self.traffic: traffic.TrafficRule | None = None
         self.yield_params = self.params
         if p.traffic:
@@ -106,7 +122,20 @@ class VtpcPlanner:
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
         rule = self.traffic
         params = self.yield_params if rule is not None and rule.yielding else self.params
-        res = vtpc.plan(pose, self.goal, ranges, self.sonar_poses, self.max_range, params)
+        held = self._held
+        self._held_s += self.dt
+        if (
+            held is not None
+            and np.hypot(*(held.waypoint - pose[:2])) > WAYPOINT_REACHED
+            and self._held_s < WAYPOINT_PATIENCE
+        ):
+            res = held  # Algorithm 1: drive on to the way-point not yet reached
+        else:
+            self._held_s = 0.0
+            res = vtpc.plan(pose, self.goal, ranges, self.sonar_poses, self.max_range, params)
+            self.plans += 1
+            if self.replan_at_waypoint:
+                self._held = res
         if np.hypot(*(self.goal - pose[:2])) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
