@@ -7,8 +7,18 @@ one with the given config and keeps it until SIGINT/SIGTERM. A stock ``zenohd -c
 (eclipse-zenoh 1.10) reads the same files in ``deployments/`` and is interchangeable.
 
 It logs one line when it is up (the ``up:`` line carries its Zenoh id and endpoints) and one
-per session that opens or closes, with the remote's kind and address. ``-v`` adds Zenoh's
-own log at ``info``; ``RUST_LOG`` (e.g. ``RUST_LOG=debug``) sets it precisely.
+per session that opens or closes, with the remote's kind, address and certificate common
+name (``cn robot0``). ``-v`` adds Zenoh's own log at ``info``; ``RUST_LOG`` (e.g.
+``RUST_LOG=debug``) sets it precisely.
+
+*The secure profile* (access control or user/password on; tools/secure_profile.py): it
+refuses to start with a plain ``tcp/`` (``udp/``...) endpoint, and any config with a key or
+credentials file readable by group or others — one line, exit 2. It turns on Zenoh's
+access-control trace and reads it (Zenoh logs to stdout, which becomes a pipe read here):
+each session's ACL subject is logged once, the first denial of each kind (session, message,
+key) once, and the count of denials when the session closes; every other Zenoh line is
+passed through. A ``RUST_LOG`` of your own replaces that filter: keep
+``zenoh::net::routing::interceptor::access_control=trace`` in it.
 """
 
 from __future__ import annotations
@@ -18,6 +28,7 @@ import json
 import logging
 import os
 import sys
+import threading
 from pathlib import Path
 
 import zenoh
@@ -28,6 +39,13 @@ from protocol.zenoh_cfg import (
     config_from_args,
     open_session,
     stop_on_signals,
+)
+from tools.secure_profile import (
+    ACL_TARGET,
+    AclTally,
+    is_secure,
+    parse_acl_line,
+    refusal,
 )
 
 log = logging.getLogger("vtpc.router")
@@ -79,12 +97,46 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def _describe(session: zenoh.Session, zid: str) -> str:
-    """``zid at LOCATOR`` (the remote end of its link; best effort, the link may be gone)."""
+def _identity(session: zenoh.Session, zid: str) -> tuple[str, str]:
+    """(the remote end of the session's link, ``cn NAME`` of its TLS certificate or ``""``);
+    best effort: the link may be gone already."""
     for link in session.info.links():
         if str(link.zid) == zid:
-            return f"{zid} at {link.dst}"
-    return zid
+            cn = link.auth_identifier
+            return str(link.dst), f"cn {cn}" if cn else ""
+    return "", ""
+
+
+class AclLog:
+    """Reads Zenoh's log from a pipe that replaces fd 1 (Zenoh writes its log to stdout):
+    access-control lines become our log lines (``AclTally``), every other line goes on to
+    the real stdout. A thread of its own, so no Zenoh call and no session is involved."""
+
+    def __init__(self) -> None:
+        self.tally = AclTally()
+        self.lock = threading.Lock()
+        r, w = os.pipe()
+        out = os.dup(1)
+        os.dup2(w, 1)
+        os.close(w)
+        threading.Thread(target=self._run, args=(r, out), name="zenoh-log", daemon=True).start()
+
+    def _run(self, r: int, out: int) -> None:
+        with os.fdopen(r, "rb") as src, os.fdopen(out, "wb", buffering=0) as dst:
+            for raw in src:
+                ev = parse_acl_line(raw.decode(errors="replace"))
+                if ev is None:
+                    dst.write(raw)
+                    continue
+                with self.lock:
+                    lines = self.tally.note(ev)
+                for line in lines:
+                    log.log(logging.WARNING if line.startswith("denied") else logging.INFO, line)
+
+    def closed(self, zid: str) -> str:
+        """``, N messages denied`` for a session that closed (or ``""``)."""
+        with self.lock:
+            return self.tally.summary(zid)
 
 
 def _endpoints(v: object) -> str:
@@ -107,7 +159,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vtpc-router: {str(e).replace('--zenoh-config', '--config', 1)}", file=sys.stderr)
         return 2
 
-    zenoh.init_log_from_env_or("info" if args.verbose else "error")
+    conf_json = {
+        k: json.loads(conf.get_json(k))
+        for k in ("listen", "connect", "access_control", "transport")
+    }
+    if reason := refusal(conf_json):
+        print(f"vtpc-router: {reason}", file=sys.stderr)
+        return 2
+    level = "info" if args.verbose else "error"
+    acl_log = None
+    if is_secure(conf_json):
+        acl_log = AclLog()
+        level = f"{level},{ACL_TARGET}=trace"
+    zenoh.init_log_from_env_or(level)
     stop = stop_on_signals()
     session = open_session(conf, "vtpc-router")
     if session is None:
@@ -124,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         events = session.info.declare_transport_events_listener(
             zenoh.handlers.FifoChannel(256), history=True
         )
+        names: dict[str, str] = {}  # zid -> "zid (cn robot0)" while the session is open
         # A channel drained here, not a callback: no Zenoh call happens inside a callback.
         while True:
             ev = events.try_recv()
@@ -135,9 +200,13 @@ def main(argv: list[str] | None = None) -> int:
             t = ev.transport
             zid = str(t.zid)
             if ev.kind == zenoh.SampleKind.PUT:
-                log.info("session opened: %s %s", t.whatami, _describe(session, zid))
+                dst, who = _identity(session, zid)
+                names[zid] = f"{zid} ({who})" if who else zid
+                at = f" at {dst}" if dst else ""
+                log.info("session opened: %s %s%s", t.whatami, names[zid], at)
             else:
-                log.info("session closed: %s %s", t.whatami, zid)
+                denied = acl_log.closed(zid) if acl_log is not None else ""
+                log.info("session closed: %s %s%s", t.whatami, names.pop(zid, zid), denied)
         events.undeclare()
     log.info("stopped")
     return 0
