@@ -1,7 +1,7 @@
 """deployments/: the configs Zenoh reads, the launch manifest, and vtpc-router in a real run.
 
-The multi-host runs (network namespaces) are in test_netns.py, the secure profile's
-authentication and access control in test_auth.py.
+The multi-host runs (network namespaces) are in test_netns.py, the secure profile's TLS,
+authentication and access control in test_secure.py.
 """
 
 from __future__ import annotations
@@ -60,11 +60,12 @@ def _acl() -> dict:
     return json.loads(conf.get_json("access_control"))
 
 
-def _allowed(acl: dict, user: str, message: str, flow: str, key: str) -> bool:
-    """What the secure router's ACL grants ``user`` for ``message`` on ``key``, read the way
-    Zenoh reads it: an allow rule of one of the user's policies, the message and flow
-    listed, and a rule key expression that includes the key (default deny, no deny rules)."""
-    subjects = {s["id"] for s in acl["subjects"] if user in s.get("usernames", [])}
+def _allowed(acl: dict, cn: str, message: str, flow: str, key: str) -> bool:
+    """What the secure router's ACL grants the certificate named ``cn`` for ``message`` on
+    ``key``, read the way Zenoh reads it: an allow rule of one of its subject's policies, the
+    message and flow listed, and a rule key expression that includes the key (default deny,
+    no deny rules)."""
+    subjects = {s["id"] for s in acl["subjects"] if cn in s.get("cert_common_names", [])}
     rules = {r["id"]: r for r in acl["rules"]}
     for pol in acl["policies"]:
         if not subjects & set(pol["subjects"]):
