@@ -511,12 +511,11 @@ class WorldServer:
         for i in ev.reached:
             log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
             self._event(m.Reached(w.tick, w.t, w.ids[i]))
-        for c in ev.collided:
-            fault = "driving into it" if c.at_fault else "not at fault"
-            log.warning(
-                "robot %d collided with %s at t=%.2f s (%s)", w.ids[c.index], c.other, w.t, fault
-            )
-            self._event(m.Collided(w.tick, w.t, w.ids[c.index], c.other))
+        for hit in ev.collided:
+            fault = "driving into it" if hit.at_fault else "not at fault"
+            rid = w.ids[hit.index]
+            log.warning("robot %d collided with %s at t=%.2f s (%s)", rid, hit.other, w.t, fault)
+            self._event(m.Collided(w.tick, w.t, rid, hit.other))
         states = self._robot_states()  # once per tick, for the state key and the record
         self._publish_state(states)
         self._record_tick(cmds, states)
