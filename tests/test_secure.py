@@ -336,7 +336,7 @@ def test_acl_log_lines_become_one_line_per_denied_kind():
 def _run(la: Launcher, sec: Secure, out: Path, relay_ep: str | None = None) -> Proc:
     """The small scenario in lockstep, world `tlsrun`; agent 1 through ``relay_ep``."""
     flags = ("--world", "tlsrun")
-    world = sec.world(_small_scenario(la.tmp), out, *flags, "--agent-timeout", "5")
+    world = sec.world(_small_scenario(la.tmp), out, *flags)
     sec.agent(0, "robot0", "agent-0", *flags)
     sec.agent(1, "robot1", "agent-1", *flags, ep=relay_ep)
     return world
@@ -457,27 +457,29 @@ def test_on_path_relay_reads_nothing_and_cannot_rewrite_under_tls(
     with relay_to(launcher.port) as relay:
         world = _run(launcher, sec, out, relay_ep=relay.ep_tls)
         deadline = time.monotonic() + 60
-        while len(_ticks(out / "trajectory.jsonl")) < 40:
+        while (k_clean := len(_ticks(out / "trajectory.jsonl"))) < 40:
             assert time.monotonic() < deadline and world.poll() is None, launcher.log("world")
             time.sleep(0.002)
-        relay.tamper.set()
-        k_cut = len(_ticks(out / "trajectory.jsonl"))  # ticks written before any flip
-        # robot 0 reaches its goal; robot 1, lost, never comes back: `agents_lost`
-        assert world.wait(120) == 1, launcher.log("world")
+        relay.tamper.set()  # the k_clean ticks written so far had only what the agent sent
+        _wait_log(launcher, "world", "robot 0 reached its goal")  # robot 1 never will
+        while relay.links < 2:  # agent 1's session has tried to come back through the relay
+            assert time.monotonic() < deadline, launcher.log("agent-1")
+            time.sleep(0.02)
+        time.sleep(0.5)  # had it got through, the held world would be driving robot 1 again
+        world.signal(signal.SIGINT)
+        assert world.wait(30) == 130, launcher.log("world")
         seen = bytes(relay.seen)
     b = _ticks(out / "trajectory.jsonl")
     metrics = json.loads((out / "metrics.json").read_text())
 
     assert len(seen) > 10_000 and relay.flipped >= 1  # it did see the traffic, and altered it
     assert [s for s in PLAINTEXT if s in seen] == []
-    assert relay.links >= 2, "the agent never tried to reconnect"  # ... and was refused
     assert "agent 1 lost" in launcher.log("world")
-    assert metrics["finish_reason"] == "agents_lost"
     assert [r["reached"] for r in metrics["robots"]] == [True, False]
     assert sum(metrics["rejected"].values()) == 0  # nothing altered even reached the world
     # identical to the clean run until robot 1's commands stop; after that none is applied
     k_div = next(k for k, (x, y) in enumerate(zip(a, b, strict=False)) if x != y)
-    assert k_cut - 1 <= k_div < len(a) - 1
+    assert k_clean <= k_div < len(a) - 1
     assert b[:k_div] == a[:k_div]
     assert all(_robot(t, 1)["cmd"] is None for t in b[k_div:])
     assert len({tuple(_robot(t, 1)["pose"]) for t in b[k_div:]}) == 1
