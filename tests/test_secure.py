@@ -355,6 +355,10 @@ def test_fleet_reaches_its_goals_over_mutual_tls(launcher: Launcher, certs: Path
         _wait_log(launcher, "router", f"CertCommonName({who})+Transport(Tls)")
     log = launcher.log("router")
     assert re.search(r"session opened: client [0-9a-f]+ \(cn robot1\) at tls/127\.0\.0\.1:\d+", log)
+    assert "denied:" not in log  # a clean run asks for nothing the ACL refuses
+    sec.router.signal(signal.SIGTERM)
+    assert sec.router.wait(10) == 0
+    assert launcher.log("router").rstrip().endswith("vtpc-router INFO stopped")
 
 
 # --- an on-path relay -----------------------------------------------------------------------

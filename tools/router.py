@@ -110,23 +110,26 @@ def _identity(session: zenoh.Session, zid: str) -> tuple[str, str]:
 class AclLog:
     """Reads Zenoh's log from a pipe that replaces fd 1 (Zenoh writes its log to stdout):
     access-control lines become our log lines (``AclTally``), every other line goes on to
-    the real stdout. A thread of its own, so no Zenoh call and no session is involved."""
+    the real stdout. A thread of its own, so no Zenoh call and no session is involved;
+    ``close`` puts stdout back, which ends the pipe and the thread."""
 
     def __init__(self) -> None:
         self.tally = AclTally()
         self.lock = threading.Lock()
+        self._stdout = os.dup(1)
         r, w = os.pipe()
-        out = os.dup(1)
         os.dup2(w, 1)
         os.close(w)
-        threading.Thread(target=self._run, args=(r, out), name="zenoh-log", daemon=True).start()
+        # daemon too, so that a failure before ``close`` cannot keep the process alive
+        self._thread = threading.Thread(target=self._run, args=(r,), name="zenoh-log", daemon=True)
+        self._thread.start()
 
-    def _run(self, r: int, out: int) -> None:
-        with os.fdopen(r, "rb") as src, os.fdopen(out, "wb", buffering=0) as dst:
+    def _run(self, r: int) -> None:
+        with os.fdopen(r, "rb") as src:
             for raw in src:
                 ev = parse_acl_line(raw.decode(errors="replace"))
                 if ev is None:
-                    dst.write(raw)
+                    os.write(self._stdout, raw)
                     continue
                 with self.lock:
                     lines = self.tally.note(ev)
@@ -138,12 +141,54 @@ class AclLog:
         with self.lock:
             return self.tally.summary(zid)
 
+    def close(self) -> None:
+        os.dup2(self._stdout, 1)  # the pipe's last writer goes: the thread reads to its end
+        self._thread.join(5)
+        os.close(self._stdout)
+
 
 def _endpoints(v: object) -> str:
     """A config's endpoints (a list, or a per-mode dict of lists) as one short string."""
     if isinstance(v, dict):
         v = v.get("router", [])
     return ", ".join(map(str, v)) if isinstance(v, list) and v else "nothing"
+
+
+def _serve(
+    session: zenoh.Session, conf: zenoh.Config, stop: threading.Event, acl_log: AclLog | None
+) -> None:
+    """Log ``up:``, then each session that opens or closes, until ``stop``."""
+    listen = json.loads(conf.get_json("listen/endpoints"))
+    connect = json.loads(conf.get_json("connect/endpoints"))
+    log.info(
+        "up: zid %s, listening on %s, connecting to %s",
+        session.info.zid(),
+        _endpoints(listen),
+        _endpoints(connect),
+    )
+    events = session.info.declare_transport_events_listener(
+        zenoh.handlers.FifoChannel(256), history=True
+    )
+    names: dict[str, str] = {}  # zid -> "zid (cn robot0)" while the session is open
+    # A channel drained here, not a callback: no Zenoh call happens inside a callback.
+    while True:
+        ev = events.try_recv()
+        if ev is None:
+            if stop.is_set():
+                break
+            stop.wait(0.1)
+            continue
+        t = ev.transport
+        zid = str(t.zid)
+        if ev.kind == zenoh.SampleKind.PUT:
+            dst, who = _identity(session, zid)
+            names[zid] = f"{zid} ({who})" if who else zid
+            at = f" at {dst}" if dst else ""
+            log.info("session opened: %s %s%s", t.whatami, names[zid], at)
+        else:
+            denied = acl_log.closed(zid) if acl_log is not None else ""
+            log.info("session closed: %s %s%s", t.whatami, names.pop(zid, zid), denied)
+    events.undeclare()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -171,43 +216,17 @@ def main(argv: list[str] | None = None) -> int:
     if is_secure(conf_json):
         acl_log = AclLog()
         level = f"{level},{ACL_TARGET}=trace"
-    zenoh.init_log_from_env_or(level)
-    stop = stop_on_signals()
-    session = open_session(conf, "vtpc-router")
-    if session is None:
-        return 1
-    with session:
-        listen = json.loads(conf.get_json("listen/endpoints"))
-        connect = json.loads(conf.get_json("connect/endpoints"))
-        log.info(
-            "up: zid %s, listening on %s, connecting to %s",
-            session.info.zid(),
-            _endpoints(listen),
-            _endpoints(connect),
-        )
-        events = session.info.declare_transport_events_listener(
-            zenoh.handlers.FifoChannel(256), history=True
-        )
-        names: dict[str, str] = {}  # zid -> "zid (cn robot0)" while the session is open
-        # A channel drained here, not a callback: no Zenoh call happens inside a callback.
-        while True:
-            ev = events.try_recv()
-            if ev is None:
-                if stop.is_set():
-                    break
-                stop.wait(0.1)
-                continue
-            t = ev.transport
-            zid = str(t.zid)
-            if ev.kind == zenoh.SampleKind.PUT:
-                dst, who = _identity(session, zid)
-                names[zid] = f"{zid} ({who})" if who else zid
-                at = f" at {dst}" if dst else ""
-                log.info("session opened: %s %s%s", t.whatami, names[zid], at)
-            else:
-                denied = acl_log.closed(zid) if acl_log is not None else ""
-                log.info("session closed: %s %s%s", t.whatami, names.pop(zid, zid), denied)
-        events.undeclare()
+    try:
+        zenoh.init_log_from_env_or(level)
+        stop = stop_on_signals()
+        session = open_session(conf, "vtpc-router")
+        if session is None:
+            return 1
+        with session:
+            _serve(session, conf, stop, acl_log)
+    finally:
+        if acl_log is not None:
+            acl_log.close()
     log.info("stopped")
     return 0
 
