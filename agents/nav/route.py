@@ -92,6 +92,8 @@ class SonarRoute:
         self.margin = float(margin)
         self.max_margin = float(max_margin)
         self._offsets = sub_rays(beam_width, rays)
+        step = 0.5 * self.res
+        self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
         self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
@@ -192,24 +194,25 @@ class SonarRoute:
         echo = r < self.max_range
         free_len = np.where(echo, r - self.res, r)  # stop one cell short of an echo
         hit = echo if static is None else echo & static
-        step = 0.5 * self.res
-        t = step * np.arange(0, math.ceil(self.max_range / step) + 1)  # (T,)
+        t = self._t  # (T,) sample distances along a beam
         along = t[None, :] <= free_len[:, None]  # (S, T)
-        fxs, fys = [], []
-        for off in self._offsets.tolist():
-            dx, dy = np.cos(heading + off), np.sin(heading + off)
-            fxs.append((ox[:, None] + dx[:, None] * t[None, :])[along])
-            fys.append((oy[:, None] + dy[:, None] * t[None, :])[along])
-        fx = fxs[0] if len(fxs) == 1 else np.concatenate(fxs)
-        fy = fys[0] if len(fys) == 1 else np.concatenate(fys)
-        free = self._flat(fx, fy)
+        ang = heading[None, :] + self._offsets[:, None]  # (R, S) sub-ray headings
+        fx = (ox[None, :, None] + np.cos(ang)[:, :, None] * t)[:, along]
+        fy = (oy[None, :, None] + np.sin(ang)[:, :, None] * t)[:, along]
+        n = self.nx * self.ny
+        mark = np.zeros(n, dtype=bool)
+        mark[self._cells(fx.ravel(), fy.ravel())] = True
         dx, dy = np.cos(heading), np.sin(heading)
-        hits = self._flat(ox[hit] + dx[hit] * r[hit], oy[hit] + dy[hit] * r[hit])
-        free = np.setdiff1d(free, hits)  # unique, sorted: a hit wins within one scan
+        hit_cells = self._cells(ox[hit] + dx[hit] * r[hit], oy[hit] + dy[hit] * r[hit])
+        touched_mask = mark.copy()
+        touched_mask[hit_cells] = True
+        mark[hit_cells] = False  # a hit wins within one scan
+        free = np.flatnonzero(mark)  # unique and sorted, as np.unique would give
+        hits = np.flatnonzero(touched_mask & ~mark)
         ev = self.evidence.reshape(-1)
         ev[free] = np.maximum(ev[free] - _MISS, 0)
         ev[hits] = np.minimum(ev[hits] + _HIT, _EVIDENCE_MAX)
-        touched = np.union1d(free, hits)
+        touched = np.flatnonzero(touched_mask)
         occ = self.occupied.reshape(-1)
         now = ev[touched] >= _OCCUPIED
         changed = touched[now != occ[touched]]
@@ -226,14 +229,15 @@ class SonarRoute:
         for weight, cells in sorted(by_weight.items()):
             self.ds.set_weight(cells, weight)
 
-    def _flat(
+    def _cells(
         self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.int64]:
-        """Unique flat indices of the cells holding points (xs, ys) [m] inside the window."""
+        """Flat indices (repeats kept) of the cells holding points (xs, ys) [m] inside the
+        window."""
         i = np.floor(xs / self.res).astype(np.int64) - self.i0
         j = np.floor(ys / self.res).astype(np.int64) - self.j0
         ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-        flat: npt.NDArray[np.int64] = np.unique(i[ok] * self.ny + j[ok])
+        flat: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
         return flat
 
     # -- one pulse -------------------------------------------------------------------------------

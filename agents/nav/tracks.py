@@ -95,19 +95,23 @@ class EchoTracker:
         `robot` (2,) [m]; returns the live tracks."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         here = np.asarray(robot, dtype=float).reshape(2)
+        if pts.shape[0] == 0 and not self.tracks:
+            return self.tracks
         groups = clusters(pts, self.link)
         cents = [pts[g].mean(axis=0) for g in groups]
         pred = [t.pos + t.vel * self.dt for t in self.tracks]
-        pairs = sorted(
-            (float(np.hypot(*(c - p))), ci, ti)
-            for ci, c in enumerate(cents)
-            for ti, p in enumerate(pred)
-        )
+        pairs = []
+        g2 = self.gate * self.gate
+        for ci, c in enumerate(cents):
+            cx, cy = float(c[0]), float(c[1])
+            for ti, p in enumerate(pred):
+                d2 = (cx - float(p[0])) ** 2 + (cy - float(p[1])) ** 2
+                if d2 <= g2:
+                    pairs.append((d2, ci, ti))
+        pairs.sort()
         used_c: set[int] = set()
         used_t: set[int] = set()
-        for d, ci, ti in pairs:
-            if d > self.gate:
-                break
+        for _d2, ci, ti in pairs:
             if ci in used_c or ti in used_t:
                 continue
             used_c.add(ci)
