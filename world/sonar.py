@@ -1,20 +1,34 @@
-"""Sonar ring of the Pioneer 3-DX as ideal rays against segments and circles.
+"""Sonar ring of the Pioneer 3-DX: 16 beams, each the nearest echo inside its cone or along
+its ray, against segments and circles.
 
-Model: each transducer returns the distance from its own position on the body along its
-heading to the first segment or circle it meets, or `max_range` when there is none (DESIGN.md:
-16 sonars at the ARIA poses, 4 m, echoes from walls, rectangles, circles, movers and other
-robots). A robot's own disc is invisible to its own sonars; a transducer that is inside an
+Model (DESIGN.md, "Robot, sonar, world"): each transducer sits at its own position on the
+body and returns the distance to the nearest point of any segment or circle inside its beam,
+or ``max_range`` when there is none: 16 sonars at the ARIA poses, 4 m, echoes from walls,
+rectangles, circles, movers and other robots. Two beam models, per reading:
+
+- ``beam_width`` w > 0, a cone: the nearest point inside the sector of full width w, exact
+  (world/beam.py). The real P3-DX transducer's field of view is about 30 degrees (MobileSim's
+  P3-DX sonar, ``sview [0.1 5.0 30]``); the world's default (``sonar_model = "cone"``,
+  ``beam_width = 0.5236``) is that.
+- w = 0, one exact ray along the transducer's heading (``sonar_model = "ray"``, MobileSim's
+  default ``projection_type "single"``): between neighbouring beams, 20-40 degrees apart,
+  the ray model is blind.
+
+Positions: the paper places every sonar at the robot's centre (§V: "all sensors are located
+in this point with different orientations"); the ARIA positions on the body are our choice,
+so that a transducer sees what the real ring would (a beam starts 0.07-0.26 m out from the
+centre). A robot's own disc is invisible to its own sonars; a transducer that is inside an
 obstacle (robots in contact) reads 0.
 
-Not modelled: the beam cone (about 15 degrees on the real ring), specular reflection and
-missed echoes at grazing angles, cross-talk, the minimum range, firing order and timing, and
-noise. Each reading is a single exact ray.
+Not modelled here: side lobes, cross-talk, the minimum range (MobileSim's 0.1 m), firing order
+and timing. Range noise and missed echoes (specular reflection) are options applied after
+the cast (``beam.noisy``, seeded by the world).
 
-At scale (``culling``): each ray is tested only against the shapes whose box overlaps the
-ray's own box (a grid broad phase, world/broadphase.py: ``scan`` takes each ray's candidates
-from one ``BlockGrid`` block, ``cast`` pairs boxes on a ``BoxGrid``), which gives bit-for-bit
-the ranges of the brute-force cast: the same per-pair arithmetic, minus pairs that cannot be
-hit in range.
+At scale (``culling``): each beam is tested only against the shapes whose box overlaps the
+beam's own box (the ray's, or the sector's) (a grid broad phase, world/broadphase.py:
+``scan`` takes each beam's candidates from one ``BlockGrid`` block, ``cast`` pairs boxes on a
+``BoxGrid``), which gives bit-for-bit the ranges of the brute-force cast: the same per-pair
+arithmetic, minus pairs that cannot be hit in range.
 """
 
 from __future__ import annotations
@@ -22,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from world import beam
 from world.broadphase import (
     DISC_PAD,
     box4,
@@ -121,19 +136,23 @@ def cast(
     ray_owner: ArrayLike | None = None,
     circle_owner: ArrayLike | None = None,
     *,
+    beam_width: ArrayLike = 0.0,
     culling: bool | None = None,
 ) -> FloatArray:
-    """Distance (B,) [m] along each ray to its first segment or circle, `max_range` if none.
+    """Distance (B,) [m] from each beam's origin to the nearest segment or circle in its
+    beam, `max_range` if none.
 
-    origins: (B, 2) [m]; dirs: (B, 2) unit vectors; segments: (M, 4) x0 y0 x1 y1 [m];
+    origins: (B, 2) [m]; dirs: (B, 2) unit beam axes; segments: (M, 4) x0 y0 x1 y1 [m];
     circles: (C, 3) cx cy r [m]; max_range: [m], >= 0; ray_owner: (B,) int and
-    circle_owner: (C,) int: a circle is ignored by the rays of its owner (owners < 0 own
-    nothing). A ray starting inside a circle it does not own reads 0. Results lie in
-    [0, max_range] (a NaN candidate counts as no hit). ``culling``: False broadcasts every
-    ray against every shape (B x M, B x C, in chunks of bounded size), True only against the
-    shapes near it (a grid broad phase), None picks by problem size; the ranges are
-    identical (non-finite inputs always take the brute-force path). It does not model a beam
-    cone, specular reflection or noise: it is one exact ray per reading.
+    circle_owner: (C,) int: a circle is ignored by the beams of its owner (owners < 0 own
+    nothing); beam_width: (B,) or float [rad], each beam's full width, 0 <= w < pi: 0 is one
+    exact ray (the first hit along it), w > 0 the cone of the nearest point inside the
+    sector (world/beam.py). A beam starting inside a circle it does not own reads 0. Results
+    lie in [0, max_range] (a NaN candidate counts as no hit). ``culling``: False tests every
+    beam against every shape (B x M, B x C, in chunks of bounded size), True only against
+    the shapes near it (a grid broad phase), None picks by problem size; the ranges are
+    identical (non-finite inputs always take the brute-force path). It does not model
+    specular reflection or noise (``beam.noisy`` does, after the cast).
     """
     if not max_range >= 0:
         raise ValueError(f"max_range must be >= 0, got {max_range}")
@@ -146,16 +165,49 @@ def cast(
     c_own = None if circle_owner is None else np.asarray(circle_owner).reshape(circ.shape[0])
     if r_own is None or c_own is None:
         r_own = c_own = None
+    cone, edge = _beams(d[:, 0], d[:, 1], _widths(beam_width, n_rays))
     n_shapes = segs.shape[0] + circ.shape[0]
     if use_culling(culling, n_rays, n_shapes, o, d, segs, circ, max_range, cached=False):
         lo = np.concatenate([np.minimum(segs[:, 0:2], segs[:, 2:4]), circ[:, 0:2] - circ[:, 2:3]])
         hi = np.concatenate([np.maximum(segs[:, 0:2], segs[:, 2:4]), circ[:, 0:2] + circ[:, 2:3]])
         index = _segment_index(segs, float(max_range), BoxGrid(lo, hi, _RAY_CELL * max_range))
-        out = _cast_culled(o, d, index, circ, float(max_range), r_own, c_own)
+        out = _cast_culled(o, d, index, circ, float(max_range), r_own, c_own, cone, edge)
     else:
-        out = _cast_brute(o, d, segs, circ, float(max_range), r_own, c_own)
+        out = _cast_brute(o, d, segs, circ, float(max_range), r_own, c_own, cone, edge)
     ranges: FloatArray = np.clip(out, 0.0, max_range)
     return ranges
+
+
+BoolArray = NDArray[np.bool_]
+
+
+def _widths(beam_width: ArrayLike, n: int) -> FloatArray:
+    """Beam widths (n,) [rad], checked: a cone must be convex (0 <= w < pi; 0 is a ray)."""
+    w = radii_of(beam_width, n)
+    if w.size and not (float(np.minimum.reduce(w)) >= 0.0 and float(np.maximum.reduce(w)) < np.pi):
+        raise ValueError(f"beam widths must lie in [0, pi) rad, got {w.min()} .. {w.max()}")
+    return w
+
+
+def _beams(
+    dx: FloatArray, dy: FloatArray, width: FloatArray
+) -> tuple[BoolArray | None, FloatArray]:
+    """Which beams (B,) with axes dx, dy (B,) and widths (B,) [rad] are cones (None: none
+    is), and their edges (B, 4) e1x e1y e2x e2y (world/beam.py; empty if none is)."""
+    cone = width > 0.0
+    if not cone.any():
+        return None, np.zeros((dx.shape[0], 0))
+    half = 0.5 * width
+    return cone, np.column_stack(beam.edges(dx, dy, np.cos(half), np.sin(half)))
+
+
+def _split(cone: BoolArray | None) -> list[tuple[IntArray | None, bool]]:
+    """The beams of each model: [(indices or None for all, is a cone)]."""
+    if cone is None:
+        return [(None, False)]
+    if cone.all():
+        return [(None, True)]
+    return [(nonzero(~cone), False), (nonzero(cone), True)]
 
 
 def _cast_brute(
@@ -166,19 +218,64 @@ def _cast_brute(
     max_range: float,
     r_own: NDArray[np.int_] | None,
     c_own: NDArray[np.int_] | None,
+    cone: BoolArray | None = None,
+    edge: FloatArray | None = None,
 ) -> FloatArray:
-    """Unclipped ``cast``: every ray against every shape."""
-    n_rays = o.shape[0]
+    """Unclipped ``cast``: every beam against every shape (cone (B,) and edge (B, 4) as
+    from ``_beams``)."""
+    out = np.full(o.shape[0], max_range)
+    for idx, is_cone in _split(cone):
+        sel = slice(None) if idx is None else idx
+        axis = edge[sel] if is_cone and edge is not None else d[sel]
+        own = None if r_own is None else r_own[sel]
+        part = _brute_rows(
+            np.column_stack([o[sel], axis]), is_cone, segs, circ, max_range, own, c_own
+        )
+        if idx is None:
+            out = part
+        else:
+            out[idx] = part
+    return out
+
+
+def _brute_rows(
+    rows: FloatArray,
+    is_cone: bool,
+    segs: FloatArray,
+    circ: FloatArray,
+    max_range: float,
+    r_own: NDArray[np.int_] | None,
+    c_own: NDArray[np.int_] | None,
+) -> FloatArray:
+    """Unclipped ranges (B,) of beams of one model against every shape: rows (B, 4) ox oy
+    dx dy of rays, or (B, 6) ox oy e1x e1y e2x e2y of cones."""
+    n_rays = rows.shape[0]
     out = np.full(n_rays, max_range)
     chunk = max(1, _CHUNK_ELEMENTS // max(segs.shape[0] + circ.shape[0], 1))
+    ax, ay = segs[:, 0], segs[:, 1]
+    ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
+    seg_len = np.hypot(ex, ey)
     for lo in range(0, n_rays, chunk):
         sl = slice(lo, lo + chunk)
         best = out[sl]
+        # (b, 1) columns: ox oy dx dy of rays, ox oy e1x e1y e2x e2y of cones
+        b0, b1, b2, b3 = (rows[sl, k : k + 1] for k in range(4))
+        if is_cone:
+            b4, b5 = rows[sl, 4:5], rows[sl, 5:6]
         if segs.shape[0]:
-            t_seg = _ray_segments(o[sl], d[sl], segs)
+            if is_cone:
+                t_seg = beam.segment_hits(
+                    b0, b1, b2, b3, b4, b5, ax, ay, ex, ey, seg_len, ex * ex + ey * ey
+                )
+            else:
+                t_seg = _ray_segment_hits(b0, b1, b2, b3, ax, ay, ex, ey, seg_len)
             best = np.fmin(best, np.fmin.reduce(t_seg, axis=1, initial=np.inf))
         if circ.shape[0]:
-            t_circ = _ray_circles(o[sl], d[sl], circ)
+            cx, cy, cr = circ[:, 0], circ[:, 1], circ[:, 2]
+            if is_cone:
+                t_circ = beam.circle_hits(b0, b1, b2, b3, b4, b5, cx, cy, cr)
+            else:
+                t_circ = _ray_circle_hits(b0, b1, b2, b3, cx, cy, cr)
             if r_own is not None and c_own is not None:
                 own = (r_own[sl, None] == c_own[None, :]) & (r_own[sl, None] >= 0)
                 t_circ = np.where(own, np.inf, t_circ)
@@ -191,7 +288,7 @@ SegmentIndex = tuple[BoxGrid, BoxLayer, IntArray, tuple[FloatArray, ...]]
 
 
 def _segment_grow(segs: FloatArray, max_range: float) -> tuple[FloatArray, FloatArray]:
-    """The segments' (M, 4) lengths (M,) [m] and box growth (M,) [m] for rays of
+    """The segments' (M, 4) lengths (M,) [m] and box growth (M,) [m] for beams of
     ``max_range``: the rounding bound of ``_SEGMENT_GROW``, plus the slack. One formula for
     ``_segment_index`` and ``_scan_index``, whose pairs must cover the former's."""
     seg_len = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
@@ -200,12 +297,29 @@ def _segment_grow(segs: FloatArray, max_range: float) -> tuple[FloatArray, Float
 
 def _segment_index(segs: FloatArray, max_range: float, grid: BoxGrid) -> SegmentIndex:
     """The segments (M, 4) in groups (``shapes.group_boxes``: a rectangle's edges share one
-    box) registered on ``grid`` with boxes grown for rays of ``max_range`` [m], the groups'
-    members (G, 4) and the segments' start, direction and length arrays (M,)."""
+    box) registered on ``grid`` with boxes grown for beams of ``max_range`` [m], the groups'
+    members (G, 4) and the segments' start, direction, length and squared length (M,)."""
     seg_len, grow = _segment_grow(segs, max_range)
     members, lo, hi = group_segments(segs, grow)
     ax, ay = segs[:, 0].copy(), segs[:, 1].copy()
-    return grid, grid.layer(lo, hi), members, (ax, ay, segs[:, 2] - ax, segs[:, 3] - ay, seg_len)
+    ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
+    return grid, grid.layer(lo, hi), members, (ax, ay, ex, ey, seg_len, ex * ex + ey * ey)
+
+
+def _beam_boxes(
+    o: FloatArray, d: FloatArray, cone: BoolArray | None, edge: FloatArray, max_range: float
+) -> tuple[FloatArray, FloatArray]:
+    """Boxes lo, hi (B, 2) [m] of beams: a ray's from its origin to its end, a cone's around
+    its sector (``beam.sector_box``)."""
+    end = o + max_range * d
+    lo, hi = np.minimum(o, end), np.maximum(o, end)
+    if cone is not None:
+        x0, y0, x1, y1 = beam.sector_box(
+            o[:, 0], o[:, 1], edge[:, 0], edge[:, 1], edge[:, 2], edge[:, 3], max_range
+        )
+        lo = np.where(cone[:, None], np.column_stack([x0, y0]), lo)
+        hi = np.where(cone[:, None], np.column_stack([x1, y1]), hi)
+    return lo, hi
 
 
 def _cast_culled(
@@ -216,61 +330,88 @@ def _cast_culled(
     max_range: float,
     r_own: NDArray[np.int_] | None,
     c_own: NDArray[np.int_] | None,
+    cone: BoolArray | None = None,
+    edge: FloatArray | None = None,
 ) -> FloatArray:
-    """Unclipped ``cast``: each ray against the shapes whose grown box overlaps its box.
+    """Unclipped ``cast``: each beam against the shapes whose grown box overlaps its box.
 
-    A hit at t <= max_range lies on the ray's box and (within the growth, which bounds the
-    rounding) on the shape's box, so a skipped pair can only have missed or hit beyond
-    max_range: both leave the clipped minimum unchanged. A ray's own circles are skipped
+    A hit at t <= max_range lies in the beam's box and (within the growth, which bounds the
+    rounding) in the shape's box, so a skipped pair can only have missed or hit beyond
+    max_range: both leave the clipped minimum unchanged. A beam's own circles are skipped
     (the brute-force path masks them to no-hit)."""
-    grid, seg_layer, members, (ax, ay, ex, ey, seg_len) = index
-    end = o + max_range * d
-    query = grid.query(np.minimum(o, end), np.maximum(o, end))
-    ox, oy, dx, dy = o[:, 0].copy(), o[:, 1].copy(), d[:, 0].copy(), d[:, 1].copy()
+    grid, seg_layer, members, seg = index
+    edge = np.zeros((o.shape[0], 4)) if edge is None or edge.shape[1] == 0 else edge
+    lo, hi = _beam_boxes(o, d, cone, edge, max_range)
+    query = grid.query(lo, hi)
+    table = np.column_stack([o, d, edge])  # (B, 8) ox oy dx dy e1x e1y e2x e2y
     out = np.full(o.shape[0], max_range)
     for qi_group, gi in seg_layer.pairs(query):
         qi, si = expand_groups(qi_group, gi, members)
-        t = _ray_segment_hits(
-            ox.take(qi),
-            oy.take(qi),
-            dx.take(qi),
-            dy.take(qi),
-            ax.take(si),
-            ay.take(si),
-            ex.take(si),
-            ey.take(si),
-            seg_len.take(si),
-        )
+        t = _pair_segment_hits(table, qi, tuple(a.take(si) for a in seg), cone)
         np.fmin.at(out, qi, t)
     if circ.shape[0] == 0:
         return out
     grow = (slack(o, circ) + _CIRCLE_GROW * (circ[:, 2] + max_range) + circ[:, 2])[:, None]
     circ_layer = grid.layer(circ[:, 0:2] - grow, circ[:, 0:2] + grow)
-    cx, cy, cr = circ[:, 0].copy(), circ[:, 1].copy(), circ[:, 2].copy()
     for qi, si in circ_layer.pairs(query):
         if r_own is not None and c_own is not None:
             ro = r_own.take(qi)
             other = np.flatnonzero((ro != c_own.take(si)) | (ro < 0))
             qi, si = qi.take(other), si.take(other)
-        t = _ray_circle_hits(
-            ox.take(qi),
-            oy.take(qi),
-            dx.take(qi),
-            dy.take(qi),
-            cx.take(si),
-            cy.take(si),
-            cr.take(si),
-        )
-        np.fmin.at(out, qi, t)
+        np.fmin.at(out, qi, _pair_circle_hits(table, qi, circ.take(si, axis=0), cone))
     return out
 
 
-def _ray_segments(o: FloatArray, d: FloatArray, segs: FloatArray) -> FloatArray:
-    """Hit distance (B, M) [m] of rays o (B, 2), d (B, 2) on segments (M, 4); inf = miss."""
-    ex, ey = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]  # (M,)
-    return _ray_segment_hits(
-        o[:, 0:1], o[:, 1:2], d[:, 0:1], d[:, 1:2], segs[:, 0], segs[:, 1], ex, ey, np.hypot(ex, ey)
-    )
+_RAY_COLS = (0, 1, 2, 3)  # beam table columns of a ray: ox oy dx dy
+_CONE_COLS = (0, 1, 4, 5, 6, 7)  # of a cone: ox oy e1x e1y e2x e2y
+
+
+def _pair_segment_hits(
+    table: FloatArray,
+    qi: IntArray,
+    seg: tuple[FloatArray, ...],
+    cone: BoolArray | None,
+) -> FloatArray:
+    """Hit distances [m] of pairs (beam qi (K,), segment): table (B, 4 or 8) ox oy dx dy
+    [e1x e1y e2x e2y]; seg: ax, ay, ex, ey, |e|, |e|^2 of each pair's segment, (K,) or
+    (G, K) for groups of G (the beam columns then broadcast along the long axis, which
+    numpy loops over fastest). The kernels of ``_brute_rows``."""
+    t = np.empty(seg[0].shape)
+    for idx, is_cone in _split(None if cone is None else cone.take(qi)):
+        q = qi if idx is None else qi.take(idx)
+        s = seg if idx is None else tuple(a.take(idx, axis=-1) for a in seg)
+        b = [table[:, k].take(q) for k in (_CONE_COLS if is_cone else _RAY_COLS)]
+        if is_cone:
+            tt = beam.segment_hits(b[0], b[1], b[2], b[3], b[4], b[5], *s[:6])
+        else:
+            tt = _ray_segment_hits(b[0], b[1], b[2], b[3], *s[:5])
+        if idx is None:
+            t = tt
+        else:
+            t[..., idx] = tt
+    return t
+
+
+def _pair_circle_hits(
+    table: FloatArray, qi: IntArray, c: FloatArray, cone: BoolArray | None
+) -> FloatArray:
+    """Hit distances (K,) [m] of pairs (beam qi (K,), circle c (K, 3)); table as in
+    ``_pair_segment_hits``."""
+    t = np.empty(qi.shape[0])
+    for idx, is_cone in _split(None if cone is None else cone.take(qi)):
+        q = qi if idx is None else qi.take(idx)
+        cc = c if idx is None else c.take(idx, axis=0)
+        b = [table[:, k].take(q) for k in (_CONE_COLS if is_cone else _RAY_COLS)]
+        cx, cy, cr = cc[:, 0], cc[:, 1], cc[:, 2]
+        if is_cone:
+            tt = beam.circle_hits(b[0], b[1], b[2], b[3], b[4], b[5], cx, cy, cr)
+        else:
+            tt = _ray_circle_hits(b[0], b[1], b[2], b[3], cx, cy, cr)
+        if idx is None:
+            t = tt
+        else:
+            t[idx] = tt
+    return t
 
 
 def _ray_segment_hits(
@@ -308,13 +449,6 @@ def _ray_segment_hits(
     return result
 
 
-def _ray_circles(o: FloatArray, d: FloatArray, circ: FloatArray) -> FloatArray:
-    """Hit distance (B, C) [m] of rays o (B, 2), d (B, 2) on circles (C, 3); inf = miss."""
-    return _ray_circle_hits(
-        o[:, 0:1], o[:, 1:2], d[:, 0:1], d[:, 1:2], circ[:, 0], circ[:, 1], circ[:, 2]
-    )
-
-
 def _ray_circle_hits(
     ox: FloatArray,
     oy: FloatArray,
@@ -344,12 +478,15 @@ def scan(
     movers: ArrayLike | None,
     max_range: float,
     *,
+    beam_width: ArrayLike = 0.0,
     culling: bool | None = None,
 ) -> FloatArray:
     """Every robot's sonar ranges (N, S) [m].
 
     poses: (N, 3) [x m, y m, theta rad]; radii: (N,) [m]; sonar_poses: (S, 3) body frame
-    [m, m, rad]; movers: (K, 3) x y r [m] or None; max_range: [m]. Other robots are discs of
+    [m, m, rad]; movers: (K, 3) x y r [m] or None; max_range: [m]; beam_width: (N,) or
+    float [rad], each robot's full beam width, 0 <= w < pi (0: one exact ray per
+    transducer; the world passes 0.5236 for the P3-DX cone). Other robots are discs of
     their radius, a robot's own disc is excluded, movers and static circles are circles, and
     the map's segments are walls. A transducer inside a map polygon or outside the bounds
     reads 0. ``culling``: as in ``cast`` (None: by problem size; the ranges are identical).
@@ -358,6 +495,10 @@ def scan(
     sp = np.asarray(sonar_poses, dtype=np.float64).reshape(-1, 3)
     n, n_sonars = p.shape[0], sp.shape[0]
     r = radii_of(radii, n)
+    width = _widths(beam_width, n)
+    half = 0.5 * width
+    cos_h, sin_h = np.cos(half), np.sin(half)  # (N,): one call for either path, same bits
+    cone = width > 0.0
     mov = np.zeros((0, 3)) if movers is None else np.asarray(movers, dtype=np.float64)
     mov = mov.reshape(-1, 3)
     m = static_map
@@ -367,22 +508,31 @@ def scan(
         [np.full(m.circles.shape[0], -1), np.arange(n), np.full(mov.shape[0], -1)]
     )
     n_shapes = m.segments.shape[0] + circles.shape[0]
+    if not max_range >= 0:
+        raise ValueError(f"max_range must be >= 0, got {max_range}")
     if use_culling(culling, n * n_sonars, n_shapes, p, sp, r, mov, max_range) and moderate_map(m):
-        if not max_range >= 0:
-            raise ValueError(f"max_range must be >= 0, got {max_range}")
-        return _scan_blocks(p, sp, m, circles, circle_owner, float(max_range))
+        cones = (cos_h, sin_h, cone) if cone.any() else None
+        return _scan_blocks(p, sp, m, circles, circle_owner, float(max_range), cones)
     origins, dirs = sensor_rays(p, sp)
     flat_o, flat_d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
-    ranges = cast(
+    flat_cone: BoolArray | None = None
+    edge = None
+    if cone.any():
+        flat_cone = np.repeat(cone, n_sonars)
+        e = beam.edges(dirs[..., 0], dirs[..., 1], cos_h[:, None], sin_h[:, None])  # (N, S)
+        edge = np.stack(e, axis=-1).reshape(-1, 4)
+    out = _cast_brute(
         flat_o,
         flat_d,
         m.segments,
         circles,
-        max_range,
-        ray_owner=np.repeat(np.arange(n), n_sonars),
-        circle_owner=circle_owner,
-        culling=False,
+        float(max_range),
+        np.repeat(np.arange(n), n_sonars),
+        circle_owner,
+        flat_cone,
+        edge,
     )
+    ranges = np.clip(out, 0.0, max_range)
     buried = outside_bounds(flat_o[:, 0], flat_o[:, 1], m.bounds)
     buried |= inside_polygons(origins, m, culling=culling).reshape(-1)
     return np.where(buried, 0.0, ranges).reshape(n, n_sonars)
@@ -408,45 +558,56 @@ def _scan_blocks(
     circ: FloatArray,
     c_own: IntArray,
     max_range: float,
+    cones: tuple[FloatArray, FloatArray, BoolArray] | None = None,
 ) -> FloatArray:
     """``scan``'s ranges (N, S) for poses p (N, 3), sonar poses sp (S, 3) and circles circ
-    (C, 3) (owners c_own (C,)): each ray is tested against the segment groups and circles
-    registered in its box's block, a superset of the pairs whose boxes overlap (those of
-    ``_cast_culled``), and each robot's transducers against the polygons of their common
-    box's block; so the same minima. Rays are sonar-major inside (ray b = s N + i: every
-    elementwise loop runs over robots). Rays whose box does not fit a block (none unless
-    the grid is coarsened) take the brute-force cast."""
+    (C, 3) (owners c_own (C,)); ``cones``: each robot's cos and sin of its half beam width
+    and whether it is a cone (N,), None if every robot's beams are rays. Each beam is tested
+    against the segment groups and circles registered in its box's block, a superset of the
+    pairs whose boxes overlap (those of ``_cast_culled``), and each robot's transducers
+    against the polygons of their common box's block; so the same minima. Beams are
+    sonar-major inside (beam b = s N + i: every elementwise loop runs over robots). Beams
+    whose box does not fit a block (none unless the grid is coarsened or a beam is wider
+    than 60 degrees) take the brute-force cast."""
     index = m.cached(("sonar blocks", max_range), lambda: _scan_index(m, max_range))
     grid = index.grid
     n, n_sonars = p.shape[0], sp.shape[0]
     pt = p.T
-    grid_rays = np.empty((4, n_sonars, n))  # ox oy dx dy, sonar-major
+    n_cols = 4 if cones is None else 8
+    grid_rays = np.empty((n_cols, n_sonars, n))  # ox oy dx dy [e1x e1y e2x e2y], sonar-major
     ox, oy, dx, dy = _ray_coords(
         pt[None, 0], pt[None, 1], pt[None, 2], sp[:, 0:1], sp[:, 1:2], sp[:, 2:3]
     )
     grid_rays[0], grid_rays[1], grid_rays[2], grid_rays[3] = ox, oy, dx, dy
-    rays = grid_rays.reshape(4, -1)
-    end = rays[2:] * max_range
-    end += rays[:2]
+    cone: BoolArray | None = None
+    if cones is not None:
+        cos_h, sin_h, robot_cone = cones
+        e = beam.edges(dx, dy, cos_h[None, :], sin_h[None, :])
+        grid_rays[4], grid_rays[5], grid_rays[6], grid_rays[7] = e
+        cone = np.tile(robot_cone, n_sonars)
+    rays = grid_rays.reshape(n_cols, -1)
     box = np.empty((4, rays.shape[1]))
-    np.minimum(rays[:2], end, out=box[:2])
-    np.maximum(rays[:2], end, out=box[2:])
+    if cone is None or not cone.all():
+        end = rays[2:4] * max_range
+        end += rays[:2]
+        np.minimum(rays[:2], end, out=box[:2])
+        np.maximum(rays[:2], end, out=box[2:])
+    if cone is not None:
+        sector = beam.sector_box(rays[0], rays[1], rays[4], rays[5], rays[6], rays[7], max_range)
+        for row, edge in enumerate(sector):
+            box[row] = edge if cone.all() else np.where(cone, edge, box[row])
     block, fits = grid.blocks(box)
     q4 = query4(box)
-    table = rays.T.copy()  # (B, 4) rows for the pairs' gathers
+    table = rays.T.copy()  # (B, 4 or 8) rows for the pairs' gathers
     out = filled(table.shape[0], max_range)
-    # segments: (K, 4) pairs of a ray and a group's members
+    # segments: (4, K) pairs of a beam and a group's members
     qi, gi = index.seg_blocks.gather(block)
     k = nonzero(overlap(index.seg_box, q4, qi, gi))
     qi = qi.take(k)
-    mem = index.members.take(gi.take(k), axis=0)
-    ray = table.take(qi, axis=0)
-    ax, ay, ex, ey, seg_len, _ = (a.take(mem) for a in index.seg)
-    t = _ray_segment_hits(
-        ray[:, 0:1], ray[:, 1:2], ray[:, 2:3], ray[:, 3:4], ax, ay, ex, ey, seg_len
-    )
-    np.fmin.at(out, qi, np.fmin(np.fmin(t[:, 0], t[:, 1]), np.fmin(t[:, 2], t[:, 3])))
-    # circles: a ray's own skipped (ray b belongs to robot b mod N)
+    mem = index.members.take(gi.take(k), axis=0).T
+    t = _pair_segment_hits(table, qi, tuple(np.asarray(a.take(mem)) for a in index.seg), cone)
+    np.fmin.at(out, qi, np.fmin(np.fmin(t[0], t[1]), np.fmin(t[2], t[3])))
+    # circles: a beam's own skipped (beam b belongs to robot b mod N)
     if circ.shape[0]:
         s = slack(rays[:2], circ)
         if s + _CIRCLE_GROW * (float(np.maximum.reduce(circ[:, 2])) + max_range) <= DISC_PAD:
@@ -459,14 +620,13 @@ def _scan_blocks(
         keep &= qi % n != c_own.take(ci)
         k = nonzero(keep)
         qi, ci = qi.take(k), ci.take(k)
-        ray = table.take(qi, axis=0)
-        c = circ.take(ci, axis=0)
-        t = _ray_circle_hits(ray[:, 0], ray[:, 1], ray[:, 2], ray[:, 3], c[:, 0], c[:, 1], c[:, 2])
-        np.fmin.at(out, qi, t)
+        np.fmin.at(out, qi, _pair_circle_hits(table, qi, circ.take(ci, axis=0), cone))
     if fits is not None:  # the brute force for the rest (same ranges)
         bad = nonzero(~fits)
         o, d = table[bad, 0:2], table[bad, 2:4]
-        out[bad] = _cast_brute(o, d, m.segments, circ, max_range, bad % n, c_own)
+        c_bad = None if cone is None else cone[bad]
+        e_bad = None if cone is None else table[bad, 4:8]
+        out[bad] = _cast_brute(o, d, m.segments, circ, max_range, bad % n, c_own, c_bad, e_bad)
     ranges = np.clip(out, 0.0, max_range).reshape(n_sonars, n)
     ox, oy = rays[0].reshape(n_sonars, n), rays[1].reshape(n_sonars, n)
     buried = outside_bounds(ox, oy, m.bounds) | _inside_blocks(ox, oy, index)
