@@ -68,6 +68,12 @@ class Task(msgspec.Struct, frozen=True):
     planner: str = "vtpc"
     params: PlannerParams = PlannerParams()
     world_nonce: int = 0  # stamped on this world's scans and Finished
+    dynamics: str = "p3dx"  # "p3dx": the world limits accelerations; "kinematic": it does not
+    max_accel: float = 0.3  # [m/s^2] |v| increasing
+    max_decel: float = 0.6  # [m/s^2] |v| decreasing (braking)
+    max_rot_accel: float = 1.74  # [rad/s^2]
+    sonar_model: str = "cone"  # "cone": nearest echo inside the beam; "ray": one exact ray
+    beam_width: float = 0.5236  # [rad] full cone width
 
 
 class RobotState(msgspec.Struct, frozen=True, array_like=True):

@@ -77,17 +77,37 @@ def robots(draw: st.DrawFn, n_max: int) -> np.ndarray:
     return poses
 
 
+CONE = 0.5236  # [rad] the P3-DX's 30 deg beam
+
+
 @settings(database=None, max_examples=60, deadline=None)
-@given(world=maps(), data=st.data(), max_range=st.sampled_from([0.0, 0.7, 4.0, 9.0]))
+@given(
+    world=maps(),
+    data=st.data(),
+    max_range=st.sampled_from([0.0, 0.7, 4.0, 9.0]),
+    model=st.sampled_from(["ray", "cone", "mixed", "wide"]),
+)
 def test_culled_scan_equals_brute_force(
-    world: StaticMap, data: st.DataObject, max_range: float
+    world: StaticMap, data: st.DataObject, max_range: float, model: str
 ) -> None:
     poses = robots(data.draw, 80)
     n = poses.shape[0]
     radii = np.full(n, 0.25)
     movers = np.column_stack([poses[:3, :2] + 1.0, np.full(min(3, n), 0.3)])
-    brute = scan(poses, radii, P3DX_SONAR, world, movers, max_range, culling=False)
-    culled = scan(poses, radii, P3DX_SONAR, world, movers, max_range, culling=True)
+    # per robot: rays, 30 deg cones, both (every third a ray), or 2 rad cones (too wide for
+    # a block: the brute-force fallback)
+    width = {
+        "ray": 0.0,
+        "cone": CONE,
+        "mixed": np.where(np.arange(n) % 3 == 0, 0.0, CONE),
+        "wide": 2.0,
+    }[model]
+    brute = scan(
+        poses, radii, P3DX_SONAR, world, movers, max_range, beam_width=width, culling=False
+    )
+    culled = scan(
+        poses, radii, P3DX_SONAR, world, movers, max_range, beam_width=width, culling=True
+    )
     np.testing.assert_array_equal(culled, brute)  # bit for bit, not approximately
 
 
@@ -135,16 +155,34 @@ def test_culled_cast_equals_brute_force_on_raw_shapes(
     brute = cast(origins, dirs, segs, circles, max_range, own_r, own_c, culling=False)
     culled = cast(origins, dirs, segs, circles, max_range, own_r, own_c, culling=True)
     np.testing.assert_array_equal(culled, brute)
+    # the same beams as cones, 30 deg, wide or rays, mixed
+    width = rng.choice([0.0, CONE, 1.2, 3.0], n_rays)
+    brute = cast(
+        origins, dirs, segs, circles, max_range, own_r, own_c, beam_width=width, culling=False
+    )
+    culled = cast(
+        origins, dirs, segs, circles, max_range, own_r, own_c, beam_width=width, culling=True
+    )
+    np.testing.assert_array_equal(culled, brute)
 
 
 def _stepped_world_agrees_with_brute_force(n: int, steps: int) -> None:
-    """The n-robot cluttered circle ``steps`` ticks into the swap: the World's scans and
-    clearances equal the brute-force ones bit for bit."""
+    """The n-robot cluttered circle ``steps`` ticks into the swap: the World's scans (30 deg
+    cones, the default) and clearances equal the brute-force ones bit for bit."""
     w = World(loads(bench_scale.scale_scenario(n, cluttered=True, max_time=5.0)))
     for _ in range(steps):
         ranges = w.scans()
         w.step(*bench_scale.standin_commands(w, ranges))
-    brute = scan(w.poses, w.radii, w.sonar_poses, w.map, w.movers.positions, 4.0, culling=False)
+    brute = scan(
+        w.poses,
+        w.radii,
+        w.sonar_poses,
+        w.map,
+        w.movers.positions,
+        4.0,
+        beam_width=w.beam_width,
+        culling=False,
+    )
     np.testing.assert_array_equal(w.scans(), np.minimum(brute, w.sonar_range[:, None]))
     owner = np.concatenate([np.arange(w.n), np.full(len(w.movers), -1)])
     np.testing.assert_array_equal(

@@ -88,3 +88,56 @@ def test_mover_errors_name_the_field(mover: str, needle: str):
         loads(BASE + "[[movers]]\n" + mover, "bad.toml")
     assert str(e.value).startswith("bad.toml: ")
     assert needle in str(e.value)
+
+
+# --- dynamics and sonar fields (issue 12) ---------------------------------------------------
+
+
+def test_p3dx_defaults_and_per_robot_overrides_reach_the_task():
+    from world.scenario import task_for
+
+    two = BASE + (
+        "[[robots]]\nid = 1\nstart = [5.0, 5.0, 0.0]\ngoal = [2.0, 8.0]\n"
+        'dynamics = "kinematic"\nsonar_model = "ray"\nmax_decel = 1.0\n'
+    )
+    sc = loads(two, "x.toml")
+    r0, r1 = sc.robots
+    assert (r0.dynamics, r0.max_accel, r0.max_decel, r0.max_rot_accel) == ("p3dx", 0.3, 0.6, 1.74)
+    assert (r0.sonar_model, r0.beam_width, r0.range_noise, r0.miss_prob) == ("cone", 0.5236, 0, 0)
+    assert r0.max_wheel_speed == 0.5
+    assert (r1.dynamics, r1.sonar_model, r1.max_decel) == ("kinematic", "ray", 1.0)
+    t0, t1 = task_for(sc, 0), task_for(sc, 1)
+    assert (t0.dynamics, t0.max_accel, t0.max_decel, t0.max_rot_accel) == ("p3dx", 0.3, 0.6, 1.74)
+    assert (t0.sonar_model, t0.beam_width) == ("cone", 0.5236)
+    assert (t1.dynamics, t1.sonar_model, t1.max_decel) == ("kinematic", "ray", 1.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "needle"),
+    [
+        ("max_accel = -0.3", "$.robots[0].max_accel: must be a positive acceleration, got -0.3"),
+        ("max_decel = 0.0", "$.robots[0].max_decel: must be a positive acceleration, got 0.0"),
+        ("max_rot_accel = nan", "$.robots[0].max_rot_accel: must be a positive acceleration"),
+        ("miss_prob = 1.5", "$.robots[0].miss_prob: must be a probability in [0, 1], got 1.5"),
+        ("miss_prob = -0.1", "$.robots[0].miss_prob: must be a probability in [0, 1]"),
+        ("range_noise = -0.01", "$.robots[0].range_noise: must be a std >= 0 m, got -0.01"),
+        ("beam_width = 3.2", "$.robots[0].beam_width: a cone needs 0 < beam_width < pi rad"),
+        ("beam_width = 0.0", "$.robots[0].beam_width: a cone needs 0 < beam_width < pi rad"),
+        ('dynamics = "dynamic"', "$.robots[0].dynamics"),
+        ('sonar_model = "laser"', "$.robots[0].sonar_model"),
+    ],
+)
+def test_model_field_errors_name_file_field_and_problem(field: str, needle: str):
+    with pytest.raises(ScenarioError) as e:
+        loads(BASE + field + "\n", "bad.toml")
+    assert str(e.value).startswith("bad.toml: ")
+    assert needle in str(e.value)
+    # the same value in the [robot] defaults fails too (named for each robot it reaches)
+    with pytest.raises(ScenarioError) as e:
+        loads(BASE.replace("[[robots]]", f"[robot]\n{field}\n[[robots]]"), "bad.toml")
+    assert field.split(" =")[0] in str(e.value)
+
+
+def test_a_ray_ignores_its_beam_width():
+    sc = loads(BASE + 'sonar_model = "ray"\nbeam_width = 0.0\n', "x.toml")
+    assert sc.robots[0].sonar_model == "ray"

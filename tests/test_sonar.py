@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -367,9 +368,13 @@ def test_block_paths_equal_brute_force_near_far_and_buried() -> None:
     for far in (0.0, 3e9):
         p = poses.copy()
         p[-4:, :2] += far
-        for max_range in (0.0, 1.0, 4.0):
-            brute = scan(p, radii, P3DX_SONAR, m, movers, max_range, culling=False)
-            culled = scan(p, radii, P3DX_SONAR, m, movers, max_range, culling=True)
+        for max_range, width in itertools.product((0.0, 1.0, 4.0), (0.0, 0.5236)):
+            brute = scan(
+                p, radii, P3DX_SONAR, m, movers, max_range, beam_width=width, culling=False
+            )
+            culled = scan(
+                p, radii, P3DX_SONAR, m, movers, max_range, beam_width=width, culling=True
+            )
             np.testing.assert_array_equal(culled, brute)
         discs = np.vstack([np.column_stack([p[:, :2], radii]), movers])
         owner = np.concatenate([np.arange(p.shape[0]), [-1, -1]])
@@ -393,10 +398,11 @@ def test_shared_disc_registration_follows_the_discs() -> None:
             clearance(poses[:, :2], radii, m, discs, owner, culling=True),
             clearance(poses[:, :2], radii, m, discs, owner, culling=False),
         )
-        np.testing.assert_array_equal(
-            scan(poses, radii, P3DX_SONAR, m, movers, 4.0, culling=True),
-            scan(poses, radii, P3DX_SONAR, m, movers, 4.0, culling=False),
-        )
+        for width in (0.0, 0.5236):
+            np.testing.assert_array_equal(
+                scan(poses, radii, P3DX_SONAR, m, movers, 4.0, beam_width=width, culling=True),
+                scan(poses, radii, P3DX_SONAR, m, movers, 4.0, beam_width=width, culling=False),
+            )
         poses[:, :2] += 0.4
 
 
@@ -430,7 +436,26 @@ def test_block_fallbacks_equal_brute_force(monkeypatch: pytest.MonkeyPatch) -> N
                 clearance(poses[:, :2], r, m, discs, np.arange(n), culling=False),
             )
         for sonar_poses, max_range in ((P3DX_SONAR, 4.0), (wide_ring, 0.5)):
-            np.testing.assert_array_equal(
-                scan(poses[:80], 0.25, sonar_poses, m, None, max_range, culling=True),
-                scan(poses[:80], 0.25, sonar_poses, m, None, max_range, culling=False),
-            )
+            for width in (0.0, 0.5236):
+                np.testing.assert_array_equal(
+                    scan(
+                        poses[:80],
+                        0.25,
+                        sonar_poses,
+                        m,
+                        None,
+                        max_range,
+                        beam_width=width,
+                        culling=True,
+                    ),
+                    scan(
+                        poses[:80],
+                        0.25,
+                        sonar_poses,
+                        m,
+                        None,
+                        max_range,
+                        beam_width=width,
+                        culling=False,
+                    ),
+                )

@@ -7,9 +7,17 @@ Wheel speeds are held constant over a step, so the pose moves along an exact cir
 (a straight line when omega = 0): there is no Euler integration error, and two half steps
 equal one full step.
 
-Not modelled: wheel slip, acceleration limits, motor dynamics, odometry noise, wheel-speed
-saturation (the caller clips to `max_wheel_speed`), and the offset d between the axle centre
-and the centre of mass (eq. (1)): the pose is the axle centre, point A of the paper's Fig. 1.
+Acceleration limits (``limit_acceleration``, not in the paper, whose model is pure
+kinematics): the body velocities v and omega may change by at most the P3-DX's accelerations
+per step, as MobileSim models the robot (MobileSim/AMRISim ``PioneerRobotModels.world.inc``,
+``define pioneer position``: ``accel [0.3 0 1.74]``, ``decel [0.6 0 1.74]``, i.e. 0.3 m/s²
+while |v| grows, 0.6 m/s² while it shrinks, 1.74 rad/s² either way). The velocity reached is
+held over the step (the firmware's profile is a ramp; one 0.05 s step lags it by half a
+step's change, 7.5 mm/s at most).
+
+Not modelled: wheel slip, motor dynamics, odometry noise, wheel-speed saturation (the
+caller clips to `max_wheel_speed`), and the offset d between the axle centre and the centre
+of mass (eq. (1)): the pose is the axle centre, point A of the paper's Fig. 1.
 """
 
 from __future__ import annotations
@@ -87,3 +95,58 @@ def step(
     out[:, 1] = p[:, 1] + chord * np.sin(heading)
     out[:, 2] = wrap_angle(p[:, 2] + dtheta)
     return out
+
+
+def limit_acceleration(
+    v: ArrayLike,
+    omega: ArrayLike,
+    v_cmd: ArrayLike,
+    omega_cmd: ArrayLike,
+    dt: float,
+    max_accel: ArrayLike,
+    max_decel: ArrayLike,
+    max_rot_accel: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """Body velocities after one step toward the commanded ones under acceleration limits.
+
+    v, v_cmd: (N,) [m/s] the last applied and the commanded linear velocity; omega,
+    omega_cmd: (N,) [rad/s] the same for the rotation; dt: [s], >= 0; max_accel: (N,) or
+    float [m/s²] while |v| grows; max_decel: [m/s²] while |v| shrinks; max_rot_accel:
+    [rad/s²] either way; each > 0. Returns (v (N,), omega (N,)), each within its limit of
+    the last one. Braking through zero brakes at max_decel until v = 0 and speeds up at
+    max_accel for the rest of the step. The inputs are not modified.
+    """
+    v0 = np.asarray(v, dtype=np.float64)
+    vc = np.asarray(v_cmd, dtype=np.float64)
+    acc = np.asarray(max_accel, dtype=np.float64)
+    dec = np.asarray(max_decel, dtype=np.float64)
+    speed = np.abs(v0)
+    sign = np.sign(v0)
+    braking = sign * (vc - v0) < 0.0  # the command lies toward zero (or beyond) from v
+    # braking: the lowest signed speed reachable in dt (negative once it crosses zero)
+    left = speed - dec * dt
+    reach = np.where(left >= 0.0, left, -acc * (dt - speed / dec))
+    v_brake = sign * np.maximum(sign * vc, reach)
+    v_new = np.where(braking, v_brake, _toward(v0, vc, acc * dt))
+    rot = np.asarray(max_rot_accel, dtype=np.float64) * dt
+    w_new = _toward(
+        np.asarray(omega, dtype=np.float64), np.asarray(omega_cmd, dtype=np.float64), rot
+    )
+    return v_new, w_new
+
+
+def _toward(x: FloatArray, target: FloatArray, step: FloatArray) -> FloatArray:
+    """x moved toward target by at most step (>= 0), landing on it exactly when in reach."""
+    delta = target - x
+    moved: FloatArray = np.where(np.abs(delta) <= step, target, x + np.sign(delta) * step)
+    return moved
+
+
+def body_to_wheel(
+    v: ArrayLike, omega: ArrayLike, wheel_base: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Body velocities to wheel speeds, eq. (3) inverted: vR = v + omega L / 2, vL = v -
+    omega L / 2. v: (N,) [m/s]; omega: (N,) [rad/s]; wheel_base: (N,) or float [m]."""
+    half = 0.5 * np.asarray(omega, dtype=np.float64) * np.asarray(wheel_base, dtype=np.float64)
+    v_a = np.asarray(v, dtype=np.float64)
+    return v_a + half, v_a - half

@@ -32,14 +32,28 @@ class ScenarioError(ValueError):
     the file and the field path."""
 
 
+Dynamics = Literal["p3dx", "kinematic"]
+SonarModel = Literal["cone", "ray"]
+
+
 class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     radius: float = 0.25  # [m] Pioneer 3-DX as a disc
     wheel_base: float = 0.33  # [m] wheel separation L
-    max_wheel_speed: float = 1.2  # [m/s]
+    max_wheel_speed: float = 0.5  # [m/s] the paper's
     sonar_range: float = 4.0  # [m] the paper's 4 m
     goal_tolerance: float = 0.01  # [m] the paper stops within 0.01 m
     planner: str = "vtpc"
     traffic: bool = False  # fleet traffic rule (agents/traffic.py); the paper has none
+    # "p3dx": the world limits accelerations (below); "kinematic": the paper's eq. (2)-(4)
+    dynamics: Dynamics = "p3dx"
+    max_accel: float = 0.3  # [m/s^2] |v| increasing (MobileSim's P3-DX: accel [0.3 0 1.74])
+    max_decel: float = 0.6  # [m/s^2] |v| decreasing (MobileSim: decel [0.6 0 1.74])
+    max_rot_accel: float = 1.74  # [rad/s^2] either way (MobileSim: 1.74 both)
+    # "cone": nearest echo inside the beam (MobileSim's P3-DX sview 30 deg); "ray": one ray
+    sonar_model: SonarModel = "cone"
+    beam_width: float = 0.5236  # [rad] full cone width, 30 deg (ignored by "ray")
+    range_noise: float = 0.0  # [m] std of Gaussian noise on each echo (seeded)
+    miss_prob: float = 0.0  # [-] probability that a reading misses its echo (max range)
 
 
 # The per-robot settings: RobotSpec's optional overrides, Robot's filled-in values.
@@ -57,6 +71,14 @@ class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     sonar_range: float | None = None
     goal_tolerance: float | None = None
     traffic: bool | None = None
+    dynamics: Dynamics | None = None
+    max_accel: float | None = None
+    max_decel: float | None = None
+    max_rot_accel: float | None = None
+    sonar_model: SonarModel | None = None
+    beam_width: float | None = None
+    range_noise: float | None = None
+    miss_prob: float | None = None
 
 
 class Robot(msgspec.Struct, frozen=True):
@@ -72,6 +94,14 @@ class Robot(msgspec.Struct, frozen=True):
     sonar_range: float
     goal_tolerance: float
     traffic: bool = False
+    dynamics: Dynamics = "p3dx"
+    max_accel: float = 0.3  # [m/s^2]
+    max_decel: float = 0.6  # [m/s^2]
+    max_rot_accel: float = 1.74  # [rad/s^2]
+    sonar_model: SonarModel = "cone"
+    beam_width: float = 0.5236  # [rad]
+    range_noise: float = 0.0  # [m]
+    miss_prob: float = 0.0  # [-]
 
 
 class Rect(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -259,6 +289,7 @@ def validate(sc: Scenario) -> list[str]:
         ):
             if not (val > 0 and _finite(val)):
                 out.append(f"{at}.{field}: must be positive, got {val}")
+        out.extend(_check_models(r, at))
         if not _finite(*r.start, *r.goal):
             out.append(f"{at}: start and goal must be finite numbers")
             continue
@@ -302,6 +333,30 @@ def validate(sc: Scenario) -> list[str]:
     return out
 
 
+def _check_models(r: Robot, at: str) -> list[str]:
+    """The dynamics and sonar fields of robot ``r`` at path ``at``."""
+    out: list[str] = []
+    for field, val in (
+        ("max_accel", r.max_accel),
+        ("max_decel", r.max_decel),
+        ("max_rot_accel", r.max_rot_accel),
+    ):
+        if not (val > 0 and _finite(val)):
+            out.append(f"{at}.{field}: must be a positive acceleration, got {val}")
+    if r.sonar_model == "cone" and not (0 < r.beam_width < math.pi):
+        out.append(
+            f"{at}.beam_width: a cone needs 0 < beam_width < pi rad (0.5236 = 30 deg), "
+            f"got {r.beam_width}"
+        )
+    if r.sonar_model == "ray" and not (r.beam_width >= 0 and _finite(r.beam_width)):
+        out.append(f"{at}.beam_width: must be >= 0 (a ray ignores it), got {r.beam_width}")
+    if not (r.range_noise >= 0 and _finite(r.range_noise)):
+        out.append(f"{at}.range_noise: must be a std >= 0 m, got {r.range_noise}")
+    if not 0 <= r.miss_prob <= 1:
+        out.append(f"{at}.miss_prob: must be a probability in [0, 1], got {r.miss_prob}")
+    return out
+
+
 def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int = 0) -> m.Task:
     """The ``Task`` for robot index ``i``: everything its agent may know (DESIGN.md), the
     world's answer on ``srv/task/K``. ``planner`` overrides the scenario's."""
@@ -323,4 +378,10 @@ def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int 
             perception_radius=r.sonar_range, traffic=r.traffic, traffic_seed=sc.seed
         ),
         world_nonce=world_nonce,
+        dynamics=r.dynamics,
+        max_accel=r.max_accel,
+        max_decel=r.max_decel,
+        max_rot_accel=r.max_rot_accel,
+        sonar_model=r.sonar_model,
+        beam_width=r.beam_width,
     )

@@ -5,6 +5,14 @@ module decides *what happens*. Vectorised over robots (kinematics, sonar, cleara
 A robot's status goes ``driving`` -> ``reached`` (within its goal tolerance) or
 ``collided`` (its disc overlapped anything); both are final, and the robot stays where it
 stopped, an obstacle for the others.
+
+Per robot, from its scenario fields: ``dynamics = "p3dx"`` limits the body accelerations
+(``kinematics.limit_acceleration``, MobileSim's P3-DX values by default) and ``"kinematic"``
+applies the clipped wheel speeds at once (the paper's eq. (2)-(4)); ``sonar_model = "cone"``
+reads the nearest echo inside a ``beam_width`` cone and ``"ray"`` one exact ray
+(world/sonar.py); ``range_noise`` and ``miss_prob`` corrupt the readings from a stream seeded
+by the scenario seed and the tick (``beam.noise_rng``), so a lockstep run stays
+deterministic.
 """
 
 from __future__ import annotations
@@ -14,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from world import kinematics, shapes, sonar
+from world import beam, kinematics, shapes, sonar
 from world.movers import Movers
 from world.scenario import Scenario
 
@@ -67,6 +75,14 @@ class World:
         self.tol = np.array([r.goal_tolerance for r in sc.robots], dtype=float)
         self.sonar_range = np.array([r.sonar_range for r in sc.robots], dtype=float)
         self.sonar_poses = sonar.P3DX_SONAR
+        rs = sc.robots
+        self.beam_width = np.array([r.beam_width if r.sonar_model == "cone" else 0.0 for r in rs])
+        self.range_noise = np.array([r.range_noise for r in rs], dtype=float)
+        self.miss_prob = np.array([r.miss_prob for r in rs], dtype=float)
+        self.kinematic = np.array([r.dynamics == "kinematic" for r in rs], dtype=bool)
+        self.max_accel = np.array([r.max_accel for r in rs], dtype=float)
+        self.max_decel = np.array([r.max_decel for r in rs], dtype=float)
+        self.max_rot_accel = np.array([r.max_rot_accel for r in rs], dtype=float)
         self.status = np.full(len(self.ids), DRIVING, dtype=np.int8)
         self.v = np.zeros(len(self.ids))
         self.omega = np.zeros(len(self.ids))
@@ -106,8 +122,13 @@ class World:
             self.map,
             self.movers.positions,
             float(self.sonar_range.max()),
+            beam_width=self.beam_width,
         )
-        return np.minimum(ranges, self.sonar_range[:, None])
+        ranges = np.minimum(ranges, self.sonar_range[:, None])
+        if np.any(self.range_noise > 0) or np.any(self.miss_prob > 0):
+            rng = beam.noise_rng(self.scenario.seed, self.tick)
+            ranges = beam.noisy(ranges, self.sonar_range, self.range_noise, self.miss_prob, rng)
+        return ranges
 
     def clearance(self) -> np.ndarray:
         """(N,) smallest gap [m] between each robot's disc and anything else."""
@@ -115,9 +136,12 @@ class World:
 
     def step(self, v_right: np.ndarray, v_left: np.ndarray) -> StepEvents:
         """Integrate one ``dt`` with the given wheel speeds (N,) [m/s]; clamps to each robot's
-        limit, ignores robots that are no longer driving, moves the movers."""
+        limit, limits the accelerations of robots with P3-DX dynamics, ignores robots that
+        are no longer driving (they stop at once), moves the movers."""
         vr = np.clip(_nan_to_zero(v_right), -self.vmax, self.vmax)
         vl = np.clip(_nan_to_zero(v_left), -self.vmax, self.vmax)
+        if not self.kinematic.all():
+            vr, vl = self._limited(vr, vl)
         frozen = self.status != DRIVING
         vr = np.where(frozen, 0.0, vr)
         vl = np.where(frozen, 0.0, vl)
@@ -137,6 +161,28 @@ class World:
             reached=reached_now.tolist(),
             collided=[self._collision(int(i)) for i in collided_now],
         )
+
+    def _limited(self, vr: np.ndarray, vl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Commanded wheel speeds (N,) [m/s], already clipped, as the P3-DX robots can follow
+        them this step: v and omega within their acceleration limits of the last applied
+        ones, then back to wheels, each saturating at its max speed (in the rare turn where
+        the limited v and omega together ask one wheel for more). Kinematic robots keep
+        their commands bit for bit."""
+        v_cmd, w_cmd = kinematics.wheel_to_body(vr, vl, self.wheel_base)
+        v, w = kinematics.limit_acceleration(
+            self.v,
+            self.omega,
+            v_cmd,
+            w_cmd,
+            self.dt,
+            self.max_accel,
+            self.max_decel,
+            self.max_rot_accel,
+        )
+        lr, ll = kinematics.body_to_wheel(v, w, self.wheel_base)
+        lr = np.clip(lr, -self.vmax, self.vmax)
+        ll = np.clip(ll, -self.vmax, self.vmax)
+        return np.where(self.kinematic, vr, lr), np.where(self.kinematic, vl, ll)
 
     def _collision(self, i: int) -> Collision:
         """What robot ``i`` hit and whether it was driving into it: the direction to the
