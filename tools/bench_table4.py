@@ -285,7 +285,7 @@ def figure(sc: Scenario, paths: dict[str, dict[int, np.ndarray]], out: Path, tit
     from tools.plot import draw
 
     px_per_m, margin = 40.0, 50
-    draw(sc, out, None, title=title, px_per_m=px_per_m)
+    draw(sc, out, None, title=title, px_per_m=px_per_m, legend=False)  # its own legend
     img = Image.open(out).convert("RGB")
     d = ImageDraw.Draw(img)
     font = ImageFont.load_default()

@@ -24,7 +24,8 @@ def run(
     sc: Scenario, planner: str | None = None, stop: threading.Event | None = None
 ) -> dict[str, Any]:
     """Run ``sc`` to its end (every robot reached or collided, or ``max_time``); returns
-    reached / collided counts, ticks, sim and wall time, and per-robot path lengths [m]."""
+    reached / collided counts (``collisions_at_fault``: those whose robot was driving into
+    the contact), ticks, sim and wall time, and per-robot path lengths [m]."""
     t0 = time.perf_counter()
     w = World(sc)
     robots = [
@@ -34,13 +35,14 @@ def run(
     max_ticks = round(sc.max_time / sc.dt)
     length = np.zeros(w.n)
     min_clearance = np.array(w.last_clearance, dtype=float)
+    at_fault = 0
     while not w.done() and w.tick < max_ticks and not (stop is not None and stop.is_set()):
         scans = w.scans()
         vr, vl = np.zeros(w.n), np.zeros(w.n)
         for i in np.flatnonzero(w.status == DRIVING).tolist():
             vr[i], vl[i], _ = robots[i].step(w.poses[i].copy(), scans[i])
         before = w.poses[:, :2].copy()
-        w.step(vr, vl)
+        at_fault += sum(c.at_fault for c in w.step(vr, vl).collided)
         length += np.hypot(*(w.poses[:, :2] - before).T)
         np.minimum(min_clearance, w.last_clearance, out=min_clearance)
     reached = int(np.sum(w.status == REACHED))
@@ -51,6 +53,7 @@ def run(
         "wall_s": round(time.perf_counter() - t0, 2),
         "reached": reached,
         "collisions": int(np.sum(w.status == COLLIDED)),
+        "collisions_at_fault": at_fault,
         "success": round(reached / w.n, 3) if w.n else 0.0,
         "finish": "all_done"
         if w.done()

@@ -1,7 +1,8 @@
 """Run figures in the paper's style (§V): start orange, goal green, static obstacles black,
 movers' trajectories red, each robot's path in its own colour (the first green, as in the
-paper). Drawn with Pillow so the figure needs nothing beyond what rerun-sdk brings. Also the
-small-multiple line charts of ``vtpc-bench scale`` (``chart``)."""
+paper), every collision a red X at the robot's position when it happened, and a legend
+beside the map. Drawn with Pillow so the figure needs nothing beyond what rerun-sdk brings.
+Also the small-multiple line charts of ``vtpc-bench scale`` (``chart``)."""
 
 from __future__ import annotations
 
@@ -48,6 +49,31 @@ def read_paths(run_dir: Path) -> tuple[dict[int, np.ndarray], list[np.ndarray]]:
     return ({k: np.array(v) for k, v in paths.items()}, [np.array(v) for v in movers])
 
 
+def collision_points(run_dir: Path, dt: float) -> list[tuple[float, float]]:
+    """Where each collision in the run's metrics.json happened: the robot's (x, y) [m] at
+    the tick of the event's time (``dt`` [s] per tick), from trajectory.jsonl."""
+    mpath = run_dir / "metrics.json"
+    if not mpath.exists():
+        return []
+    events = json.loads(mpath.read_text()).get("collision_events", [])
+    want = {(round(e["t"] / dt), e["robot"]) for e in events}
+    found: dict[tuple[int, int], tuple[float, float]] = {}
+    if want:
+        with (run_dir / "trajectory.jsonl").open() as f:
+            for line in f:
+                if not line.strip():
+                    continue
+                rec = json.loads(line)
+                for r in rec["robots"]:
+                    if (rec["tick"], r["id"]) in want:
+                        found[(rec["tick"], r["id"])] = (r["pose"][0], r["pose"][1])
+    return [found[k] for k in sorted(want) if k in found]
+
+
+LEGEND_W = 150  # [px] the legend's panel right of the map
+LEGEND_ROBOTS = 8  # robots listed by name in the legend; more are summed up
+
+
 def draw(
     sc: Scenario,
     out: Path,
@@ -55,10 +81,16 @@ def draw(
     mover_tracks: Sequence[np.ndarray] = (),
     title: str = "",
     px_per_m: float = 40.0,
+    collisions: Sequence[tuple[float, float]] = (),
+    legend: bool = True,
 ) -> Path:
+    """The map of ``sc`` with robot ``paths`` (id -> (T, 2) [m]), ``mover_tracks`` ((T, 2)
+    each), ``collisions`` ((x, y) [m] each, a red X) and, if ``legend``, a legend panel
+    right of the map (the map keeps its 50 px margin and ``px_per_m`` scale either way)."""
     x0, y0, x1, y1 = sc.bounds
     margin = 50
-    w = int((x1 - x0) * px_per_m) + 2 * margin
+    map_w = int((x1 - x0) * px_per_m) + 2 * margin
+    w = map_w + (LEGEND_W if legend else 0)
     h = int((y1 - y0) * px_per_m) + 2 * margin
     img = Image.new("RGB", (w, h), "white")
     d = ImageDraw.Draw(img)
@@ -107,17 +139,56 @@ def draw(
         d.ellipse([px(sx - rr, sy + rr), px(sx + rr, sy - rr)], fill=ORANGE, outline=BLACK)
         d.ellipse([px(ox - rr, oy + rr), px(ox + rr, oy - rr)], fill=GREEN, outline=BLACK)
         d.text((px(sx, sy)[0] + 10, px(sx, sy)[1] - 16), f"R{rob.id}", fill=colour, font=font)
+    cross = max(6.0, 0.3 * px_per_m)  # [px] half the X's size
+    for cx, cy in collisions:
+        qx, qy = px(cx, cy)
+        d.line([(qx - cross, qy - cross), (qx + cross, qy + cross)], fill=RED, width=4)
+        d.line([(qx - cross, qy + cross), (qx + cross, qy - cross)], fill=RED, width=4)
+    if legend:
+        _legend(d, font, map_w, margin, [r.id for r in sc.robots])
     d.text((margin, 15), title or sc.name, fill=BLACK, font=font)
-    d.text((w // 2 - 20, h - 20), "x [m]", fill=BLACK, font=font)
+    d.text((map_w // 2 - 20, h - 20), "x [m]", fill=BLACK, font=font)
     d.text((5, 25), "y [m]", fill=BLACK, font=font)
     out.parent.mkdir(parents=True, exist_ok=True)
     img.save(out)
     return out
 
 
+def _legend(d: ImageDraw.ImageDraw, font: Any, left: int, top: int, ids: list[int]) -> None:
+    """The legend panel from x = ``left`` [px]: start, goal, a path per robot (its colour;
+    the first ``LEGEND_ROBOTS`` by id), static obstacles, movers, collision."""
+    x, y, row = left + 8, top, 16
+
+    def label(text: str) -> None:
+        nonlocal y
+        d.text((x + 30, y), text, fill=BLACK, font=font)
+        y += row
+
+    d.ellipse([x + 8, y, x + 20, y + 12], fill=ORANGE, outline=BLACK)
+    label("start")
+    d.ellipse([x + 8, y, x + 20, y + 12], fill=GREEN, outline=BLACK)
+    label("goal")
+    for k, rid in enumerate(ids[:LEGEND_ROBOTS]):
+        colour = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
+        d.line([(x, y + 6), (x + 24, y + 6)], fill=colour, width=3)
+        label(f"path of robot {rid}")
+    if len(ids) > LEGEND_ROBOTS:
+        label(f"... {len(ids) - LEGEND_ROBOTS} more robots")
+    d.rectangle([x + 6, y + 1, x + 22, y + 11], fill=BLACK)
+    label("static obstacle")
+    d.ellipse([x + 8, y, x + 20, y + 12], outline=RED, width=2)
+    d.line([(x + 20, y + 6), (x + 28, y + 6)], fill=RED, width=2)
+    label("mover (start, track)")
+    d.line([(x + 8, y), (x + 20, y + 12)], fill=RED, width=3)
+    d.line([(x + 8, y + 12), (x + 20, y)], fill=RED, width=3)
+    label("collision")
+
+
 def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
+    """``draw`` of a run folder: its paths and mover tracks (trajectory.jsonl) and its
+    collisions (metrics.json)."""
     paths, movers = read_paths(run_dir)
-    return draw(sc, out, paths, movers, title=title)
+    return draw(sc, out, paths, movers, title=title, collisions=collision_points(run_dir, sc.dt))
 
 
 # --- line charts against N (vtpc-bench scale) ----------------------------------------------

@@ -1,7 +1,10 @@
 """Run metrics (DESIGN.md, "Run record and metrics"): accumulated per tick, written once.
 
 ``computational_time_s`` and ``pulse_time_ms`` are the paper's Table III columns: the sum
-and the mean of the agent's per-pulse ``compute_s``.
+and the mean of the agent's per-pulse ``compute_s``. ``collision_events`` lists every
+collision as it happened: time, robot, the other party (``"robot K"``, ``"mover J"`` or
+``"static"``) and whether the robot was driving into it (``at_fault``); ``collisions`` is
+their count, and each robot's row counts its own and its at-fault ones.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ class RobotMetrics:
     reached: bool = False
     time_to_goal_s: float | None = None
     collisions: int = 0
+    collisions_at_fault: int = 0
     compute_s: list[float] = field(default_factory=list)
     missed_ticks: int = 0
 
@@ -45,6 +49,7 @@ class RobotMetrics:
             if math.isfinite(self.min_clearance_m)
             else None,
             "collisions": self.collisions,
+            "collisions_at_fault": self.collisions_at_fault,
             "computational_time_s": round(float(sum(c)), 6),
             "pulse_time_ms": round(1e3 * float(np.mean(c)), 6) if c else 0.0,
             "pulse_time_p50_ms": round(1e3 * _pct(c, 50), 6),
@@ -68,6 +73,16 @@ class RunMetrics:
     cmd_age_s: list[float] = field(default_factory=list)  # realtime: newest command's age/tick
     missed_deadlines: int = 0  # realtime: ticks the world itself started late
     resends: int = 0  # lockstep: scans sent again because their command was late
+    collision_events: list[dict[str, Any]] = field(default_factory=list)
+
+    def collided(self, index: int, other: str, at_fault: bool, t: float) -> None:
+        """Record that robot ``index`` (0..N-1) collided with ``other`` at sim time t [s]."""
+        rm = self.robots[index]
+        rm.collisions += 1
+        rm.collisions_at_fault += int(at_fault)
+        self.collision_events.append(
+            {"t": round(t, 6), "robot": rm.id, "other": other, "at_fault": bool(at_fault)}
+        )
 
     def reject(self, kind: str) -> bool:
         """Count a rejected message; True the first time this kind is seen (log it once)."""
@@ -86,7 +101,8 @@ class RunMetrics:
             "sim_time_s": round(self.ticks * self.dt, 6),
             "wall_time_s": round(wall_time_s, 3),
             "all_reached": all(r.reached for r in self.robots),
-            "collisions": sum(r.collisions for r in self.robots),
+            "collisions": len(self.collision_events),
+            "collision_events": list(self.collision_events),
             "finish_reason": finish_reason,
             "loop_latency_ms": {
                 "p50": round(1e3 * _pct(lat, 50), 4),

@@ -32,7 +32,7 @@ from protocol import keys
 from protocol import messages as m
 from world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from world.scenario import Scenario, task_for
-from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
+from world.sim import DRIVING, REACHED, STATUS_NAMES, World
 
 log = logging.getLogger("vtpc.world")
 
@@ -511,12 +511,17 @@ class WorldServer:
         for i in ev.reached:
             log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
             self._event(m.Reached(w.tick, w.t, w.ids[i]))
-        for c in ev.collided:
-            fault = "driving into it" if c.at_fault else "not at fault"
+        for col in ev.collided:
+            fault = "driving into it" if col.at_fault else "not at fault"
             log.warning(
-                "robot %d collided with %s at t=%.2f s (%s)", w.ids[c.index], c.other, w.t, fault
+                "robot %d collided with %s at t=%.2f s (%s)",
+                w.ids[col.index],
+                col.other,
+                w.t,
+                fault,
             )
-            self._event(m.Collided(w.tick, w.t, w.ids[c.index], c.other))
+            self.metrics.collided(col.index, col.other, col.at_fault, col.t)
+            self._event(m.Collided(w.tick, w.t, w.ids[col.index], col.other))
         states = self._robot_states()  # once per tick, for the state key and the record
         self._publish_state(states)
         self._record_tick(cmds, states)
@@ -530,8 +535,6 @@ class WorldServer:
             if w.status[i] == REACHED and not rm.reached:
                 rm.reached = True
                 rm.time_to_goal_s = round(w.t, 6)
-            if w.status[i] == COLLIDED and rm.collisions == 0:
-                rm.collisions = 1
 
     def _robot_states(self) -> list[m.RobotState]:
         w = self.world
