@@ -229,6 +229,17 @@ def test_radius_rule() -> None:
             assert turn == pytest.approx(bench_scale.GOAL_TURN, abs=1e-5)
 
 
+def test_scale_scenarios_take_the_default_models_or_the_sonar_asked_for() -> None:
+    (default,) = {
+        r.sonar_model
+        for r in loads(bench_scale.scale_scenario(8, cluttered=False, max_time=10.0)).robots
+    }
+    assert default == "cone"
+    text = bench_scale.scale_scenario(8, cluttered=True, max_time=10.0, sonar_model="ray")
+    robots = loads(text).robots
+    assert {(r.sonar_model, r.dynamics) for r in robots} == {("ray", "p3dx")}
+
+
 # --- vtpc-bench scale -----------------------------------------------------------------------
 
 

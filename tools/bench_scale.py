@@ -107,10 +107,17 @@ def clutter_rects(center: float, radius: float, seed: int) -> list[Rect]:
 
 
 def scale_scenario(
-    n: int, *, cluttered: bool, max_time: float | None, seed: int = 1, traffic: bool = True
+    n: int,
+    *,
+    cluttered: bool,
+    max_time: float | None,
+    seed: int = 1,
+    traffic: bool = True,
+    sonar_model: str | None = None,
 ) -> str:
     """TOML text of the N-robot circle swap (with clutter inside the circle if asked);
-    ``traffic``: the robots run the fleet traffic rule (agents/traffic.py)."""
+    ``traffic``: the robots run the fleet traffic rule (agents/traffic.py); ``sonar_model``:
+    "cone" or "ray" (None: the scenario default, the cone)."""
     radius = circle_radius(n)
     name = f"scale{n}" + ("_clutter" if cluttered else "")
     sf: ScenarioFile = generate.circle(
@@ -122,6 +129,9 @@ def scale_scenario(
         max_time=max_time if max_time is not None else default_max_time(n),
         traffic=traffic,
     )
+    if sonar_model is not None:
+        robot = msgspec.structs.replace(sf.robot, sonar_model=sonar_model)
+        sf = msgspec.structs.replace(sf, robot=robot)
     center = sf.bounds[2] / 2
     turned = []
     for r in sf.robots:
@@ -589,6 +599,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--planner", help="planner for every robot (default: the scenario's, vtpc)")
     p.add_argument("--seed", type=int, default=1, help="clutter seed (default 1)")
+    p.add_argument(
+        "--sonar-model",
+        choices=("cone", "ray"),
+        help="the robots' sonar model (default: the scenario default, cone)",
+    )
 
 
 def register(subparsers: Any) -> None:
@@ -634,7 +649,13 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
         if stop.is_set():
             print("vtpc-bench scale: interrupted", file=sys.stderr)
             return 130
-        text = scale_scenario(n, cluttered=args.cluttered, max_time=max_time, seed=args.seed)
+        text = scale_scenario(
+            n,
+            cluttered=args.cluttered,
+            max_time=max_time,
+            seed=args.seed,
+            sonar_model=args.sonar_model,
+        )
         sc, path = load_text(text, out / "scenarios")
         t0 = time.monotonic()
         if world_only_mode:
@@ -720,4 +741,6 @@ def _argv(args: argparse.Namespace) -> list[str]:
         parts += ["--planner", args.planner]
     if args.seed != 1:
         parts += ["--seed", str(args.seed)]
+    if args.sonar_model:
+        parts += ["--sonar-model", args.sonar_model]
     return parts

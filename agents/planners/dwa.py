@@ -9,14 +9,17 @@ the robot's wheel speeds: no way-point follower and no fuzzy controller.
 
 What the reference leaves open (or fixes for its B21 robot), and what we chose:
 
-- Acceleration limits: the Pioneer 3-DX firmware defaults (ARIA ``p3dx.p``: TransAccel =
-  TransDecel = 300 mm/s², RotAccel = RotDecel = 100 °/s²): v̇ = 0.3 m/s², ω̇ = 1.745 rad/s².
-  The window is [v0 ± v̇·t] x [ω0 ± ω̇·t] with the reference's interval t = 0.5 s, around the
-  last command (v0, ω0), which the planner remembers (it has no velocity sensor; in lockstep
-  the world applies every command exactly). Each pulse's command is one dt = 0.05 s of
-  acceleration towards the chosen (v, ω), so the commands themselves obey the limits. The
-  other planners' controllers are not acceleration-limited and the world enforces no limit:
-  DWA is the only planner here that pays for inertia.
+- Acceleration limits: the P3-DX as MobileSim models it (``PioneerRobotModels.world.inc``,
+  ``define pioneer position``: ``accel [0.3 0 1.74]``, ``decel [0.6 0 1.74]``; ARIA's
+  ``p3dx.p`` does not list them): v̇ = 0.3 m/s² accelerating, and we brake at the same
+  0.3 m/s² (MobileSim allows 0.6: a cautious v̇b), ω̇ = 100 °/s² = 1.745 rad/s². The window
+  is [v0 ± v̇·t] x [ω0 ± ω̇·t] with the reference's interval t = 0.5 s, around the last
+  command (v0, ω0), which the planner remembers (it has no velocity sensor). Each pulse's
+  command is one dt = 0.05 s of acceleration towards the chosen (v, ω), so the commands
+  themselves obey the limits. The world applies the same limits to every robot unless a
+  scenario asks for the paper's pure kinematics (``dynamics = "kinematic"``, as Figs. 9-13
+  and so Table IV do): there the world applies every command exactly, and DWA is the only
+  planner that pays for inertia.
 - Wheel-speed limits: a candidate is kept only if |v| + |ω|·L/2 <= max wheel speed (eqs. 3-4),
   so at top speed a straight line is the only arc (both wheels saturated). Forward arcs and
   turns on the spot only, v >= 0 (Fox et al.'s robot did not reverse either).
@@ -66,8 +69,9 @@ from protocol.messages import Task
 class DwaParams:
     """DWA knobs (module docstring)."""
 
-    v_acc: float = 0.3  # [m/s²] translational acceleration = deceleration (ARIA TransAccel)
-    w_acc: float = math.radians(100.0)  # [rad/s²] rotational (ARIA RotAccel)
+    v_acc: float = 0.3  # [m/s²] translational acceleration = deceleration (MobileSim's P3-DX
+    # accelerates at 0.3 and brakes at 0.6: we brake at 0.3, the cautious side)
+    w_acc: float = math.radians(100.0)  # [rad/s²] rotational (MobileSim: 1.74)
     window_time: float = 0.5  # [s] Fox et al.'s t: accelerations applied this long
     n_v: int = 7  # [-] samples of v across the window
     n_w: int = 15  # [-] samples of ω across the window
