@@ -296,12 +296,6 @@ def test_bench_suite_refuses_an_unknown_planner_or_family(tmp_path: Path) -> Non
 
 
 @pytest.mark.suite
-@pytest.mark.xfail(
-    DEFAULT == "vtpc",
-    reason="the default is still the paper's reactive vtpc, which traps at doors and in "
-    "concave traps; the default stack (vtpc-nav) is to pass this",
-    run=False,
-)
 @pytest.mark.parametrize("family", FAMILIES)
 def test_default_planner_succeeds_on_seed_1(family: str) -> None:
     sc = loads(families.text(family, 1))

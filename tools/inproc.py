@@ -25,8 +25,9 @@ def run(
     sc: Scenario, planner: str | None = None, stop: threading.Event | None = None
 ) -> dict[str, Any]:
     """Run ``sc`` to its end (every robot reached or collided, or ``max_time``); returns
-    reached / collided counts, ticks, sim and wall time, and per-robot path lengths [m];
-    ``robots``: one row per robot (``robot_rows``)."""
+    reached / collided counts (``collisions_at_fault``: those whose robot was driving into
+    the contact), ticks, sim and wall time, and per-robot path lengths [m]; ``robots``: one
+    row per robot (``robot_rows``)."""
     t0 = time.perf_counter()
     w = World(sc)
     robots = [
@@ -57,6 +58,7 @@ def run(
         "wall_s": round(time.perf_counter() - t0, 2),
         "reached": reached,
         "collisions": int(np.sum(w.status == COLLIDED)),
+        "collisions_at_fault": sum(c.at_fault for c in hits),
         "success": round(reached / w.n, 3) if w.n else 0.0,
         "finish": "all_done"
         if w.done()

@@ -54,12 +54,11 @@ def make(name: str, task: Task) -> Planner:
     planner = factory(task)
     if not (getattr(planner, "governed", True) and getattr(task.params, "governor", True)):
         return planner
-    kinematic = getattr(task, "dynamics", "kinematic") == "kinematic"
     return governor.Governed(
         planner,
         task.radius,
         task.wheel_base,
-        math.inf if kinematic else float(getattr(task, "max_decel", 0.6)),
+        math.inf if task.dynamics == "kinematic" else task.max_decel,
         task.dt,
         task.sonar_poses,
         task.sonar_range,

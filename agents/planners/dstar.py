@@ -26,8 +26,7 @@ from protocol.messages import Task
 
 def beam_width(task: Task) -> float:
     """[rad] the cone a grid should carve per beam: 0 (the axis) for ideal rays."""
-    model = getattr(task, "sonar_model", "ray")
-    return float(getattr(task, "beam_width", 0.0)) if model == "cone" else 0.0
+    return float(task.beam_width) if task.sonar_model == "cone" else 0.0
 
 
 @register("dstar")

@@ -86,15 +86,10 @@ class NavPlanner:
         self.empty = freespace.EmptySpace(self.sonar_poses, self.max_range, beam_width(task))
         self.radius, self.wheel_base, self.dt = task.radius, task.wheel_base, task.dt
         self.vmax = task.max_wheel_speed
-        kinematic = getattr(task, "dynamics", "kinematic") == "kinematic"
         self.accel = (
             (math.inf, math.inf, math.inf)
-            if kinematic
-            else (
-                float(getattr(task, "max_accel", 0.3)),
-                float(getattr(task, "max_decel", 0.6)),
-                float(getattr(task, "max_rot_accel", 1.74)),
-            )
+            if task.dynamics == "kinematic"
+            else (task.max_accel, task.max_decel, task.max_rot_accel)
         )
         self._last: np.ndarray | None = None
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
