@@ -122,6 +122,8 @@ def test_world_clamps_wheel_speeds_and_ignores_nan():
             loads(
                 'name = "t"\nbounds = [0.0, 0.0, 10.0, 10.0]\n[[robots]]\nid = 0\n'
                 "start = [5.0, 5.0, 0.0]\ngoal = [9.0, 5.0]\nmax_wheel_speed = 0.5\n"
+                # the clamp alone, without the acceleration limit (tests/test_dynamics.py)
+                'dynamics = "kinematic"\n'
             )
         )
 

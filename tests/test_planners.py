@@ -49,6 +49,12 @@ def lanes(wall: bool) -> Scenario:
         f"bounds = [0.0, 0.0, 15.0, {8 * ROOM}]",
         "[robot]",
         "max_wheel_speed = 0.5",
+        # the paper's setting, as in Figs. 9-13: pure kinematics and exact rays. Under the
+        # 30 deg cones (the world's default) every beam facing the wall reads its nearest
+        # point, so vtpc and apf stall in front of it from one or two headings (their local
+        # minimum; the default stack is to escape it)
+        'dynamics = "kinematic"',
+        'sonar_model = "ray"',
     ]
     for k, th in enumerate(HEADINGS):
         y = k * ROOM + 5.0

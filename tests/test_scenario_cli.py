@@ -138,7 +138,8 @@ def test_list_shows_every_builtin_with_its_description(capsys: pytest.CaptureFix
 def test_plot_a_file_and_a_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["plot", "fig12_dynamic3", "-o", str(tmp_path / "map.png")]) == 0
     with Image.open(tmp_path / "map.png") as im:
-        assert im.size == (12 * 40 + 100, 10 * 40 + 100)  # 40 px/m and a 50 px margin
+        # 40 px/m, a 50 px margin, and the 150 px legend right of the map
+        assert im.size == (12 * 40 + 100 + 150, 10 * 40 + 100)
     # a run folder as vtpc-run writes it: the scenario, one line per tick
     run = tmp_path / "run"
     run.mkdir()

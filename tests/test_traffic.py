@@ -199,18 +199,28 @@ def test_vortex_adds_a_rightward_share_for_lane_echoes_only() -> None:
 # --- the rule end to end, in process (the distributed run is tests/test_scale.py) ------------
 
 
-def _swap(n: int, traffic_on: bool) -> tuple[int, int]:
+def _swap(n: int, traffic_on: bool, paper: bool = False) -> tuple[int, int]:
     """(reached, collided) of the bench's n-robot circle swap, World + planners in one
-    process (tools/inproc.py: the world server's lockstep), to the bench's time limit."""
-    sc = loads(bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on))
+    process (tools/inproc.py: the world server's lockstep), to the bench's time limit;
+    ``paper``: in the paper's model (pure kinematics, exact rays), else the P3-DX's."""
+    text = bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on)
+    if paper:
+        text = text.replace('dynamics = "p3dx"', 'dynamics = "kinematic"')
+        text = text.replace('sonar_model = "cone"', 'sonar_model = "ray"')
+    sc = loads(text)
     assert all(r.traffic == traffic_on for r in sc.robots)
+    assert all((r.dynamics == "kinematic") == paper for r in sc.robots)
     row = inproc.run(sc)
     return row["reached"], row["collisions"]
 
 
 def test_circle_swap_of_8_collides_without_the_rule_and_succeeds_with_it() -> None:
-    assert _swap(8, traffic_on=False)[1] > 0  # the paper's planner alone: collisions
-    assert _swap(8, traffic_on=True) == (8, 0)  # every robot reached, none collided
+    # the paper's planner alone, in the paper's model: collisions
+    assert _swap(8, traffic_on=False, paper=True)[1] > 0
+    assert _swap(8, traffic_on=True, paper=True) == (8, 0)  # every robot reached, none collided
+    assert _swap(8, traffic_on=True) == (8, 0)  # and under the P3-DX models (the default)
+    # there, 30 deg cones and braking let the planner alone through too (measured: 69.5 s)
+    assert _swap(8, traffic_on=False) == (8, 0)
 
 
 def test_traffic_flag_reaches_the_task() -> None:
