@@ -11,9 +11,10 @@ Acceleration limits (``limit_acceleration``, not in the paper, whose model is pu
 kinematics): the body velocities v and omega may change by at most the P3-DX's accelerations
 per step, as MobileSim models the robot (MobileSim/AMRISim ``PioneerRobotModels.world.inc``,
 ``define pioneer position``: ``accel [0.3 0 1.74]``, ``decel [0.6 0 1.74]``, i.e. 0.3 m/s²
-while |v| grows, 0.6 m/s² while it shrinks, 1.74 rad/s² either way). The velocity reached is
-held over the step (the firmware's profile is a ramp; one 0.05 s step lags it by half a
-step's change, 7.5 mm/s at most).
+while |v| grows, 0.6 m/s² while it shrinks, 1.74 rad/s² either way). The velocity reached at
+the end of a step is held over the whole step, as the wheel speeds are: against the
+firmware's ramp, that leads by half a step's change (at dt = 0.05 s: 7.5 mm/s accelerating,
+15 mm/s braking, 0.044 rad/s turning).
 
 Not modelled: wheel slip, motor dynamics, odometry noise, wheel-speed saturation (the
 caller clips to `max_wheel_speed`), and the offset d between the axle centre and the centre
