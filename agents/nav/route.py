@@ -44,8 +44,11 @@ from agents.nav.dstar_lite import INF, DStarLite
 FloatArray = npt.NDArray[np.float64]
 
 # Occupancy evidence and inflation (module docstring).
-_HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 4, 2
+_HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
+_NEVER = -(1 << 40)  # `carved` of a cell no beam has passed
+RECENT = 40  # [pulses] a cell seen empty this recently holds no new wall
+CENTRE_SLACK = 0.05  # [m] a cone carves cells whose centre is this much nearer than its echo
 
 
 def _disc(r_cells: float) -> list[tuple[int, int]]:
@@ -91,13 +94,21 @@ class SonarRoute:
         self.res = float(resolution)
         self.margin = float(margin)
         self.max_margin = float(max_margin)
+        self.beam_width = float(beam_width)
         self._offsets = sub_rays(beam_width, rays)
+        # the echo arc's sample offsets [rad], at most half a cell apart at full range,
+        # sorted nearest the axis first
+        n_arc = math.ceil(max_range * beam_width / (0.5 * resolution)) + 1 if beam_width else 1
+        arc = np.linspace(-0.5 * beam_width, 0.5 * beam_width, n_arc) if n_arc > 1 else np.zeros(1)
+        self._arc = arc[np.argsort(np.abs(arc), kind="stable")]
         step = 0.5 * self.res
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
         self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
         self.evidence = np.zeros((0, 0), dtype=np.int8)
+        self.carved = np.zeros((0, 0), dtype=np.int64)  # pulse of each cell's last miss
+        self.pulse = 0  # scans integrated so far
         self._build(self.start)
 
     # -- the grid window -----------------------------------------------------------------------
@@ -115,12 +126,15 @@ class SonarRoute:
             i1, j1 = max(i1, self.i0 + onx), max(j1, self.j0 + ony)
         nx, ny = i1 - i0, j1 - j0
         ev = np.zeros((nx, ny), dtype=np.int8)
+        carved = np.full((nx, ny), _NEVER, dtype=np.int64)
         if self.evidence.size:  # copy the old window's evidence into the new one
             oi, oj = self.i0 - i0, self.j0 - j0
             ev[oi : oi + onx, oj : oj + ony] = self.evidence
+            carved[oi : oi + onx, oj : oj + ony] = self.carved
         self.i0, self.j0, self.nx, self.ny = i0, j0, nx, ny
         self.evidence = ev
-        self.occupied = ev >= _OCCUPIED
+        self.carved = carved
+        self.occupied: npt.NDArray[np.bool_] = np.asarray(ev >= _OCCUPIED)
         n = nx * ny
         self.hard = [0] * n  # occupied cells whose hard disc covers each cell
         self.soft = [0] * n  # ... whose soft disc does
@@ -201,9 +215,14 @@ class SonarRoute:
         fy = (oy[None, :, None] + np.sin(ang)[:, :, None] * t)[:, along]
         n = self.nx * self.ny
         mark = np.zeros(n, dtype=bool)
-        mark[self._cells(fx.ravel(), fy.ravel())] = True
-        dx, dy = np.cos(heading), np.sin(heading)
-        hit_cells = self._cells(ox[hit] + dx[hit] * r[hit], oy[hit] + dy[hit] * r[hit])
+        if self._arc.size == 1:
+            mark[self._cells(fx.ravel(), fy.ravel())] = True
+        else:
+            beam = np.broadcast_to(np.arange(r.size)[None, :, None], ang.shape + t.shape)
+            mark[self._free_cells(fx, fy, beam[:, along], ox, oy, heading, r)] = True
+        hit_cells = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
+        self.pulse += 1
+        self.carved.reshape(-1)[mark] = self.pulse
         touched_mask = mark.copy()
         touched_mask[hit_cells] = True
         mark[hit_cells] = False  # a hit wins within one scan
@@ -228,6 +247,68 @@ class SonarRoute:
             by_weight.setdefault(self._weight(cc), []).append(cc)
         for weight, cells in sorted(by_weight.items()):
             self.ds.set_weight(cells, weight)
+
+    def _free_cells(
+        self,
+        fx: npt.NDArray[np.float64],
+        fy: npt.NDArray[np.float64],
+        beam: npt.NDArray[np.int64],
+        ox: npt.NDArray[np.float64],
+        oy: npt.NDArray[np.float64],
+        heading: npt.NDArray[np.float64],
+        r: npt.NDArray[np.float64],
+    ) -> npt.NDArray[np.int64]:
+        """The cells under the cone samples (fx, fy) of beams `beam` whose *centre* lies in
+        that beam's cone nearer than its reading less `CENTRE_SLACK`: no obstacle's inside
+        is ever there, while a sample near a wall seen at a grazing angle may share a cell
+        with it (and would wear the wall away)."""
+        i = np.floor(fx / self.res).astype(np.int64)
+        j = np.floor(fy / self.res).astype(np.int64)
+        cx = (i + 0.5) * self.res - ox[beam]
+        cy = (j + 0.5) * self.res - oy[beam]
+        h = heading[beam]
+        along = cx * np.cos(h) + cy * np.sin(h)
+        across = np.abs(cy * np.cos(h) - cx * np.sin(h))
+        free = (np.hypot(cx, cy) < r[beam] - CENTRE_SLACK) & (
+            across <= along * math.tan(0.5 * self.beam_width)
+        )
+        i, j = i[free] - self.i0, j[free] - self.j0
+        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        flat: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
+        return flat
+
+    def _hit_cells(
+        self,
+        ox: npt.NDArray[np.float64],
+        oy: npt.NDArray[np.float64],
+        heading: npt.NDArray[np.float64],
+        r: npt.NDArray[np.float64],
+    ) -> npt.NDArray[np.int64]:
+        """Cells to credit with a hit for echoes at range `r` of beams from (ox, oy) along
+        `heading` (module docstring, "Occupancy"): the axis cell of an ideal ray; for a cone,
+        the occupied cells of the echo's arc when it has any (the echo is one already on the
+        map), else the arc cell nearest the axis that no beam has seen empty in the last
+        `RECENT` pulses (none if every one has: something moving)."""
+        if self._arc.size == 1:
+            return self._cells(ox + np.cos(heading) * r, oy + np.sin(heading) * r)
+        ang = heading[:, None] + self._arc[None, :]  # (H, A), arc offsets sorted by |offset|
+        i = np.floor((ox[:, None] + r[:, None] * np.cos(ang)) / self.res).astype(np.int64)
+        j = np.floor((oy[:, None] + r[:, None] * np.sin(ang)) / self.res).astype(np.int64)
+        i -= self.i0
+        j -= self.j0
+        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        flat = np.where(ok, i * self.ny + j, 0)
+        occ = ok & self.occupied.reshape(-1)[flat]
+        known = occ.any(axis=1)  # (H,)
+        out = [flat[known][occ[known]]]
+        fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
+        cand = ok & ~fresh & ~known[:, None]
+        first = np.argmax(cand, axis=1)  # the candidate nearest the axis
+        some = cand.any(axis=1)
+        rows = np.flatnonzero(some)
+        out.append(flat[rows, first[rows]])
+        cells: npt.NDArray[np.int64] = np.concatenate(out)
+        return cells
 
     def _cells(
         self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]

@@ -45,7 +45,9 @@ class NavPlanner:
     use_tracks = True
     use_traffic = True
     governed = True  # read by agents/planners/__init__.py `make`
-    route_lookahead = 1.2  # [m] how far along the route VTPC's variable target lies
+    # [m] how far along the route VTPC's variable target lies: near enough that the target
+    # circle (its diameter robot-target) leaves out the edges of a door the robot is centred in
+    route_lookahead = 0.7
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
