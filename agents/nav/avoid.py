@@ -1,8 +1,8 @@
 """Getting out of the way of what moves: a velocity-obstacle check on tracked echoes (not in
 the paper).
 
-A *threat* is a track (agents/nav/tracks.py) seen for at least `min_seen` pulses whose own
-velocity closes on the robot faster than `min_closing` [m/s], within `reach` [m]. Its body
+A *threat* is a track (agents/nav/tracks.py) seen for at least `min_seen` pulses, moving at
+`min_speed` [m/s] or more, within `reach` [m]. Its body
 is taken as a disc of `obstacle_radius` [m] behind its nearest echo (the echo is on the
 surface that faces the robot) moving on at the estimated velocity.
 
@@ -32,7 +32,9 @@ FloatArray = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class AvoidParams:
     min_seen: int = 3  # [pulses]
-    min_closing: float = 0.1  # [m/s] own closing speed of a threat
+    min_speed: float = 0.05  # [m/s] slower tracks count as static
+    min_closing: float = -math.inf  # [m/s] own closing speed of a threat (any: the roll-out
+    # tells whether the robot's own command would meet it)
     reach: float = 3.0  # [m]
     obstacle_radius: float = 0.3  # [m]
     horizon: float = 2.5  # [s]
@@ -50,7 +52,7 @@ def threats(
     here = np.asarray(pos, dtype=float).reshape(2)
     out = []
     for t in tracks:
-        if t.seen < p.min_seen or t.missed > 0:
+        if t.seen < p.min_seen or t.missed > 0 or t.speed < p.min_speed:
             continue
         to_robot = here - t.near
         d = math.hypot(float(to_robot[0]), float(to_robot[1]))
