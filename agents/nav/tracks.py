@@ -82,7 +82,7 @@ class EchoTracker:
         link: float = 0.35,  # [m]
         gate: float = 0.45,  # [m]
         alpha: float = 0.5,  # [-]
-        beta: float = 0.15,  # [-]
+        beta: float = 0.05,  # [-]
         max_miss: int = 4,  # [pulses]
     ) -> None:
         self.dt, self.link, self.gate = dt, link, gate
