@@ -144,12 +144,17 @@ def test_a_threat_from_the_side_makes_the_robot_move_out_of_its_path() -> None:
 
 
 def test_no_threat_no_change() -> None:
+    """A track moving away ahead of a robot that follows at its own speed: the roll-out
+    keeps the gap, so the planner's command passes unchanged."""
     receding = tracks.Track(0, np.array([2.0, 0]), np.array([0.4, 0]), np.array([2.0, 0]), seen=9)
-    assert avoid.threats([receding], (0, 0)) == []
-    assert avoid.choose((0, 0, 0), 0.3, 0.2, (0, 0), [], [], 0.25, 0.33, 0.5, (1, 1, 1)) == (
+    danger = avoid.threats([receding], (0, 0))
+    assert len(danger) == 1
+    acc = (0.3, 0.6, 1.74)
+    assert avoid.choose((0, 0, 0), 0.3, 0.3, (0.3, 0), danger, [], 0.25, 0.33, 0.5, acc) == (
         0.3,
-        0.2,
+        0.3,
     )
+    assert avoid.choose((0, 0, 0), 0.3, 0.2, (0, 0), [], [], 0.25, 0.33, 0.5, acc) == (0.3, 0.2)
 
 
 def test_echo_points_are_beam_order() -> None:

@@ -23,6 +23,12 @@ What we chose:
   + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m). Entering a margin cell
   costs `SOFT_WEIGHT` times its length: allowed but dear. A hard margin would wall two robots
   in forever once they stop face to face, each inside the other's margin.
+- Transient cells (`transient_pulses` > 0, `vtpc-nav`): a cell that becomes occupied
+  though some beam saw it empty within the last `transient_pulses` pulses holds something
+  that came there — a robot waiting in a corridor, a mover that stopped — not a wall no
+  beam ever passed. Its hard disc weighs `TRANSIENT_WEIGHT` instead of ∞: the route still
+  goes through (dearly) when that is the only way, and the robots meet there, where the
+  traffic rule and the governor decide, instead of the route giving up.
 - Extent: the search window is the box around start and goal grown by `margin` = 4 m (the
   sonar range) on every side. If the robot leaves the window, the window grows to take it
   in; if no path exists inside it, the margin doubles (once per pulse, up to 16 m). Either
@@ -48,6 +54,7 @@ _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
 _NEVER = -(1 << 40)  # `carved` of a cell no beam has passed
 RECENT = 40  # [pulses] a cell seen empty this recently holds no new wall
+TRANSIENT_WEIGHT = 20.0  # [-] entering a cell blocked only by transient cells
 CENTRE_SLACK = 0.05  # [m] a cone carves cells whose centre is this much nearer than its echo
 
 
@@ -86,7 +93,9 @@ class SonarRoute:
         margin: float = 4.0,  # [m] first search window around start and goal
         max_margin: float = 16.0,  # [m] the window stops growing here
         rays: int = 5,  # sub-rays per cone
+        transient_pulses: int = 0,  # [pulses] see module docstring; 0 = every wall is hard
     ) -> None:
+        self.transient_pulses = transient_pulses
         self.goal = np.array(goal, dtype=float).reshape(2)
         self.start = np.array(start, dtype=float).reshape(-1)[:2].copy()
         self.sonar_poses = np.array(sonar_poses, dtype=float).reshape(-1, 3)
@@ -108,7 +117,9 @@ class SonarRoute:
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
         self.evidence = np.zeros((0, 0), dtype=np.int8)
         self.carved = np.zeros((0, 0), dtype=np.int64)  # pulse of each cell's last miss
+        self.transient = np.zeros((0, 0), dtype=bool)  # occupied where seen empty shortly before
         self.pulse = 0  # scans integrated so far
+        self._kept: list[tuple[float, float]] = []  # the last path's first metres
         self._build(self.start)
 
     # -- the grid window -----------------------------------------------------------------------
@@ -127,19 +138,23 @@ class SonarRoute:
         nx, ny = i1 - i0, j1 - j0
         ev = np.zeros((nx, ny), dtype=np.int8)
         carved = np.full((nx, ny), _NEVER, dtype=np.int64)
+        transient = np.zeros((nx, ny), dtype=bool)
         if self.evidence.size:  # copy the old window's evidence into the new one
             oi, oj = self.i0 - i0, self.j0 - j0
             ev[oi : oi + onx, oj : oj + ony] = self.evidence
             carved[oi : oi + onx, oj : oj + ony] = self.carved
+            transient[oi : oi + onx, oj : oj + ony] = self.transient
+        self.transient = transient
         self.i0, self.j0, self.nx, self.ny = i0, j0, nx, ny
         self.evidence = ev
         self.carved = carved
         self.occupied: npt.NDArray[np.bool_] = np.asarray(ev >= _OCCUPIED)
         n = nx * ny
         self.hard = [0] * n  # occupied cells whose hard disc covers each cell
+        self.hard_t = [0] * n  # ... transient occupied cells whose hard disc does
         self.soft = [0] * n  # ... whose soft disc does
         for i, j in zip(*np.nonzero(self.occupied), strict=True):
-            self._cover(int(i), int(j), +1)
+            self._cover(int(i), int(j), +1, bool(self.transient[i, j]))
         weights = [self._weight(c) for c in range(n)]
         start = self._cell(pos)
         goal = self._cell(self.goal)
@@ -161,15 +176,22 @@ class SonarRoute:
         return ((i + self.i0 + 0.5) * self.res, (j + self.j0 + 0.5) * self.res)
 
     def _weight(self, c: int) -> float:
-        """Entry weight of cell `c`: ∞ inside a hard disc, SOFT_WEIGHT inside a soft one."""
-        return INF if self.hard[c] else (SOFT_WEIGHT if self.soft[c] else 1.0)
+        """Entry weight of cell `c`: ∞ inside a hard disc, TRANSIENT_WEIGHT inside only
+        transient ones, SOFT_WEIGHT inside a soft one."""
+        if self.hard[c]:
+            return INF
+        if self.hard_t[c]:
+            return TRANSIENT_WEIGHT
+        return SOFT_WEIGHT if self.soft[c] else 1.0
 
-    def _cover(self, i: int, j: int, delta: int) -> list[int]:
-        """Add `delta` (±1) to the cover counts of the hard and soft discs around cell (i, j);
-        returns the cells whose count went from 0 to 1 or back (their weight may change)."""
+    def _cover(self, i: int, j: int, delta: int, transient: bool = False) -> list[int]:
+        """Add `delta` (±1) to the cover counts of the hard (or, `transient`, hard_t) and
+        soft discs around cell (i, j); returns the cells whose count went from 0 to 1 or back
+        (their weight may change)."""
         flips = []
         ny, nx = self.ny, self.nx
-        for disc, cover in ((self._hard, self.hard), (self._soft, self.soft)):
+        hard = self.hard_t if transient else self.hard
+        for disc, cover in ((self._hard, hard), (self._soft, self.soft)):
             for di, dj in disc:
                 a, b = i + di, j + dj
                 if 0 <= a < nx and 0 <= b < ny:
@@ -221,11 +243,11 @@ class SonarRoute:
             beam = np.broadcast_to(np.arange(r.size)[None, :, None], ang.shape + t.shape)
             mark[self._free_cells(fx, fy, beam[:, along], ox, oy, heading, r)] = True
         hit_cells = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
-        self.pulse += 1
-        self.carved.reshape(-1)[mark] = self.pulse
         touched_mask = mark.copy()
         touched_mask[hit_cells] = True
         mark[hit_cells] = False  # a hit wins within one scan
+        self.pulse += 1
+        self.carved.reshape(-1)[mark] = self.pulse
         free = np.flatnonzero(mark)  # unique and sorted, as np.unique would give
         hits = np.flatnonzero(touched_mask & ~mark)
         ev = self.evidence.reshape(-1)
@@ -239,9 +261,17 @@ class SonarRoute:
             return
         occ[changed] = ~occ[changed]
         flipped: set[int] = set()
+        tr = self.transient.reshape(-1)
+        carved = self.carved.reshape(-1)
+        recent = self.pulse - self.transient_pulses
         for cell in changed.tolist():
             i, j = divmod(cell, self.ny)
-            flipped.update(self._cover(i, j, +1 if occ[cell] else -1))
+            if occ[cell]:  # newly occupied: transient if seen empty not long ago
+                tr[cell] = self.transient_pulses > 0 and bool(carved[cell] >= recent)
+                flipped.update(self._cover(i, j, +1, bool(tr[cell])))
+            else:
+                flipped.update(self._cover(i, j, -1, bool(tr[cell])))
+                tr[cell] = False
         by_weight: dict[float, list[int]] = {}
         for cc in sorted(flipped):  # sorted: the same update order in every process
             by_weight.setdefault(self._weight(cc), []).append(cc)
@@ -346,23 +376,49 @@ class SonarRoute:
     def has_path(self) -> bool:
         return self.ds.cost() < INF
 
-    def waypoint(self, pos: npt.NDArray[np.float64], lookahead: float) -> FloatArray | None:
-        """The point `lookahead` [m] along the path from `pos` (2,) [m]; None with no path."""
+    def waypoint(
+        self, pos: npt.NDArray[np.float64], lookahead: float, keep: float = 0.0
+    ) -> FloatArray | None:
+        """The point `lookahead` [m] along the path from `pos` (2,) [m]; None with no path.
+        With `keep` > 0 the first `keep` [m] of the path are kept, and while no path exists
+        the way-point follows that last one from its point nearest the robot (the way is
+        most likely blocked only for a while, by other robots): None only if there never
+        was a path."""
         if self.ds.cost() == INF:
-            return None
-        cells = self.ds.path(max_len=math.ceil(lookahead / self.res) + 2)
+            if keep <= 0.0 or not self._kept:
+                return None
+            return _along(self._from_nearest(pos), lookahead)
+        reach = max(lookahead, keep)
+        cells = self.ds.path(max_len=math.ceil(reach / self.res) + 2)
         pts = [self._centre(c) for c in cells[1:]]
         if cells[-1] == self.ds.goal:
             pts[-1:] = [(float(self.goal[0]), float(self.goal[1]))]
         if not pts:
             return self.goal.copy()
-        left = lookahead
+        here = (float(pos[0]), float(pos[1]))
+        if keep > 0.0:
+            self._kept = [here, *pts]
+        return _along([here, *pts], lookahead)
+
+    def _from_nearest(self, pos: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
+        """The kept path from its vertex nearest `pos` on, starting at `pos`."""
         px, py = float(pos[0]), float(pos[1])
-        for qx, qy in pts:
-            seg = math.hypot(qx - px, qy - py)
-            if seg >= left:
-                f = left / seg
-                return np.array([px + f * (qx - px), py + f * (qy - py)])
-            left -= seg
-            px, py = qx, qy
-        return np.array([px, py])  # the path (and so the goal) ends within the look-ahead
+        k = min(
+            range(len(self._kept)),
+            key=lambda i: (self._kept[i][0] - px) ** 2 + (self._kept[i][1] - py) ** 2,
+        )
+        return [(px, py), *self._kept[k + 1 :]] if k + 1 < len(self._kept) else [(px, py)]
+
+
+def _along(pts: list[tuple[float, float]], length: float) -> FloatArray:
+    """The point `length` [m] along the polyline `pts` (its last point if shorter)."""
+    left = length
+    px, py = pts[0]
+    for qx, qy in pts[1:]:
+        seg = math.hypot(qx - px, qy - py)
+        if seg >= left:
+            f = left / seg
+            return np.array([px + f * (qx - px), py + f * (qy - py)])
+        left -= seg
+        px, py = qx, qy
+    return np.array([px, py])  # the path (and so the goal) ends within the look-ahead

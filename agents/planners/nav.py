@@ -48,6 +48,8 @@ class NavPlanner:
     # [m] how far along the route VTPC's variable target lies: near enough that the target
     # circle (its diameter robot-target) leaves out the edges of a door the robot is centred in
     route_lookahead = 0.7
+    route_keep = 3.0  # [m] of the last route followed on while no route exists
+    transient_s = 20.0  # [s] a wall where the sonar saw space this recently is transient
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -82,6 +84,7 @@ class NavPlanner:
             self.sonar_poses,
             self.max_range,
             beam_width=beam_width(task),
+            transient_pulses=round(self.transient_s / task.dt),
         )
 
         self.tracker = tracks.EchoTracker(task.dt)
@@ -139,7 +142,7 @@ class NavPlanner:
         target: np.ndarray | None = None
         if self.use_route:
             self.route.update(pose, ranges, ~moving)
-            target = self.route.waypoint(pos, self.route_lookahead)
+            target = self.route.waypoint(pos, self.route_lookahead, self.route_keep)
         if target is None:
             target = self.goal
         points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
