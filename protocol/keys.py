@@ -11,6 +11,24 @@ import re
 
 PREFIX = "vtpc/@v1"
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
+# every fixed segment of our keys: a world named like one would read as another key
+SEGMENTS = frozenset(
+    [
+        "vtpc",
+        "robot",
+        "scan",
+        "cmd",
+        "trace",
+        "state",
+        "events",
+        "srv",
+        "task",
+        "scenario",
+        "world",
+        "agent",
+        "viz",
+    ]
+)
 
 
 class InvalidName(ValueError):
@@ -18,11 +36,17 @@ class InvalidName(ValueError):
 
 
 def check_world(world: str) -> str:
-    """Return ``world`` if it is a valid world name (``[A-Za-z0-9_-]+``), else raise."""
+    """Return ``world`` if it is a valid world name (``[A-Za-z0-9_-]+``, not one of the
+    fixed key segments such as ``robot``), else raise."""
     if not isinstance(world, str) or not _NAME.fullmatch(world):
         raise InvalidName(
             f"invalid world name {world!r}: use letters, digits, '_' or '-' "
             "(no '*', '/', '$' or spaces)"
+        )
+    if world in SEGMENTS:
+        raise InvalidName(
+            f"invalid world name {world!r}: it is a segment of vtpc's keys "
+            f"({', '.join(sorted(SEGMENTS))}); choose another"
         )
     return world
 
@@ -103,13 +127,21 @@ def viz_token(world: str, name: str) -> str:
 
 
 def robot_of(key: str) -> int | None:
-    """The robot id in a ``.../robot/K/...``, ``srv/task/K`` or ``agent/K`` key; None if absent
-    or malformed (a key from a hostile session may hold anything)."""
+    """The robot id in a ``vtpc/@v1/W/robot/K/LEAF``, ``vtpc/@v1/W/srv/task/K`` or
+    ``@vtpc/W/agent/K`` key, read at its fixed position; None if absent or malformed (a key
+    from a hostile session may hold anything)."""
     parts = key.split("/")
-    for marker in ("robot", "task", "agent"):
-        if marker in parts:
-            i = parts.index(marker)
-            if i + 1 < len(parts) and parts[i + 1].isdigit() and len(parts[i + 1]) < 10:
-                return int(parts[i + 1])
+    if parts[:2] == PREFIX.split("/") and len(parts) == 6:
+        if parts[3] == "robot":
+            text = parts[4]
+        elif parts[3:5] == ["srv", "task"]:
+            text = parts[5]
+        else:
             return None
+    elif parts[0] == "@vtpc" and len(parts) == 4 and parts[2] == "agent":
+        text = parts[3]
+    else:
+        return None
+    if text.isascii() and text.isdigit() and len(text) < 10:
+        return int(text)
     return None
