@@ -5,9 +5,17 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 
-from protocol import keys
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args, open_session, stop_on_signals
+from protocol import auth, keys
+from protocol.zenoh_cfg import (
+    add_zenoh_args,
+    close_session,
+    config_from_args,
+    exit_now,
+    open_session,
+    stop_on_signals,
+)
 
 
 def parse_ids(text: str) -> list[int]:
@@ -34,6 +42,7 @@ def parse_ids(text: str) -> list[int]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    started = time.monotonic()  # the world timeout counts from here, the session's opening too
     p = argparse.ArgumentParser(prog="vtpc-agent", description=__doc__)
     p.add_argument("--id", required=True, dest="ids", help="robot id(s): K, A-B, or K,L,...")
     p.add_argument("--world", default="default")
@@ -41,9 +50,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--world-timeout",
         type=float,
-        default=10.0,
+        default=30.0,
         metavar="S",
-        help="wait for the world's token, and exit when it is gone this long [s]",
+        help="wait this long for the world and its task answer, counted from the start "
+        "(a client session's connecting included), and exit when its token is gone this "
+        "long [s] (default 30)",
+    )
+    p.add_argument(
+        "--fleet-key-file",
+        metavar="PATH",
+        help="pre-shared fleet key (mode 0600): authenticates the task exchange with the "
+        "world and hides the binding key in it (the world needs the same file)",
     )
     p.add_argument("--no-trace", action="store_true", help="do not publish PlanTrace")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -60,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         conf = config_from_args(args)
         if not args.world_timeout > 0:
             raise ValueError(f"--world-timeout must be positive, got {args.world_timeout}")
+        fleet = auth.FleetKey.from_file(args.fleet_key_file) if args.fleet_key_file else None
     except ValueError as e:
         print(f"vtpc-agent: {e}", file=sys.stderr)
         return 2
@@ -71,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     if session is None:
         return 1
     try:
-        return run_agents(
+        code = run_agents(
             session,
             ids,
             AgentConfig(
@@ -79,14 +97,19 @@ def main(argv: list[str] | None = None) -> int:
                 planner=args.planner,
                 world_timeout=args.world_timeout,
                 trace=not args.no_trace,
+                fleet=fleet,
             ),
             stop,
+            started,
         )
     except AgentStartError as e:
         print(f"vtpc-agent: {e}", file=sys.stderr)
-        return e.code
+        code = e.code
     finally:
-        session.close()
+        closed = close_session(session, "agent")
+    if not closed:
+        exit_now(code)
+    return code
 
 
 if __name__ == "__main__":

@@ -11,55 +11,70 @@ from __future__ import annotations
 
 import logging
 import queue
-import secrets
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 import numpy as np
 import zenoh
 
 from agents import planners
-from protocol import keys
+from protocol import auth, keys
 from protocol import messages as m
 
 log = logging.getLogger("vtpc.agent")
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DUPLICATE = 0, 1, 2, 3
+RETRY_S = 0.25  # [s] between task queries the world did not grant yet (reserved, held)
 
 
 class AgentCore:
-    """One robot's planning state. ``on_scan`` is the whole per-pulse pipeline."""
+    """One robot's planning state. ``on_scan`` is the whole per-pulse pipeline.
+
+    ``task.binding_key`` is the key in the clear (``_fetch_task`` unwraps it): every scan
+    must carry the world's tag under it, and every command carries ours."""
 
     def __init__(
-        self, task: m.Task, planner: str | None = None, nonce: int = 0, trace: bool = True
+        self,
+        task: m.Task,
+        planner: str | None = None,
+        trace: bool = True,
+        world: str = "default",
     ) -> None:
         self.task = task
+        self.world = world
+        self.mac = auth.BindingMac(task.binding_key, world, task.robot)
         self.planner = planners.make(planner or task.planner, task)
         self.n_sonars = len(task.sonar_poses)
         self.last_tick = -1
-        self.nonce = nonce
         self._last: m.Command | None = None
         self.trace = trace  # build PlanTraces (off: --no-trace, no per-pulse conversions)
+        self.bad_macs = 0  # scans dropped for a tag that did not verify
 
-    def rebind(self, task: m.Task, nonce: int) -> None:
-        """A new world session (a resumed world): its nonce and tick count, same planner."""
+    def rebind(self, task: m.Task) -> None:
+        """A new binding (a resumed world): its key and tick count, the same planner."""
         self.task = task
-        self.nonce = nonce
+        self.mac = auth.BindingMac(task.binding_key, self.world, task.robot)
         self.last_tick = -1
         self._last = None
+
+    def finished(self, ev: m.Finished) -> bool:
+        """Whether ``ev`` is our world's: it carries a valid tag for our robot."""
+        return self.mac.check_finished(ev, self.task.robot)
 
     def on_scan(
         self, scan: m.Scan, want_trace: bool = True
     ) -> tuple[m.Command, m.PlanTrace | None] | None:
         """Plan for one scan: its command and, if traces are on and `want_trace` (someone
-        subscribes to them), its PlanTrace. None (and nothing sent) for a stale or malformed
-        scan; a repeated scan gets the command it already got and no trace (the viewer has
-        it)."""
-        if scan.nonce != self.task.world_nonce:
-            return None  # not from the world this agent was given its task by
+        subscribes to them), its PlanTrace. None (and nothing sent) for a scan without the
+        world's tag, a stale or a malformed one; a repeated scan gets the command it already
+        got and no trace (the viewer has it)."""
+        if not self.mac.check_scan(scan):
+            self.bad_macs += 1
+            return None  # not from the world that bound us: forged, or another binding's
         if scan.tick == self.last_tick and self._last is not None:
             return self._last, None  # the world re-sent it: our command was lost or late
         if scan.tick <= self.last_tick or len(scan.ranges) != self.n_sonars:
@@ -73,7 +88,7 @@ class AgentCore:
         vr, vl, res = self.planner.step(pose, ranges)
         compute_s = time.perf_counter() - t0
         wp = (float(res.waypoint[0]), float(res.waypoint[1]))
-        cmd = m.Command(scan.tick, float(vr), float(vl), wp, compute_s, self.nonce)
+        cmd = self.mac.sign_command(scan.tick, float(vr), float(vl), wp, compute_s)
         self._last = cmd
         if not (self.trace and want_trace):
             return cmd, None
@@ -101,8 +116,11 @@ class AgentCore:
 class AgentConfig:
     world: str = "default"
     planner: str | None = None
-    world_timeout: float = 10.0  # [s] exit if the world's token stays away this long
+    # [s] wait this long for the world (counted from the start, the session's opening
+    # included), and exit when its token has been gone this long
+    world_timeout: float = 30.0
     trace: bool = True
+    fleet: auth.FleetKey | None = None  # authenticates the task exchange (--fleet-key-file)
 
 
 class AgentStartError(Exception):
@@ -111,8 +129,9 @@ class AgentStartError(Exception):
         self.code = code
 
 
-def _wait_world(inbox: queue.Queue[tuple[Any, ...]], stop: threading.Event, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
+def _wait_world(
+    inbox: queue.Queue[tuple[Any, ...]], stop: threading.Event, deadline: float
+) -> bool:
     while not stop.is_set():
         left = deadline - time.monotonic()
         if left <= 0:
@@ -126,32 +145,90 @@ def _wait_world(inbox: queue.Queue[tuple[Any, ...]], stop: threading.Event, time
     return False
 
 
+_FINAL = {"no_robot": EXIT_USAGE, "live": EXIT_DUPLICATE, "unauthenticated": EXIT_ERROR}
+
+
 def _fetch_task(
-    session: zenoh.Session, world: str, rid: int, nonce: int, stop: threading.Event
+    session: zenoh.Session,
+    cfg: AgentConfig,
+    rid: int,
+    stop: threading.Event,
+    deadline: float,
+    holder: auth.BindingMac | None = None,
 ) -> m.Task:
-    """Ask the world for robot ``rid``'s task, binding ``nonce`` to it."""
-    for _attempt in range(5):
-        if stop.is_set():
-            break
-        for reply in session.get(keys.task(world, rid), payload=str(nonce).encode(), timeout=1.0):
+    """Ask the world for robot ``rid``'s task until it grants one or ``deadline`` passes.
+    Returns the Task with its binding key in the clear (``b""`` when the world answered the
+    ``holder``'s proof: keep the key it has). A refusal is final for an unknown robot, a
+    live binding (a second agent) or a missing fleet key; the others (reserved, held) are
+    asked again. With a fleet key, a reply or refusal without the world's tag is ignored: a
+    rogue queryable can delay the agent until its deadline, never bind or end it."""
+    w, fleet = cfg.world, cfg.fleet
+    key = keys.task(w, rid)
+    note = ""  # the last answer that was not a grant, for the final error
+    while not stop.is_set() and time.monotonic() < deadline:
+        nonce = auth.new_nonce()
+        proof = holder.proof(nonce) if holder is not None else b""
+        tag = fleet.query_tag(w, rid, nonce, proof) if fleet is not None else b""
+        query = m.encode(m.TaskQuery(nonce, proof, tag))
+        left = deadline - time.monotonic()
+        for reply in session.get(key, payload=query, timeout=max(0.05, min(1.0, left))):
+            sample = reply.ok if reply.ok is not None else reply.err
+            if sample is None or len(sample.payload) > m.MAX_PAYLOAD:
+                continue
+            data = sample.payload.to_bytes()
             if reply.ok is not None:
-                try:
-                    return m.decode(reply.ok.payload.to_bytes(), m.Task)
-                except m.BadMessage as e:
-                    raise AgentStartError(
-                        EXIT_ERROR, f"robot {rid}: bad task from world: {e}"
-                    ) from None
-            if reply.err is not None:
-                text = reply.err.payload.to_bytes().decode(errors="replace")
-                if text.startswith("no robot"):  # the world's answer, final
-                    raise AgentStartError(EXIT_USAGE, f"robot {rid}: {text}")
-                if text.startswith("already running"):
-                    raise AgentStartError(EXIT_DUPLICATE, f"robot {rid}: {text}")
-                log.warning("robot %d: task query failed (%s); retrying", rid, text)
+                task, why = _granted(data, cfg, rid, nonce, holder)
+                if task is not None:
+                    return task
+                note = why
+                continue
+            try:
+                ref: m.TaskRefusal = m.decode(data, m.TaskRefusal)
+            except m.BadMessage:
+                note = f"an unreadable refusal ({data[:60]!r})"
+                continue
+            if fleet is not None and not auth.same(
+                ref.auth, fleet.refusal_tag(w, rid, nonce, ref.code, ref.reason)
+            ):
+                note = f"a refusal without the fleet's tag, ignored: {ref.reason}"
+                continue
+            if ref.code in _FINAL:
+                raise AgentStartError(_FINAL[ref.code], f"robot {rid}: {ref.reason}")
+            note = ref.reason
+            log.debug("robot %d: task query refused (%s); asking again", rid, ref.reason)
+        stop.wait(RETRY_S)
+    if not note:
+        raise AgentStartError(
+            EXIT_ERROR,
+            f"robot {rid}: the world did not answer the task query within --world-timeout "
+            f"{cfg.world_timeout:g} s (or access control denied it)",
+        )
     raise AgentStartError(
-        EXIT_ERROR,
-        f"robot {rid}: the world did not answer the task query (or access control denied it)",
+        EXIT_ERROR, f"robot {rid}: no task granted within {cfg.world_timeout:g} s; last: {note}"
     )
+
+
+def _granted(
+    data: bytes, cfg: AgentConfig, rid: int, nonce: bytes, holder: auth.BindingMac | None
+) -> tuple[m.Task | None, str]:
+    """The Task in a task reply, its binding key unwrapped, or (None, why it was ignored)."""
+    try:
+        task: m.Task = m.decode(data, m.Task)
+    except m.BadMessage as e:
+        return None, f"an unreadable task ({e.kind})"
+    if task.robot != rid:
+        return None, f"a task for robot {task.robot}"
+    bkey = task.binding_key
+    if cfg.fleet is not None:
+        if not auth.same(task.auth, cfg.fleet.reply_tag(cfg.world, rid, nonce, task)):
+            return None, "a task without the fleet's tag (another world, or a rogue one)"
+        if bkey:
+            bkey = cfg.fleet.unwrap(cfg.world, rid, nonce, bkey)
+    if not bkey and holder is None:
+        return None, "a task without a binding key (a world of an older protocol?)"
+    if bkey and len(bkey) < 16:
+        return None, "a task with a short binding key"
+    return msgspec.structs.replace(task, binding_key=bkey), ""
 
 
 def _has_subscribers(pub: zenoh.Publisher) -> bool:
@@ -161,48 +238,54 @@ def _has_subscribers(pub: zenoh.Publisher) -> bool:
     return bool(getattr(status, "matching", status))
 
 
-def _already_running(session: zenoh.Session, world: str, rid: int) -> bool:
-    return any(
-        r.ok is not None
-        for r in session.liveliness().get(keys.agent_token(world, rid), timeout=0.5)
-    )
-
-
 def run_agents(
-    session: zenoh.Session, ids: Sequence[int], cfg: AgentConfig, stop: threading.Event
+    session: zenoh.Session,
+    ids: Sequence[int],
+    cfg: AgentConfig,
+    stop: threading.Event,
+    started: float | None = None,
 ) -> int:
-    """Host one agent per id on ``session`` until the world finishes. Returns an exit code."""
+    """Host one agent per id on ``session`` until the world finishes. Returns an exit code.
+    ``started`` (monotonic) is when the process began waiting for the world: the world
+    timeout counts from then (the opening of a client session is part of the wait)."""
     w = cfg.world
     inbox: queue.Queue[tuple[Any, ...]] = queue.Queue()
+    world_key = keys.world_token(w)
+    deadline = (started if started is not None else time.monotonic()) + cfg.world_timeout
 
     def on_world(s: zenoh.Sample) -> None:
-        inbox.put(("world", s.kind == zenoh.SampleKind.PUT))
+        if str(s.key_expr) == world_key:  # a wildcard token (@vtpc/**) matches, but is not it
+            inbox.put(("world", s.kind == zenoh.SampleKind.PUT))
 
     def on_scan(s: zenoh.Sample) -> None:
-        inbox.put(("scan", str(s.key_expr), s.payload.to_bytes()))
+        n = len(s.payload)  # before any copy: an oversized payload is never copied
+        inbox.put(("scan", str(s.key_expr), s.payload.to_bytes() if n <= m.MAX_PAYLOAD else n))
 
     def on_event(s: zenoh.Sample) -> None:
-        inbox.put(("event", s.payload.to_bytes()))
+        n = len(s.payload)
+        inbox.put(("event", s.payload.to_bytes() if n <= m.MAX_PAYLOAD else n))
 
-    world_sub = session.liveliness().declare_subscriber(keys.world_token(w), on_world, history=True)
-    if not _wait_world(inbox, stop, cfg.world_timeout):
+    # every declaration is held as long as the session lives (a token is undeclared when
+    # dropped); closing the session (zenoh_cfg.close_session) undeclares them all
+    held: list[Any] = [session.liveliness().declare_subscriber(world_key, on_world, history=True)]
+    if not _wait_world(inbox, stop, deadline):
         if stop.is_set():
             return EXIT_OK
         log.error("no world %r seen within %.1f s (--world-timeout)", w, cfg.world_timeout)
         return EXIT_ERROR
 
+    # The world's answer decides who is a duplicate, never a token count: tokens can be
+    # forged, or be wildcards. A token (a fake world's) only brought us here; the task query
+    # is retried until the deadline, so a fake world token makes nobody give up early.
     cores: dict[int, AgentCore] = {}
     for rid in ids:
-        if _already_running(session, w, rid):
-            raise AgentStartError(
-                EXIT_DUPLICATE, f"an agent for robot {rid} is already running in world {w!r}"
-            )
-        nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
-        task = _fetch_task(session, w, rid, nonce, stop)
+        task = _fetch_task(session, cfg, rid, stop, deadline)
         try:
-            cores[rid] = AgentCore(task, cfg.planner, nonce, cfg.trace)
+            cores[rid] = AgentCore(task, cfg.planner, cfg.trace, w)
         except ValueError as e:
             raise AgentStartError(EXIT_USAGE, str(e)) from None
+    if stop.is_set():
+        return EXIT_OK
 
     cmd_pubs = {
         rid: session.declare_publisher(
@@ -221,9 +304,10 @@ def run_agents(
         )
         for rid in ids
     }
-    subs = [session.declare_subscriber(keys.scan(w, rid), on_scan) for rid in ids]
-    subs.append(session.declare_subscriber(keys.events(w), on_event))
-    tokens = [session.liveliness().declare_token(keys.agent_token(w, rid)) for rid in ids]
+    # tokens first: the world learns of our crash from them
+    held += [session.liveliness().declare_token(keys.agent_token(w, rid)) for rid in ids]
+    held += [session.declare_subscriber(keys.scan(w, rid), on_scan) for rid in ids]
+    held.append(session.declare_subscriber(keys.events(w), on_event))
     log.info(
         "agents %s up in world %r (planner %s)",
         ",".join(map(str, ids)),
@@ -231,72 +315,76 @@ def run_agents(
         ",".join(sorted({c.planner.name for c in cores.values()})),
     )
     rejected: dict[str, int] = {}
+
+    def reject(kind: str, detail: str) -> None:
+        if rejected.setdefault(kind, 0) == 0:
+            log.warning("dropped a message: %s (%s); further ones are only counted", kind, detail)
+        rejected[kind] += 1
+
     world_gone_at: float | None = None
     code = EXIT_OK
-    try:
-        while not stop.is_set():
-            try:
-                item = inbox.get(timeout=0.1)
-            except queue.Empty:
-                if (
-                    world_gone_at is not None
-                    and time.monotonic() - world_gone_at > cfg.world_timeout
-                ):
-                    log.error("world %r gone for more than %.1f s: exiting", w, cfg.world_timeout)
-                    code = EXIT_ERROR
-                    break
+    while not stop.is_set():
+        try:
+            item = inbox.get(timeout=0.1)
+        except queue.Empty:
+            if world_gone_at is not None and time.monotonic() - world_gone_at > cfg.world_timeout:
+                log.error("world %r gone for more than %.1f s: exiting", w, cfg.world_timeout)
+                code = EXIT_ERROR
+                break
+            continue
+        kind = item[0]
+        if kind == "scan":
+            scan_rid = keys.robot_of(item[1])
+            core = cores.get(scan_rid) if scan_rid is not None else None
+            if isinstance(item[2], int):
+                reject("oversized", f"a scan of {item[2]} bytes")
                 continue
-            kind = item[0]
-            if kind == "scan":
-                scan_rid = keys.robot_of(item[1])
-                core = cores.get(scan_rid) if scan_rid is not None else None
-                try:
-                    scan: m.Scan = m.decode(item[2], m.Scan)
-                except m.BadMessage as e:
-                    if rejected.setdefault(e.kind, 0) == 0:
-                        log.warning("dropped a scan: %s", e)
-                    rejected[e.kind] += 1
-                    continue
-                if core is None:
-                    continue
-                # a trace is built and sent only while someone subscribes to it (a viewer):
-                # at 256 robots, traces nobody reads were half of an agent's Zenoh puts;
-                # with --no-trace the per-pulse matching query is skipped too
-                trace_pub = trace_pubs[core.task.robot]
-                out = core.on_scan(scan, core.trace and _has_subscribers(trace_pub))
-                if out is None:
-                    continue
-                cmd_pubs[core.task.robot].put(m.encode(out[0]))
-                if out[1] is not None:
-                    trace_pub.put(m.encode(out[1]))
-            elif kind == "event":
-                try:
-                    ev: m.Event = m.decode(item[1], m.Event)
-                except m.BadMessage:
-                    continue
-                if isinstance(ev, m.Finished) and ev.nonce in {
-                    c.task.world_nonce for c in cores.values()
-                }:
+            try:
+                scan: m.Scan = m.decode(item[2], m.Scan)
+            except m.BadMessage as e:
+                reject(e.kind, str(e))
+                continue
+            if core is None:
+                continue
+            # a trace is built and sent only while someone subscribes to it (a viewer):
+            # at 256 robots, traces nobody reads were half of an agent's Zenoh puts;
+            # with --no-trace the per-pulse matching query is skipped too
+            trace_pub = trace_pubs[core.task.robot]
+            bad = core.bad_macs
+            out = core.on_scan(scan, core.trace and _has_subscribers(trace_pub))
+            if core.bad_macs > bad:
+                reject("bad_mac", f"robot {core.task.robot}: a scan without the world's tag")
+            if out is None:
+                continue
+            cmd_pubs[core.task.robot].put(m.encode(out[0]))
+            if out[1] is not None:
+                trace_pub.put(m.encode(out[1]))
+        elif kind == "event":
+            if isinstance(item[1], int):
+                reject("oversized", f"an event of {item[1]} bytes")
+                continue
+            try:
+                ev: m.Event = m.decode(item[1], m.Event)
+            except m.BadMessage:
+                continue
+            if isinstance(ev, m.Finished):
+                if any(c.finished(ev) for c in cores.values()):
                     log.info("world finished (%s) at t=%.2f s", ev.reason, ev.t)
                     break
-            elif kind == "world":
-                if item[1]:
-                    if world_gone_at is not None:
-                        # a restarted (resumed) world: new nonces, ticks from its checkpoint
-                        log.info("world is back: fetching the tasks again")
-                        for rid, core in list(cores.items()):
-                            # the same nonce: after a cut longer than the lease the same
-                            # world sees our token again and must not take us for a second
-                            # agent; a resumed world has no binding and takes it anew
-                            core.rebind(_fetch_task(session, w, rid, core.nonce, stop), core.nonce)
-                    world_gone_at = None
-                else:
-                    log.warning("world token lost; waiting up to %.1f s", cfg.world_timeout)
-                    world_gone_at = time.monotonic()
-    finally:
-        for t in tokens:
-            t.undeclare()
-        for s in subs:
-            s.undeclare()
-        world_sub.undeclare()
+                reject("bad_mac", "a Finished without the world's tag for our robots")
+        elif kind == "world":
+            if item[1]:
+                if world_gone_at is not None:
+                    log.info("world is back: asking for the tasks again")
+                    again = time.monotonic() + cfg.world_timeout
+                    for rid, core in list(cores.items()):
+                        # with the proof of our key: the same world (after a cut longer than
+                        # the lease) keeps our binding; a resumed one has none and binds anew
+                        task = _fetch_task(session, cfg, rid, stop, again, core.mac)
+                        if task.binding_key:
+                            core.rebind(task)
+                world_gone_at = None
+            else:
+                log.warning("world token lost; waiting up to %.1f s", cfg.world_timeout)
+                world_gone_at = time.monotonic()
     return code

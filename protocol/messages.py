@@ -1,6 +1,9 @@
 """Wire messages (DESIGN.md, "Messages"): msgspec Structs, msgpack on the wire.
 
 Schema evolution follows msgspec's rules: new fields only at the end, with defaults.
+The MACs (``protocol/auth.py``) took the place of the session nonces at the end of ``Scan``,
+``Command`` and ``Finished``: a message of the nonce protocol no longer decodes here (an
+int where a tag is due: ``wrong_shape``), which is what an unauthenticated message deserves.
 One Encoder and one Decoder per type are built once at import (they hold no I/O and no
 state beyond msgspec's compiled schema). ``decode`` turns every failure into
 ``BadMessage`` with a short *kind* so shells can count rejections per kind.
@@ -16,7 +19,10 @@ import msgspec
 Pose = tuple[float, float, float]  # x [m], y [m], theta [rad]
 Point = tuple[float, float]  # x [m], y [m]
 
-MAX_PAYLOAD = 1 << 20  # [bytes] anything larger is dropped unread
+# [bytes] anything larger is dropped unread. The largest legitimate message is the text of a
+# generated 1000-robot cluttered scenario (srv/scenario, 0.87 MB); a 1000-robot WorldState is
+# 59 kB, a scan 0.2 kB. Zenoh's own receive limit sits just above it (protocol/zenoh_cfg.py).
+MAX_PAYLOAD = 1 << 20
 
 
 class Scan(msgspec.Struct, frozen=True, array_like=True):
@@ -26,7 +32,7 @@ class Scan(msgspec.Struct, frozen=True, array_like=True):
     t: float  # [s] sim time
     pose: Pose
     ranges: list[float]  # [m] one per sonar; == max range means no echo
-    nonce: int = 0  # the world's session nonce (Task.world_nonce): agents drop other scans
+    mac: bytes = b""  # the world's tag under the robot's binding key: agents drop others
 
 
 class Command(msgspec.Struct, frozen=True, array_like=True):
@@ -37,7 +43,7 @@ class Command(msgspec.Struct, frozen=True, array_like=True):
     v_left: float  # [m/s]
     waypoint: Point
     compute_s: float  # [s] wall time of planner + controller for this pulse
-    nonce: int = 0  # the agent's nonce, bound by its task query: the world drops other cmds
+    mac: bytes = b""  # the agent's tag under its binding key: the world drops other cmds
 
 
 class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -67,7 +73,26 @@ class Task(msgspec.Struct, frozen=True):
     scenario: str
     planner: str = "vtpc"
     params: PlannerParams = PlannerParams()
-    world_nonce: int = 0  # stamped on this world's scans and Finished
+    # fresh per binding, sent only here (XOR-wrapped under the fleet key if there is one);
+    # empty in the answer to a holder's proof: "keep the key you have"
+    binding_key: bytes = b""
+    auth: bytes = b""  # the fleet key's tag over this reply (protocol/auth.py); else empty
+
+
+class TaskQuery(msgspec.Struct, frozen=True, array_like=True):
+    """Agent -> world, the payload of a ``srv/task/K`` query."""
+
+    nonce: bytes  # fresh per query (protocol/auth.py NONCE_BYTES)
+    proof: bytes = b""  # asking again for a binding it holds: its tag over the nonce
+    auth: bytes = b""  # the fleet key's tag over world, robot, nonce and proof
+
+
+class TaskRefusal(msgspec.Struct, frozen=True, array_like=True):
+    """World -> agent, the error payload of a ``srv/task/K`` query it does not grant."""
+
+    code: str  # "no_robot" | "live" | "reserved" | "held" | "unauthenticated" | "replayed" | ...
+    reason: str  # one line for the agent's log
+    auth: bytes = b""  # the fleet key's tag (world, robot, the query's nonce, code, reason)
 
 
 class RobotState(msgspec.Struct, frozen=True, array_like=True):
@@ -146,15 +171,15 @@ class Finished(msgspec.Struct, frozen=True, tag=True):
     t: float
     all_reached: bool
     reason: str  # "all_done" | "max_time" | "interrupted"
-    nonce: int = 0  # the world's nonce: agents end only on their own world's Finished
+    # robot id -> the world's tag under that robot's binding key: an agent ends only on a
+    # Finished that carries a valid tag for one of its robots (a forged one ends nobody)
+    macs: dict[int, bytes] = {}
 
 
 Event = Started | Reached | Collided | AgentLost | AgentJoined | Finished
 
 
 # --- codecs -------------------------------------------------------------------------------
-
-NONCE_BITS = 62  # nonces are random non-negative ints below 2**62 (fit msgpack's int64)
 
 
 class BadMessage(ValueError):
@@ -167,7 +192,8 @@ class BadMessage(ValueError):
 
 _ENC = msgspec.msgpack.Encoder()
 _DECODERS: dict[Any, msgspec.msgpack.Decoder[Any]] = {
-    t: msgspec.msgpack.Decoder(t) for t in (Scan, Command, Task, WorldState, PlanTrace, Event)
+    t: msgspec.msgpack.Decoder(t)
+    for t in (Scan, Command, Task, TaskQuery, TaskRefusal, WorldState, PlanTrace, Event)
 }
 
 

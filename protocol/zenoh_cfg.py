@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import signal
 import sys
@@ -25,6 +26,13 @@ TX_QUEUE = (
     ("transport/link/tx/queue/size/real_time", 16, 2),
     ("transport/link/tx/queue/congestion_control/drop/wait_before_drop", 10_000, 1_000),  # [µs]
 )
+# Zenoh reassembles a fragmented message of up to 1 GiB before anyone can look at it: a
+# session sending 10 MB payloads grew the world from 52 to 185 MB. Ours: the largest
+# legitimate payload (messages.MAX_PAYLOAD, 1 MiB) plus 64 KiB for key and headers; larger
+# messages are dropped by Zenoh while they arrive, fragment by fragment, never copied whole.
+MAX_MESSAGE = ("transport/link/rx/max_message_size", (1 << 20) + (64 << 10), 1 << 30)  # [bytes]
+DEFAULTS = (*TX_QUEUE, MAX_MESSAGE)
+CLOSE_TIMEOUT_S = 1.0  # [s] longest wait for session.close() (a frozen peer holds it ~10 s)
 ENV_CONFIG = "VTPC_ZENOH_CONFIG"
 
 
@@ -83,7 +91,7 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
         conf.insert_json5("mode", '"peer"')
     if args.zenoh_config and json.loads(conf.get_json("scouting/multicast/enabled")) is None:
         conf.insert_json5("scouting/multicast/enabled", "false")  # explicit endpoints only
-    for key, ours, zenoh_default in TX_QUEUE:
+    for key, ours, zenoh_default in DEFAULTS:
         if not args.zenoh_config or json.loads(conf.get_json(key)) == zenoh_default:
             conf.insert_json5(key, json.dumps(ours))
     connect = args.connect
@@ -125,3 +133,40 @@ def open_session(conf: zenoh.Config, prog: str) -> zenoh.Session | None:
     except Exception as e:  # zenoh raises its own ZError; one clear line is enough
         print(f"{prog}: cannot open the Zenoh session: {e}", file=sys.stderr)
         return None
+
+
+def close_session(session: zenoh.Session, prog: str, timeout: float = CLOSE_TIMEOUT_S) -> bool:
+    """Close ``session`` within ``timeout`` seconds, whatever its peers do; True if it closed.
+
+    The one place every vtpc process closes its session. A peer that stopped reading (a
+    subscriber frozen with SIGSTOP) makes ``close()`` wait ~10 s and then raise ``ZError``:
+    neither may change an exit code or the 2 s shutdown. So the close runs in a daemon
+    thread; its error, or its not finishing in time, is one warning line, and the caller
+    exits as it would have (``exit_now`` when False, so that no exit hook waits on it)."""
+    errors: list[BaseException] = []
+
+    def close() -> None:
+        try:
+            session.close()
+        except Exception as e:  # zenoh's ZError ("close operation timed out") and kin
+            errors.append(e)
+
+    th = threading.Thread(target=close, name="zenoh-close", daemon=True)
+    th.start()
+    th.join(timeout)
+    log = logging.getLogger(f"vtpc.{prog}")
+    if th.is_alive():
+        log.warning("closing the Zenoh session took over %.1f s (a peer not reading?)", timeout)
+        return False
+    if errors:
+        log.warning("closing the Zenoh session: %s", str(errors[0]).split(" at /")[0])
+    return True
+
+
+def exit_now(code: int) -> None:
+    """Leave at once with ``code`` (after flushing stdio): a session that did not close
+    holds threads that interpreter shutdown would wait on."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    logging.shutdown()
+    os._exit(code)

@@ -133,12 +133,10 @@ class Secure:
         return c
 
 
-def _command(tick: int, nonce: int) -> bytes:
-    """A well-formed Command for ``tick`` carrying ``nonce``: full speed, spinning."""
+def _command(tick: int, mac: bytes) -> bytes:
+    """A well-formed Command for ``tick`` carrying tag ``mac``: full speed, spinning."""
     return m.encode(
-        m.Command(
-            tick=tick, v_right=0.5, v_left=-0.5, waypoint=(0.0, 0.0), compute_s=1e-4, nonce=nonce
-        )
+        m.Command(tick=tick, v_right=0.5, v_left=-0.5, waypoint=(0.0, 0.0), compute_s=1e-4, mac=mac)
     )
 
 
@@ -146,7 +144,7 @@ def test_robot0_credentials_cannot_move_or_watch_robot1(launcher: Launcher, tmp_
     """Real time (20 Hz). Both agents authenticated as themselves start the run; agent 1 is
     killed, so robot 1 stands "lost" with nobody commanding it — the moment a hijacker
     would use. A session authenticated as robot0 then does what an agent of robot 1 would
-    (asks robot 1's task, binding its own nonce; publishes well-formed commands and garbage
+    (asks robot 1's task with its own nonce; publishes well-formed commands and garbage
     on robot 1's cmd key, following the ticks of its own scans), and tries to listen to
     robot 1's scans and the ground truth. A real vtpc-agent --id 1 with robot0's password
     tries too. None of it reaches the world: robot 1's pose never changes, the world counts
@@ -179,9 +177,10 @@ def test_robot0_credentials_cannot_move_or_watch_robot1(launcher: Launcher, tmp_
         own_scan = s.declare_subscriber(keys.scan(W, 0), fifo(4096))
         other_scan = s.declare_subscriber(keys.scan(W, 1), fifo(4096))
         state = s.declare_subscriber(keys.state(W), fifo(4096))
-        nonce = 4242
+        nonce = b"\x42" * 16
         # the world answers every task query it receives (a Task or an error): none arrives
-        replies = list(s.get(keys.task(W, 1), payload=str(nonce).encode(), timeout=1.0))
+        query = m.encode(m.TaskQuery(nonce))
+        replies = list(s.get(keys.task(W, 1), payload=query, timeout=1.0))
         assert replies == []
         rel = dict(
             congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
@@ -198,7 +197,7 @@ def test_robot0_credentials_cannot_move_or_watch_robot1(launcher: Launcher, tmp_
                 continue
             tick = m.decode(sample.payload.to_bytes(), m.Scan).tick
             for k in (tick, tick + 1):
-                hijack.put(_command(k, nonce))
+                hijack.put(_command(k, nonce))  # (any 16 bytes: a tag it cannot make)
             hijack.put(b"\xc1 not msgpack")
             sent += 3
         assert sent >= 30  # ~40 scans of robot 0 in 2 s (fewer on a loaded machine), 3 each

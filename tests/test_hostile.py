@@ -1,7 +1,8 @@
 """Hostile input from a separate Zenoh session while a lockstep run is under way: random
 bytes, valid msgpack of the wrong shape, NaN/inf/huge speeds, negative and future ticks,
 unknown robots, multi-MB payloads and a flood, on every key and queryable. Nothing crashes,
-nothing but a robot's own agent moves it, every kind of rejection is counted, and the
+nothing but a robot's own agent moves it (the tags: tests/test_attacks.py forges them
+with sniffed values), every kind of rejection is counted, and the
 trajectories equal those of a clean run."""
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ commands = st.builds(
     floats,
     st.tuples(floats, floats),
     floats,
-    st.integers(0, 2**62),
+    st.binary(max_size=20),  # a tag of the right size or not, never the right one
 ).map(m.encode)
 scans = st.builds(
     m.Scan,
@@ -40,10 +41,15 @@ scans = st.builds(
     floats,
     st.tuples(floats, floats, floats),
     st.lists(floats, max_size=20),
-    st.integers(0, 2**62),
+    st.binary(max_size=20),
 ).map(m.encode)
 finishes = st.builds(
-    m.Finished, ticks, floats, st.booleans(), st.text(max_size=5), st.integers(0, 2**62)
+    m.Finished,
+    ticks,
+    floats,
+    st.booleans(),
+    st.text(max_size=5),
+    st.dictionaries(st.integers(0, 3), st.binary(max_size=20), max_size=3),
 ).map(m.encode)
 json_like = st.recursive(
     st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(),
@@ -76,7 +82,13 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
     world = la.world("fig13_crossing", record=out)
     agents = la.agent("0,1")
     if attack:
-        big = [b"\x00" * (4 << 20), msgspec.msgpack.encode([0] * 600_000)]
+        # 4 MB: Zenoh drops it while it arrives (transport/link/rx/max_message_size); just
+        # over MAX_PAYLOAD: Zenoh lets it through and the world drops it unread (oversized)
+        big = [
+            b"\x00" * (4 << 20),
+            msgspec.msgpack.encode([0] * 600_000),
+            b"\x00" * (m.MAX_PAYLOAD + 1),
+        ]
         conf = zenoh.Config()
         conf.insert_json5("mode", '"peer"')
         conf.insert_json5("scouting/multicast/enabled", "false")
@@ -106,7 +118,7 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
                 pubs[i % len(pubs)].put(junk[i % len(junk)])
                 if i % 500 == 0:
                     for p in pubs[:3]:
-                        p.put(big[(i // 500) % 2])
+                        p.put(big[(i // 500) % 3])
                 if i % 50 == 0 and stats["queries"] < 40:  # every queryable, junk payloads
                     k = stats["queries"]
                     for _ in session.get(qkeys[k % 4], payload=junk[k], timeout=1.0):
@@ -136,7 +148,7 @@ def test_hostile_session_changes_nothing(tmp_path: Path):
     assert stats["sent"] > 1000 and stats["queries"] == 40
     assert attacked["all_reached"] and attacked["collisions"] == 0
     rej = attacked["rejected"]
-    for kind in ("undecodable", "wrong_shape", "wrong_sender", "unknown_robot", "oversized"):
+    for kind in ("undecodable", "wrong_shape", "bad_mac", "unknown_robot", "oversized"):
         assert rej.get(kind, 0) > 0, rej
         # logged once per kind, not once per message
         assert world_log.count(f"dropped a message: {kind} ") == 1

@@ -9,8 +9,17 @@ import pytest
 
 from agents.cli import parse_ids
 from agents.node import AgentCore
+from protocol import auth
 from protocol import messages as m
 from world.sonar import P3DX_SONAR
+
+KEY = bytes(range(32))  # the binding key the world would send in the task reply
+MAC = auth.BindingMac(KEY, "default", 0)
+
+
+def _scan(tick: int, t: float, pose, ranges, mac: auth.BindingMac = MAC) -> m.Scan:
+    """A scan as the world sends it: tagged under robot 0's binding key."""
+    return mac.sign_scan(tick, t, pose, ranges)
 
 
 def _task(goal=(5.0, 0.0), planner="vtpc") -> m.Task:
@@ -27,12 +36,13 @@ def _task(goal=(5.0, 0.0), planner="vtpc") -> m.Task:
         goal_tolerance=0.01,
         scenario="t",
         planner=planner,
+        binding_key=KEY,
     )
 
 
 def test_free_space_drives_straight_at_full_speed():
     core = AgentCore(_task())
-    out = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16))
+    out = core.on_scan(_scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16))
     assert out is not None
     cmd, trace = out
     assert cmd.tick == 0
@@ -42,10 +52,11 @@ def test_free_space_drives_straight_at_full_speed():
     assert cmd.waypoint == pytest.approx((0.6, 0.0))
     assert trace.points == [] and trace.f_rep == (0.0, 0.0)
     assert cmd.compute_s > 0
+    assert MAC.check_command(cmd)  # tagged under the binding key, as the world checks it
 
 
 def test_no_trace_builds_none_and_commands_the_same():
-    scan = m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)
+    scan = _scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)
     with_trace = AgentCore(_task()).on_scan(scan)
     without = AgentCore(_task(), trace=False).on_scan(scan)
     unwatched = AgentCore(_task()).on_scan(scan, want_trace=False)  # nobody subscribes
@@ -65,29 +76,36 @@ def test_no_trace_builds_none_and_commands_the_same():
 
 def test_goal_to_the_left_turns_left():
     core = AgentCore(_task(goal=(0.0, 5.0)))
-    cmd, _ = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)) or (None, None)
+    cmd, _ = core.on_scan(_scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)) or (None, None)
     assert cmd is not None and cmd.v_right > cmd.v_left  # counter-clockwise turn
 
 
 def test_repeated_stale_foreign_and_malformed_scans():
     core = AgentCore(_task())
-    first = core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
+    first = core.on_scan(_scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
     assert first is not None
     # the world re-sends a scan whose command it did not get: the same command, not recomputed
-    again = core.on_scan(m.Scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
+    again = core.on_scan(_scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
     assert again is not None and again[0] is first[0] and again[1] is None
-    # a scan from another world session (wrong nonce) is ignored
-    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16, nonce=7)) is None
-    assert core.on_scan(m.Scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
-    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 15)) is None  # 15 ranges
-    assert core.on_scan(m.Scan(5, 0.25, (math.nan, 0.0, 0.0), [4.0] * 16)) is None
+    # a scan without the world's tag is ignored: untagged, tagged under another binding's
+    # key, or a tagged one with a range altered
+    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)) is None
+    other = auth.BindingMac(bytes(32), "default", 0)
+    assert core.on_scan(_scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16, other)) is None
+    good = _scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)
+    ranges = [*good.ranges[:3], 0.3, *good.ranges[4:]]
+    assert core.on_scan(m.Scan(good.tick, good.t, good.pose, ranges, good.mac)) is None
+    assert core.bad_macs == 3
+    assert core.on_scan(_scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
+    assert core.on_scan(_scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 15)) is None  # 15 ranges
+    assert core.on_scan(_scan(5, 0.25, (math.nan, 0.0, 0.0), [4.0] * 16)) is None
 
 
 def test_an_echo_ahead_pushes_the_waypoint_away():
     core = AgentCore(_task())
     ranges = [4.0] * 16
     ranges[4] = 0.5  # sonar 4 (heading -10°, right of the nose) sees something close
-    cmd, trace = core.on_scan(m.Scan(0, 0.0, (0.0, 0.0, 0.0), ranges)) or (None, None)
+    cmd, trace = core.on_scan(_scan(0, 0.0, (0.0, 0.0, 0.0), ranges)) or (None, None)
     assert cmd is not None and trace is not None
     assert trace.relevant == [True]
     assert cmd.waypoint[1] > 0  # pushed to the left, away from the echo on the right

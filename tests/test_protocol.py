@@ -8,6 +8,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
+import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -34,6 +35,25 @@ def test_world_names_are_never_wildcards(bad: str):
         keys.scan(bad, 0)
 
 
+@pytest.mark.parametrize("name", ["robot", "task", "agent", "srv", "cmd", "scan", "world"])
+def test_world_names_that_are_key_segments_are_refused_in_one_line(name: str):
+    with pytest.raises(keys.InvalidName, match=f"invalid world name '{name}': it is a segment"):
+        keys.check_world(name)
+
+
+def test_robot_of_reads_the_id_at_its_fixed_place():
+    # a world may be called like a leaf ("scan") no more, but any name still parses right
+    assert keys.robot_of("vtpc/@v1/Robot/robot/4/cmd") == 4
+    assert keys.robot_of("vtpc/@v1/w/srv/task/12") == 12
+    assert keys.robot_of("@vtpc/agent-x/agent/5") == 5
+    # (the bug this replaces: the first "robot" segment was taken for the marker)
+    assert keys.robot_of("vtpc/@v1/robot/robot/4/cmd") == 4
+    assert keys.robot_of("vtpc/@v1/w/robot/4/cmd/x") is None
+    assert keys.robot_of("@vtpc/w/agent/*") is None
+    assert keys.robot_of("@vtpc/**") is None
+    assert keys.robot_of("vtpc/@v1/w/robot/\u0663/cmd") is None  # a non-ASCII digit
+
+
 @pytest.mark.parametrize("bad", [-1, True, 1.5, "3"])
 def test_robot_ids_are_validated(bad: object):
     with pytest.raises(keys.InvalidName):
@@ -52,14 +72,17 @@ def test_robot_of_parses_only_digits():
 def test_messages_round_trip():
     s = m.Scan(7, 0.35, (1.0, 2.0, 0.5), [4.0] * 16)
     assert m.decode(m.encode(s), m.Scan) == s
-    c = m.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4)
+    c = m.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4, b"\x01" * 16)
     assert m.decode(m.encode(c), m.Command) == c
+    q = m.TaskQuery(b"\x02" * 16, b"", b"\x03" * 16)
+    assert m.decode(m.encode(q), m.TaskQuery) == q
     for ev in (
         m.Started(0, 0.0, [0, 1]),
         m.Reached(3, 0.15, 1),
         m.Collided(2, 0.1, 0, "robot 1"),
         m.AgentLost(1, 0.05, 0),
         m.Finished(9, 0.45, True, "all_done"),
+        m.Finished(9, 0.45, True, "all_done", {0: b"\x00" * 16, 3: b"\x01" * 16}),
     ):
         assert m.decode(m.encode(ev), m.Event) == ev
 
@@ -122,3 +145,27 @@ def test_real_time_queue_is_deep_enough_for_a_lockstep_burst(tmp_path: Path):
     bare = tmp_path / "bare.json5"
     bare.write_text("{ mode: 'peer' }")
     assert config_from_args(_args("listen", "--zenoh-config", str(bare))).get_json(q) == "16"
+
+
+def test_a_message_of_the_nonce_protocol_no_longer_decodes():
+    # [tick, v_right, v_left, waypoint, compute_s, nonce]: an int where the tag is due
+    old = msgspec.msgpack.encode([7, 0.5, 0.25, [3.0, 4.0], 1e-4, 123456789])
+    with pytest.raises(m.BadMessage) as e:
+        m.decode(old, m.Command)
+    assert e.value.kind == "wrong_shape"
+
+
+def test_zenoh_refuses_messages_above_the_largest_legitimate_one(tmp_path: Path):
+    key = "transport/link/rx/max_message_size"
+    limit = (1 << 20) + (64 << 10)  # MAX_PAYLOAD + 64 KiB of key and headers
+    assert config_from_args(_args("listen")).get_json(key) == str(limit)  # not Zenoh's 1 GiB
+    bare = tmp_path / "bare.json5"
+    bare.write_text("{ mode: 'peer' }")
+    assert config_from_args(_args("connect", "--zenoh-config", str(bare))).get_json(key) == str(
+        limit
+    )
+    # every deployment config says so itself (deployments/secure/ is the secure profile's
+    # and checked with it)
+    deploy = Path(__file__).resolve().parents[1] / "deployments"
+    for f in sorted(deploy.glob("*.json5")):
+        assert zenoh.Config.from_file(str(f)).get_json(key) == str(limit), f.name

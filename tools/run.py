@@ -35,13 +35,15 @@ def run_scenario(
     extra_world_args: list[str] | None = None,
     rrd: Path | None = None,
     viz: bool = False,
+    fleet_key_file: Path | None = None,
 ) -> dict[str, Any]:
     """Run one scenario through the distributed runtime; returns metrics.json as a dict.
     Raises RuntimeError if the world failed. Every process started is ended on return.
 
     ``rrd`` (save a Rerun recording) and ``viz`` (spawn a viewer) add a ``vtpc-viz`` bridge,
     started after the world and before the agents: it is subscribed before tick 0 because
-    tick 0 waits for the agents, and the world never waits for it."""
+    tick 0 waits for the agents, and the world never waits for it. ``fleet_key_file`` goes to
+    the world and every agent (``--fleet-key-file``)."""
     sc = load(scenario)
     out.mkdir(parents=True, exist_ok=True)
     port = free_port()
@@ -62,6 +64,8 @@ def run_scenario(
     ]
     if planner:
         wargs += ["--planner", planner]
+    fleet_args = ["--fleet-key-file", str(fleet_key_file.resolve())] if fleet_key_file else []
+    wargs += fleet_args
     wargs += extra_world_args or []
     procs: list[Proc] = []
     try:
@@ -82,6 +86,7 @@ def run_scenario(
             ]
             if planner:
                 aargs += ["--planner", planner]
+            aargs += fleet_args
             procs.append(Proc(name, aargs, logs / f"{name}.log"))
         limit = timeout if timeout is not None else sc.max_time * 20 + 60
         t0 = time.monotonic()
@@ -207,6 +212,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--viz", action="store_true", help="watch the run in a Rerun viewer")
     p.add_argument("--rrd", type=Path, metavar="FILE", help="save a Rerun recording of the run")
     p.add_argument(
+        "--fleet-key-file",
+        type=Path,
+        metavar="PATH",
+        help="pre-shared fleet key (mode 0600) for the world and every agent",
+    )
+    p.add_argument(
         "--manifest",
         type=Path,
         metavar="FILE",
@@ -235,6 +246,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.hosts_per_process < 1:
         print("vtpc-run: --hosts-per-process must be >= 1", file=sys.stderr)
         return 2
+    if args.fleet_key_file is not None:
+        from protocol.auth import FleetKey
+
+        try:
+            FleetKey.from_file(args.fleet_key_file)  # one line here, not one per process
+        except ValueError as e:
+            print(f"vtpc-run: {e}", file=sys.stderr)
+            return 2
     out = args.out or Path("runs") / f"{sc.name}-{datetime.now():%Y%m%d-%H%M%S}"
     stop = stop_on_signals()
     try:
@@ -248,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
             stop=stop,
             rrd=args.rrd,
             viz=args.viz,
+            fleet_key_file=args.fleet_key_file,
         )
     except (RuntimeError, ScenarioError, FileNotFoundError) as e:
         print(f"vtpc-run: {e}", file=sys.stderr)

@@ -71,7 +71,13 @@ import zenoh
 
 from protocol import keys
 from protocol import messages as m
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args, open_session, stop_on_signals
+from protocol.zenoh_cfg import (
+    add_zenoh_args,
+    close_session,
+    config_from_args,
+    open_session,
+    stop_on_signals,
+)
 from tools.viz_paint import Painter, Scene, blueprint, make_scene
 
 log = logging.getLogger("vtpc.viz")
@@ -557,10 +563,11 @@ def main(argv: list[str] | None = None) -> int:
     session = open_session(conf, "vtpc-viz")
     if session is None:
         return 1
+    code, clean = 1, True
     try:
         code, clean = run(session, args, stop)
     finally:
-        session.close()
+        clean = close_session(session, "viz") and clean
     if not clean:  # Rerun's atexit would wait for the stuck sink: exit now, within 2 s
         os._exit(code)
     return code

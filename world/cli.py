@@ -7,8 +7,16 @@ import logging
 import sys
 from pathlib import Path
 
-from protocol import keys
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args, open_session, stop_on_signals
+from protocol import auth, keys
+from protocol.zenoh_cfg import (
+    add_zenoh_args,
+    close_session,
+    config_from_args,
+    exit_now,
+    open_session,
+    stop_on_signals,
+)
+from world.bindings import LEASE_S
 from world.scenario import ScenarioError, load
 
 
@@ -63,6 +71,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="wait this long for every agent before tick 0 [s] (default 30)",
     )
     p.add_argument(
+        "--agent-lease",
+        type=float,
+        default=LEASE_S,
+        metavar="S",
+        help="a robot whose agent sends no valid command this long, while the world awaits "
+        f"one, is lost, whatever its token says [s] (default {LEASE_S:g})",
+    )
+    p.add_argument(
+        "--fleet-key-file",
+        metavar="PATH",
+        help="pre-shared fleet key (mode 0600): only agents holding it get a task, and the "
+        "binding key in the task reply is wrapped under it",
+    )
+    p.add_argument(
         "--record",
         type=Path,
         metavar="DIR",
@@ -98,12 +120,14 @@ def main(argv: list[str] | None = None) -> int:
         for name, v in (
             ("--step-timeout", args.step_timeout),
             ("--agent-timeout", args.agent_timeout),
+            ("--agent-lease", args.agent_lease),
             ("--watchdog", args.watchdog),
             ("--checkpoint-every", args.checkpoint_every),
             ("--rate", args.rate if args.rate is not None else 1.0),
         ):
             if not v > 0:
                 raise ValueError(f"{name} must be positive, got {v}")
+        fleet = auth.FleetKey.from_file(args.fleet_key_file) if args.fleet_key_file else None
     except (ScenarioError, ValueError) as e:
         print(f"vtpc-world: {e}", file=sys.stderr)
         return 2
@@ -123,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint_every=args.checkpoint_every,
             record=args.record,
             planner_override=args.planner,
+            agent_lease=args.agent_lease,
+            fleet=fleet,
         ),
     )
     server.stop = stop
@@ -135,10 +161,14 @@ def main(argv: list[str] | None = None) -> int:
     session = open_session(conf, "vtpc-world")
     if session is None:
         return 1
+    code = 1  # an exception below still closes the session, then propagates
     try:
-        return server.run(session)
+        code = server.run(session)
     finally:
-        session.close()
+        closed = close_session(session, "world")
+    if not closed:
+        exit_now(code)
+    return code
 
 
 if __name__ == "__main__":

@@ -302,9 +302,10 @@ def validate(sc: Scenario) -> list[str]:
     return out
 
 
-def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int = 0) -> m.Task:
+def task_for(sc: Scenario, i: int, planner: str | None = None) -> m.Task:
     """The ``Task`` for robot index ``i``: everything its agent may know (DESIGN.md), the
-    world's answer on ``srv/task/K``. ``planner`` overrides the scenario's."""
+    world's answer on ``srv/task/K`` (the world adds the binding key). ``planner`` overrides the
+    scenario's."""
     r = sc.robots[i]
     return m.Task(
         robot=r.id,
@@ -322,5 +323,4 @@ def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int 
         params=m.PlannerParams(
             perception_radius=r.sonar_range, traffic=r.traffic, traffic_seed=sc.seed
         ),
-        world_nonce=world_nonce,
     )

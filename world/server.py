@@ -4,10 +4,14 @@ One inbox (a ``queue.Queue``) is fed by minimal Zenoh callbacks that only copy b
 enqueue — no Zenoh call ever happens inside a callback — and drained by the main loop,
 which also answers queries (the ``Query`` objects are replied from the loop).
 
-Lockstep (DESIGN.md, "Clocks"): publish scan k to every driving robot, wait for cmd k from
-every live agent (bounded by ``step_timeout``), integrate one dt, publish state and events,
-append the tick to ``trajectory.jsonl``. Deterministic: nothing here reads the wall clock
-to decide what a robot does.
+Lockstep (DESIGN.md, "Clocks"): publish scan k to every driving robot that has a binding,
+wait for cmd k from every live one (bounded by ``step_timeout``), integrate one dt, publish
+state and events, append the tick to ``trajectory.jsonl``. Deterministic: nothing here reads
+the wall clock to decide what a robot does.
+
+Who may command a robot is ``world.bindings`` (pure): every scan and ``Finished`` carries
+the world's tag under the robot's binding key, every command must carry its agent's, and a
+robot is alive only while valid commands come — tokens only speed up noticing a crash.
 """
 
 from __future__ import annotations
@@ -17,7 +21,6 @@ import logging
 import math
 import os
 import queue
-import secrets
 import threading
 import time
 from dataclasses import dataclass
@@ -28,8 +31,9 @@ import msgspec
 import numpy as np
 import zenoh
 
-from protocol import keys
+from protocol import auth, keys
 from protocol import messages as m
+from world.bindings import LEASE_S, Bindings, Grant, Verdict
 from world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from world.scenario import Scenario, task_for
 from world.sim import COLLIDED, DRIVING, REACHED, STATUS_NAMES, World
@@ -51,6 +55,8 @@ class ServerConfig:
     watchdog: float = 0.5  # [s] realtime: stop a robot whose newest command is older
     record: Path | None = None
     planner_override: str | None = None
+    agent_lease: float = LEASE_S  # [s] a live robot with no valid command this long is lost
+    fleet: auth.FleetKey | None = None  # authenticates the task exchange (--fleet-key-file)
 
 
 class WorldServer:
@@ -60,7 +66,8 @@ class WorldServer:
         self.world = World(sc)
         self.inbox: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self.stop = threading.Event()
-        self.alive: set[int] = set()  # robot indices whose agent token is up
+        self.bindings = Bindings(cfg.world, list(self.world.ids), cfg.fleet, lease=cfg.agent_lease)
+        self.alive = self.bindings.live  # robot indices whose binding is live (the same set)
         self.metrics = RunMetrics(
             scenario=sc.name,
             clock=cfg.clock,
@@ -80,13 +87,7 @@ class WorldServer:
         self._pub_times: dict[int, float] = {}  # tick -> perf_counter when its scans went out
         self._latest: dict[int, tuple[m.Command, float]] = {}  # realtime: newest cmd, t_recv
         self._watchdog_tripped: set[int] = set()
-        # Session nonces: this world's (stamped on scans and Finished) and each robot's agent
-        # (bound by its task query, required on its commands). Not security — that is
-        # Zenoh's access control (deployments/secure) — but no other session's bytes, stray
-        # or hostile, can move a robot or end an agent. Random, so outside the sim's state.
-        self.nonce = secrets.randbelow(2**m.NONCE_BITS - 1) + 1
-        self._bound: dict[int, int] = {}
-        self._scan_bytes: dict[int, bytes] = {}  # this tick's encoded scans, for resends
+        self._ranges: tuple[int, np.ndarray] | None = None  # (tick, its sonar ranges)
         self._scan_s = 0.0  # [s] wall time of this tick's sonar cast
 
     # --- checkpoint / resume -------------------------------------------------------------
@@ -138,7 +139,9 @@ class WorldServer:
     # --- wiring --------------------------------------------------------------------------
 
     def _on_cmd(self, s: zenoh.Sample) -> None:
-        self.inbox.put(("cmd", str(s.key_expr), s.payload.to_bytes(), time.perf_counter()))
+        n = len(s.payload)  # before any copy: an oversized payload is never copied
+        data = s.payload.to_bytes() if n <= m.MAX_PAYLOAD else b""
+        self.inbox.put(("cmd", str(s.key_expr), data, time.perf_counter(), n))
 
     def _on_live(self, s: zenoh.Sample) -> None:
         self.inbox.put(("live", str(s.key_expr), s.kind == zenoh.SampleKind.PUT))
@@ -169,17 +172,17 @@ class WorldServer:
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
-        subs = [
+        # held for as long as the session lives (a token is undeclared when dropped);
+        # closing the session (zenoh_cfg.close_session) undeclares them all
+        self._held: list[Any] = [
             session.declare_subscriber(keys.all_cmds(w), self._on_cmd),
             session.liveliness().declare_subscriber(
                 keys.all_agent_tokens(w), self._on_live, history=True
             ),
-        ]
-        qbls = [
             session.declare_queryable(keys.all_tasks(w), self._on_query),
             session.declare_queryable(keys.scenario(w), self._on_query),
+            session.liveliness().declare_token(keys.world_token(w)),
         ]
-        token = session.liveliness().declare_token(keys.world_token(w))
         if self.cfg.record:
             self._open_record(self.cfg.record, append=self._resumed)
         log.info(
@@ -198,11 +201,6 @@ class WorldServer:
             if self._traj is not None:
                 self._traj.close()
         self._finish(reason, wall)
-        token.undeclare()
-        for s in subs:
-            s.undeclare()
-        for q in qbls:
-            q.undeclare()
         return code
 
     # --- inbox ---------------------------------------------------------------------------
@@ -216,7 +214,7 @@ class WorldServer:
         while True:
             kind = item[0]
             if kind == "cmd":
-                self._handle_cmd(item[1], item[2], item[3], cmds)
+                self._handle_cmd(item[1], item[2], item[3], cmds, item[4])
             elif kind == "live":
                 self._handle_live(item[1], item[2])
             elif kind == "query":
@@ -235,21 +233,34 @@ class WorldServer:
             )
 
     def _handle_cmd(
-        self, key: str, data: bytes, t_recv: float, cmds: dict[int, m.Command] | None
+        self,
+        key: str,
+        data: bytes,
+        t_recv: float,
+        cmds: dict[int, m.Command] | None,
+        size: int | None = None,
     ) -> None:
         rid = keys.robot_of(key)
         i = self.world.index.get(rid) if rid is not None else None
-        if i is None:
+        if i is None or rid is None:
             self._reject("unknown_robot", key)
+            return
+        if size is not None and size > m.MAX_PAYLOAD:
+            self._reject("oversized", f"robot {rid}: {size} bytes > {m.MAX_PAYLOAD}")
             return
         try:
             c = m.decode(data, m.Command)
         except m.BadMessage as e:
             self._reject(e.kind, str(e))
             return
-        if c.nonce != self._bound.get(i):
-            self._reject("wrong_sender", f"robot {rid}: a command without its agent's nonce")
+        verdict = self.bindings.command(i, c, time.monotonic())
+        if verdict is Verdict.BAD_MAC:
+            self._reject("bad_mac", f"robot {rid}: a command without its binding's tag")
             return
+        if verdict is Verdict.JOINED:
+            log.info("agent %d is up", rid)
+            if self._started:
+                self._event(m.AgentJoined(self.world.tick, self.world.t, rid))
         if not m.finite(c.v_right, c.v_left, c.compute_s):
             self._reject("non_finite", f"robot {rid}")
             return
@@ -274,64 +285,91 @@ class WorldServer:
             self._latest[i] = (c, t_recv)
         cmds[i] = c
         t_pub = self._pub_times.get(c.tick)
-        if t_pub is not None:
+        if t_pub is not None and self._started:
             self.metrics.latency_s.append(t_recv - t_pub)
         if 0.0 <= c.compute_s < 10.0:
             self.metrics.robots[i].compute_s.append(c.compute_s)
 
     def _handle_live(self, key: str, up: bool) -> None:
+        """A token counts for nothing (anyone may declare one); only its going down is news:
+        a crashed agent's token goes at once, long before the lease would tell. Only the
+        exact key counts: a wildcard token (``@vtpc/**``) matches ours but is not one."""
         rid = keys.robot_of(key)
         i = self.world.index.get(rid) if rid is not None else None
-        if i is None:
+        if i is None or rid is None or key != keys.agent_token(self.cfg.world, rid):
             return
-        if up and i not in self.alive:
-            self.alive.add(i)
-            log.info("agent %d is up", rid)
-            if self._started:
-                self._event(m.AgentJoined(self.world.tick, self.world.t, self.world.ids[i]))
-        elif not up and i in self.alive:
-            self.alive.discard(i)
-            self._latest.pop(i, None)
-            log.warning("agent %d lost at tick %d: its robot stops", rid, self.world.tick)
-            self._event(m.AgentLost(self.world.tick, self.world.t, self.world.ids[i]))
+        if not up and self.bindings.token_down(i):
+            self._lost(i, "its token went down")
+
+    def _lost(self, i: int, why: str) -> None:
+        rid = self.world.ids[i]
+        self._latest.pop(i, None)
+        log.warning("agent %d lost at tick %d (%s): its robot stops", rid, self.world.tick, why)
+        self._event(m.AgentLost(self.world.tick, self.world.t, rid))
 
     def _handle_query(self, q: zenoh.Query) -> None:
-        """``srv/scenario``: the TOML text. ``srv/task/K``: robot K's task; the query's
-        payload is the asking agent's nonce, bound to robot K unless K's agent is alive and
-        bound already (then the query is refused: a second agent, or another session)."""
+        """``srv/scenario``: the TOML text. ``srv/task/K``: robot K's task with a binding,
+        or a ``TaskRefusal`` (``world.bindings`` decides which); with a fleet key both are
+        tagged under it and the binding key is wrapped."""
         key = str(q.key_expr)
         try:
             if key == keys.scenario(self.cfg.world):
                 q.reply(q.key_expr, self.sc.source.encode())
                 return
+            n = len(q.payload) if q.payload is not None else 0
+            try:
+                if n > m.MAX_PAYLOAD:
+                    raise m.BadMessage("oversized", f"{n} bytes > {m.MAX_PAYLOAD}")
+                data = q.payload.to_bytes() if q.payload is not None else b""
+                tq: m.TaskQuery | None = m.decode(data, m.TaskQuery)
+            except m.BadMessage as e:
+                self._reject("bad_task_query", f"{key}: {e}")
+                tq = None
             rid = keys.robot_of(key)
             i = self.world.index.get(rid) if rid is not None else None
-            if i is None:
+            if i is None or rid is None or key != keys.task(self.cfg.world, rid):
                 self._reject("unknown_robot", key)
-                q.reply_err(
-                    f"no robot {rid} in scenario {self.sc.name}; it has ids "
-                    f"{_ids(self.world.ids)}".encode()
+                reason = (
+                    f"no robot {rid} in scenario {self.sc.name}; it has ids {_ids(self.world.ids)}"
                 )
+                self._refuse(q, rid, tq, "no_robot", reason)
                 return
-            payload = q.payload.to_bytes() if q.payload is not None else b""
-            try:
-                nonce = int(payload.decode("ascii")) if payload else -1
-            except (UnicodeDecodeError, ValueError):
-                nonce = -1
-            if not 0 < nonce < 2**m.NONCE_BITS:
-                self._reject("bad_task_query", f"{key}: no valid nonce")
-                q.reply_err(b"a task query must carry the agent's nonce")
+            if tq is None:
+                self._refuse(q, rid, None, "bad_query", "a task query carries a TaskQuery")
                 return
-            if i in self.alive and i in self._bound and self._bound[i] != nonce:
-                self._reject("task_refused", f"robot {rid} already has a live agent")
-                q.reply_err(f"already running: robot {rid} has a live agent".encode())
+            decision = self.bindings.request(i, tq, time.monotonic())
+            if not isinstance(decision, Grant):
+                self._reject(decision.kind, f"robot {rid}: {decision.reason}")
+                self._refuse(q, rid, tq, decision.code, decision.reason)
                 return
-            self._bound[i] = nonce
-            q.reply(
-                q.key_expr, m.encode(task_for(self.sc, i, self.cfg.planner_override, self.nonce))
+            fleet, w = self.cfg.fleet, self.cfg.world
+            bkey = b"" if decision.kept else decision.binding.key
+            if fleet is not None and bkey:
+                bkey = fleet.wrap(w, rid, tq.nonce, bkey)
+            task = msgspec.structs.replace(
+                task_for(self.sc, i, self.cfg.planner_override), binding_key=bkey
             )
+            if fleet is not None:
+                task = msgspec.structs.replace(task, auth=fleet.reply_tag(w, rid, tq.nonce, task))
+            log.debug("robot %d: binding %s", rid, "kept" if decision.kept else "handed out")
+            q.reply(q.key_expr, m.encode(task))
         except Exception as e:  # a broken query must not stop the world
             self._reject("bad_query", f"{key}: {e}")
+
+    def _refuse(
+        self, q: zenoh.Query, rid: int | None, tq: m.TaskQuery | None, code: str, reason: str
+    ) -> None:
+        """Reply a ``TaskRefusal``. With a fleet key it is tagged only for a query that was
+        itself authenticated: a tag the world made for anyone's nonce would let a rogue
+        queryable relay it as an answer to a real agent's query ("unauthenticated") and end
+        it."""
+        tag = b""
+        fleet = self.cfg.fleet
+        if fleet is not None and tq is not None and rid is not None and code != "unauthenticated":
+            want = fleet.query_tag(self.cfg.world, rid, tq.nonce, tq.proof)
+            if auth.same(tq.auth, want):
+                tag = fleet.refusal_tag(self.cfg.world, rid, tq.nonce, code, reason)
+        q.reply_err(m.encode(m.TaskRefusal(code, reason, tag)))
 
     def _event(self, ev: m.Event) -> None:
         self.event_pub.put(m.encode(ev))
@@ -340,13 +378,19 @@ class WorldServer:
 
     _started = False
 
-    def _wait_for_agents(self) -> bool:
+    def _wait_for_agents(self, cmds: dict[int, m.Command]) -> bool:
+        """Before tick 0 (or the resumed tick): wait until every driving robot's binding is
+        live. A binding becomes live with its first valid command, so this tick's scan goes
+        to every bound robot not live yet (again every RESEND_S); the commands that make
+        them live answer this tick and are kept in ``cmds``."""
         deadline = time.monotonic() + self.cfg.agent_timeout
         need = set(np.flatnonzero(self.world.status == DRIVING).tolist())
+        next_send = 0.0
         while not need <= self.alive:
             if self.stop.is_set():
                 return False
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            left = deadline - now
             if left <= 0:
                 missing = [self.world.ids[i] for i in sorted(need - self.alive)]
                 log.error(
@@ -355,12 +399,17 @@ class WorldServer:
                     _ids(missing),
                 )
                 return False
-            self._drain(min(left, 0.05), None)
+            if now >= next_send:
+                for i in self.bindings.bound(sorted(need - self.alive)):
+                    self._send_scan(i)
+                next_send = now + RESEND_S
+            self._drain(min(left, next_send - now), cmds)
         return True
 
     def _run_clock(self) -> tuple[int, str]:
         w = self.world
-        if not self._wait_for_agents():
+        cmds: dict[int, m.Command] = {}  # this tick's commands (tick 0: those from the wait)
+        if not self._wait_for_agents(cmds):
             return (130 if self.stop.is_set() else 1), (
                 "interrupted" if self.stop.is_set() else "agents_missing"
             )
@@ -383,15 +432,15 @@ class WorldServer:
             if w.tick >= max_ticks:
                 return 0, "max_time"
             driving = np.flatnonzero(w.status == DRIVING)
-            self._drain(0.0, {})  # queries, tokens, late commands: every tick, whatever the clock
-            if self.cfg.clock == "lockstep" and not any(i in self.alive for i in driving):
-                # lockstep time only advances with agents: hold until one rejoins
-                if not self._hold_for_agents(driving):
-                    return 1, "agents_lost"
-                continue
-            self._publish_scans(driving)
-            cmds: dict[int, m.Command] = {}
+            self._drain(0.0, cmds)  # queries, tokens, late commands: every tick, whatever the clock
+            self._publish_scans(driving, cmds)
             if self.cfg.clock == "lockstep":
+                # lockstep time only advances with agents: with none live, hold until one is
+                if not any(i in self.alive for i in driving):
+                    if not self._hold_for_agents(driving, cmds):
+                        return 1, "agents_lost"
+                    if self.stop.is_set():
+                        continue
                 self._collect_lockstep(driving, cmds)
             else:
                 next_t += period
@@ -406,46 +455,71 @@ class WorldServer:
                     self._drain(left, cmds)
                 cmds = self._fresh_commands(driving)
             self._advance(cmds)
+            cmds = {}
             if w.tick % every == 0:
                 self.write_checkpoint()
 
-    def _hold_for_agents(self, driving: np.ndarray) -> bool:
-        """Lockstep with no live agent for any driving robot: wait up to agent_timeout."""
+    def _hold_for_agents(self, driving: np.ndarray, cmds: dict[int, m.Command]) -> bool:
+        """Lockstep with no live agent for any driving robot: wait up to agent_timeout for
+        one, sending this tick's scan to every bound one (a restarted agent's first valid
+        command makes it live, and answers this tick)."""
         log.warning(
             "no agent alive for the driving robots %s: holding the clock",
             _ids([self.world.ids[i] for i in driving]),
         )
         deadline = time.monotonic() + self.cfg.agent_timeout
-        while not self.stop.is_set() and time.monotonic() < deadline:
+        next_send = time.monotonic() + RESEND_S
+        while not self.stop.is_set():
             if any(i in self.alive for i in driving):
                 return True
-            self._drain(0.05, None)
-        return self.stop.is_set()
+            now = time.monotonic()
+            if now >= deadline:
+                return False
+            if now >= next_send:
+                for i in self.bindings.bound(driving.tolist()):
+                    if i not in cmds:
+                        self._send_scan(i)
+                next_send = now + RESEND_S
+            self._drain(min(deadline, next_send) - now, cmds)
+        return True
 
-    def _publish_scans(self, driving: np.ndarray) -> None:
+    def _cast(self) -> np.ndarray:
+        """This tick's sonar ranges of every robot, (N, 16): cast once per tick (a seeded
+        noise model draws once per tick, however often a scan is sent)."""
         w = self.world
-        t0 = time.perf_counter()
-        ranges = w.scans()
-        t_pub = time.perf_counter()
-        self._scan_s = t_pub - t0  # part of this tick's world step
-        self._pub_times[w.tick] = t_pub
+        if self._ranges is None or self._ranges[0] != w.tick:
+            t0 = time.perf_counter()
+            self._ranges = (w.tick, w.scans())
+            self._scan_s = time.perf_counter() - t0  # part of this tick's world step
+        return self._ranges[1]
+
+    def _send_scan(self, i: int) -> None:
+        """Robot ``i``'s scan of this tick, tagged under its binding (no binding: no scan —
+        nobody could tell it from a forged one)."""
+        b = self.bindings.get(i)
+        if b is None:
+            return
+        w = self.world
+        p = w.poses[i]
+        pose = (float(p[0]), float(p[1]), float(p[2]))
+        self.scan_pubs[i].put(
+            m.encode(b.mac.sign_scan(w.tick, w.t, pose, self._cast()[i].tolist()))
+        )
+
+    def _publish_scans(self, driving: np.ndarray, answered: dict[int, m.Command]) -> None:
+        w = self.world
+        self._cast()
+        self._pub_times[w.tick] = time.perf_counter()
         self._pub_times.pop(w.tick - 256, None)
-        for i in driving:
-            p = w.poses[i]
-            data = m.encode(
-                m.Scan(
-                    w.tick,
-                    w.t,
-                    (float(p[0]), float(p[1]), float(p[2])),
-                    ranges[i].tolist(),
-                    self.nonce,
-                )
-            )
-            self._scan_bytes[i] = data
-            self.scan_pubs[i].put(data)
+        for i in self.bindings.bound(driving.tolist()):
+            if i not in answered:  # (tick 0: those that answered it before the start)
+                self._send_scan(i)
 
     def _collect_lockstep(self, driving: np.ndarray, cmds: dict[int, m.Command]) -> None:
-        """Wait for cmd k from every live agent of a driving robot, up to step_timeout."""
+        """Wait for cmd k from every live agent of a driving robot, up to step_timeout. A
+        live robot that lets the lease pass without a valid command is lost (a token
+        proves nothing): the fleet waits for it at most step_timeout a tick, and only until
+        then."""
         t_pub = self._pub_times[self.world.tick]
         deadline = t_pub + self.cfg.step_timeout
         next_resend = t_pub + RESEND_S
@@ -458,14 +532,17 @@ class WorldServer:
                 return
             now = time.perf_counter()
             if now >= deadline:
+                mono = time.monotonic()
                 for i in waiting:
                     self.metrics.robots[i].missed_ticks += 1
+                    if self.bindings.silent(i, mono):
+                        self._lost(i, f"no valid command for {self.cfg.agent_lease:g} s")
                 return
             if now >= next_resend:
                 # scans and commands travel best-effort (DROP): a lost one is sent again;
                 # an agent answers a repeated scan with the command it already computed
                 for i in waiting:
-                    self.scan_pubs[i].put(self._scan_bytes[i])
+                    self._send_scan(i)
                     self.metrics.resends += 1
                 next_resend = now + RESEND_S
             self._drain(min(deadline, next_resend) - now, cmds)
@@ -492,6 +569,8 @@ class WorldServer:
                         self.world.ids[i],
                         age,
                     )
+                if self.bindings.silent(int(i), time.monotonic()):
+                    self._lost(int(i), f"no valid command for {self.cfg.agent_lease:g} s")
         self._watchdog_tripped -= set(out)  # a fresh command re-arms the warning
         return out
 
@@ -511,12 +590,16 @@ class WorldServer:
         for i in ev.reached:
             log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
             self._event(m.Reached(w.tick, w.t, w.ids[i]))
-        for c in ev.collided:
-            fault = "driving into it" if c.at_fault else "not at fault"
+        for col in ev.collided:
+            fault = "driving into it" if col.at_fault else "not at fault"
             log.warning(
-                "robot %d collided with %s at t=%.2f s (%s)", w.ids[c.index], c.other, w.t, fault
+                "robot %d collided with %s at t=%.2f s (%s)",
+                w.ids[col.index],
+                col.other,
+                w.t,
+                fault,
             )
-            self._event(m.Collided(w.tick, w.t, w.ids[c.index], c.other))
+            self._event(m.Collided(w.tick, w.t, w.ids[col.index], col.other))
         states = self._robot_states()  # once per tick, for the state key and the record
         self._publish_state(states)
         self._record_tick(cmds, states)
@@ -591,7 +674,8 @@ class WorldServer:
         w = self.world
         all_reached = bool(np.all(w.status == REACHED))
         try:
-            self._event(m.Finished(w.tick, w.t, all_reached, reason, self.nonce))
+            macs = self.bindings.finished_macs(w.tick, w.t, all_reached, reason)
+            self._event(m.Finished(w.tick, w.t, all_reached, reason, macs))
         except Exception as e:  # the session may already be closing
             log.warning("could not publish Finished: %s", e)
         md = self.metrics.as_dict(wall, reason)
