@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 import time
@@ -78,6 +79,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.world_timeout > 0:
             raise ValueError(f"--world-timeout must be positive, got {args.world_timeout}")
         fleet = auth.FleetKey.from_file(args.fleet_key_file) if args.fleet_key_file else None
+        # one wait, whatever the mode: a client's connecting to its router is part of it
+        # (the deployment file's 30 s is the default world timeout), unless --cfg says
+        if json.loads(conf.get_json("mode")) == "client" and not any(
+            c.startswith("connect/timeout_ms:") for c in args.cfg
+        ):
+            conf.insert_json5("connect/timeout_ms", str(round(args.world_timeout * 1000)))
     except ValueError as e:
         print(f"vtpc-agent: {e}", file=sys.stderr)
         return 2

@@ -171,7 +171,17 @@ def _fetch_task(
         tag = fleet.query_tag(w, rid, nonce, proof) if fleet is not None else b""
         query = m.encode(m.TaskQuery(nonce, proof, tag))
         left = deadline - time.monotonic()
-        for reply in session.get(key, payload=query, timeout=max(0.05, min(1.0, left))):
+        # to every queryable on the key, not Zenoh's "best matching" one (which may be a
+        # rogue's alone), and every reply as it comes (consolidated by key, Zenoh would keep
+        # one of the world's and a rogue's, once every queryable is done)
+        replies = session.get(
+            key,
+            payload=query,
+            timeout=max(0.05, min(1.0, left)),
+            target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+        for reply in replies:
             sample = reply.ok if reply.ok is not None else reply.err
             if sample is None or len(sample.payload) > m.MAX_PAYLOAD:
                 continue
@@ -316,10 +326,12 @@ def run_agents(
     )
     rejected: dict[str, int] = {}
 
-    def reject(kind: str, detail: str) -> None:
-        if rejected.setdefault(kind, 0) == 0:
+    def reject(kind: str, detail: str, what: str = "scan") -> None:
+        """Count a dropped scan or event; log the first of each kind of each."""
+        key = f"{what}:{kind}"
+        if rejected.setdefault(key, 0) == 0:
             log.warning("dropped a message: %s (%s); further ones are only counted", kind, detail)
-        rejected[kind] += 1
+        rejected[key] += 1
 
     world_gone_at: float | None = None
     code = EXIT_OK
@@ -361,7 +373,7 @@ def run_agents(
                 trace_pub.put(m.encode(out[1]))
         elif kind == "event":
             if isinstance(item[1], int):
-                reject("oversized", f"an event of {item[1]} bytes")
+                reject("oversized", f"an event of {item[1]} bytes", "event")
                 continue
             try:
                 ev: m.Event = m.decode(item[1], m.Event)
@@ -371,7 +383,7 @@ def run_agents(
                 if any(c.finished(ev) for c in cores.values()):
                     log.info("world finished (%s) at t=%.2f s", ev.reason, ev.t)
                     break
-                reject("bad_mac", "a Finished without the world's tag for our robots")
+                reject("bad_mac", "a Finished without the world's tag for our robots", "event")
         elif kind == "world":
             if item[1]:
                 if world_gone_at is not None:
