@@ -84,6 +84,10 @@ def test_unknown_id_lists_the_ids_the_scenario_has(launcher: Launcher, tmp_path:
         (["vtpc-agent", "--id", "x"], "--id"),
         (["vtpc-agent", "--id", "0", "--world", "a/b"], "invalid world name"),
         (["vtpc-run", "nope"], "no such scenario"),
+        # a world named like a key segment would read as another key (robot_of broke on it)
+        (["vtpc-world", "--scenario", "fig13_crossing", "--world", "robot"], "is a segment"),
+        (["vtpc-agent", "--id", "0", "--world", "task"], "is a segment"),
+        (["vtpc-run", "fig13_crossing", "--world", "agent"], "is a segment"),
     ],
 )
 def test_bad_flags_give_one_clear_line(launcher: Launcher, argv: list[str], needle: str):
@@ -170,3 +174,19 @@ def test_malformed_or_unreadable_scenarios_are_one_line(
         assert pr.wait(20) == 2
         log = launcher.log(cmd)
         assert needle in log and str(f) in log and "Traceback" not in log
+
+
+def test_a_fleet_key_file_readable_by_others_is_one_line(launcher: Launcher, tmp_path: Path):
+    key = tmp_path / "fleet.key"
+    key.write_text("ab" * 32 + "\n")
+    key.chmod(0o644)
+    for cmd, args in (
+        ("vtpc-world", ["--scenario", "fig13_crossing"]),
+        ("vtpc-agent", ["--id", "0"]),
+        ("vtpc-run", ["fig13_crossing"]),
+    ):
+        pr = launcher.start(cmd, cmd, *args, "--fleet-key-file", str(key))
+        assert pr.wait(20) == 2
+        log = launcher.log(cmd)
+        assert "readable by others" in log and f"chmod 600 {key}" in log, log
+        assert "Traceback" not in log

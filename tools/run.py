@@ -18,6 +18,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from protocol import keys
 from protocol.zenoh_cfg import stop_on_signals
 from tools.procs import Proc, free_port, script, wait_all
 from world.scenario import ScenarioError, load
@@ -239,8 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.scenario is None:
         p.error("a scenario (or --manifest FILE) is required")
     try:
+        keys.check_world(args.world)
         sc = load(args.scenario)
-    except ScenarioError as e:
+    except (ScenarioError, keys.InvalidName) as e:
         print(f"vtpc-run: {e}", file=sys.stderr)
         return 2
     if args.hosts_per_process < 1:
