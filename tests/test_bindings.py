@@ -217,3 +217,15 @@ def test_finished_carries_one_tag_per_bound_robot():
     assert list(macs) == [1]
     f = m.Finished(9, 0.45, False, "max_time", macs)
     assert b.table[1].mac.check_finished(f, 1)
+
+
+def test_a_reply_tag_survives_the_trip_through_msgpack():
+    """The world tags the Task as the agent decodes it: an int where a float is due (1 for
+    1.0) would otherwise encode differently on the two sides."""
+    fleet = auth.FleetKey(b"f" * 32)
+    sent = m.Task(1, (0, 0, 0), (5, 5), 1, 1, 1, [], 4, 1, 1, "t", binding_key=KEY)  # type: ignore[arg-type]
+    assert m.encode(sent) != m.encode(m.decode(m.encode(sent), m.Task))  # the pitfall
+    canonical = m.decode(m.encode(sent), m.Task)
+    tagged = msgspec.structs.replace(canonical, auth=fleet.reply_tag("w", 1, bytes(16), canonical))
+    got = m.decode(m.encode(tagged), m.Task)
+    assert auth.same(got.auth, fleet.reply_tag("w", 1, bytes(16), got))

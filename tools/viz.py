@@ -236,7 +236,8 @@ def run(
         inbox.put(("event", "", s.payload.to_bytes()))
 
     def on_world(s: zenoh.Sample) -> None:
-        inbox.put(("world", "", s.kind == zenoh.SampleKind.PUT))
+        if str(s.key_expr) == keys.world_token(w):  # a wildcard token matches, but is not it
+            inbox.put(("world", "", s.kind == zenoh.SampleKind.PUT))
 
     subs = [
         session.declare_subscriber(keys.state(w), on_state),

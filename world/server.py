@@ -350,6 +350,9 @@ class WorldServer:
                 task_for(self.sc, i, self.cfg.planner_override), binding_key=bkey
             )
             if fleet is not None:
+                # tagged as the agent will see it: decoded (an int where a float is due
+                # comes back a float, and would encode differently)
+                task = m.decode(m.encode(task), m.Task)
                 task = msgspec.structs.replace(task, auth=fleet.reply_tag(w, rid, tq.nonce, task))
             log.debug("robot %d: binding %s", rid, "kept" if decision.kept else "handed out")
             q.reply(q.key_expr, m.encode(task))
