@@ -328,7 +328,8 @@ class SonarRoute:
         j -= self.j0
         ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
         flat = np.where(ok, i * self.ny + j, 0)
-        occ = ok & self.occupied.reshape(-1)[flat]
+        occupied: npt.NDArray[np.bool_] = self.occupied.reshape(-1)
+        occ = ok & occupied[flat]
         known = occ.any(axis=1)  # (H,)
         out = [flat[known][occ[known]]]
         fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
