@@ -300,7 +300,11 @@ def test_forged_scans_and_finished_with_sniffed_values_change_nothing(
                     ev_pub.put(enc(Finished(last.tick, last.t, True, "all_done", macs)))
                     forged_fin += 1
                 next_fin = time.monotonic() + 0.02
-                assert agents.poll() is None, "an agent ended on a forged Finished"
+                if agents.poll() is not None:  # only the world's own Finished may end them:
+                    # the world has then published it and is writing its record
+                    assert "world finished (all_done)" in launcher.log("agent-0,1")
+                    assert world.wait(5) == 0
+                    break
             if sc is None:
                 time.sleep(0.0005)
     assert world.wait(5) == 0

@@ -328,7 +328,7 @@ class SonarRoute:
         j -= self.j0
         ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
         flat = np.where(ok, i * self.ny + j, 0)
-        occupied: npt.NDArray[np.bool_] = self.occupied.reshape(-1)
+        occupied = np.asarray(self.occupied).reshape(-1)
         occ = ok & occupied[flat]
         known = occ.any(axis=1)  # (H,)
         out = [flat[known][occ[known]]]
