@@ -330,7 +330,7 @@ class SonarRoute:
         flat = np.where(ok, i * self.ny + j, 0)
         occupied = np.asarray(self.occupied).reshape(-1)
         occ = ok & occupied[flat]
-        known = occ.any(axis=1)  # (H,)
+        known: npt.NDArray[np.bool_] = np.asarray(occ.any(axis=1))  # (H,)
         out = [flat[known][occ[known]]]
         fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
         cand = ok & ~fresh & ~known[:, None]
