@@ -58,6 +58,7 @@ class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # When VTPC picks a new way-point: every pulse ("pulse", our default), or only once the
     # robot has reached the last one ("waypoint", Algorithm 1 lines 13-17)
     replan: Literal["pulse", "waypoint"] = "pulse"
+    governor: bool = True  # the safety governor after the planner (agents/nav/governor.py)
 
 
 class Task(msgspec.Struct, frozen=True):

@@ -36,7 +36,8 @@ goal = [0.5, 0.5]
 """
 
 # A robot whose goal lies 0.1 m in front of a wall, closer than its own 0.25 m radius: the
-# vtpc planner drives it into the wall (a static collision, at fault).
+# vtpc planner drives it into the wall (a static collision, at fault) once the safety governor,
+# which would stop it short, is switched off.
 INTO_THE_WALL = """
 name = "into_the_wall"
 description = "goal 0.1 m before a wall: reaching it means driving into the wall"
@@ -46,6 +47,7 @@ seed = 1
 bounds = [0.0, 0.0, 10.0, 4.0]
 [robot]
 planner = "vtpc"
+governor = false
 [[robots]]
 id = 0
 start = [1.0, 2.0, 0.0]

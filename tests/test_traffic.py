@@ -202,10 +202,13 @@ def test_vortex_adds_a_rightward_share_for_lane_echoes_only() -> None:
 def _swap(n: int, traffic_on: bool, paper: bool = False) -> tuple[int, int]:
     """(reached, collided) of the bench's n-robot circle swap, World + planners in one
     process (tools/inproc.py: the world server's lockstep), to the bench's time limit;
-    ``paper``: in the paper's model (pure kinematics, exact rays), else the P3-DX's."""
+    ``paper``: in the paper's model (pure kinematics, exact rays, no safety governor), else
+    the P3-DX's."""
     text = bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on)
+    text = text.replace('planner = "vtpc-nav"', 'planner = "vtpc"')  # the rule on the paper's
     if paper:
         text = text.replace('dynamics = "p3dx"', 'dynamics = "kinematic"')
+        text = text.replace("governor = true", "governor = false")
         text = text.replace('sonar_model = "cone"', 'sonar_model = "ray"')
     sc = loads(text)
     assert all(r.traffic == traffic_on for r in sc.robots)

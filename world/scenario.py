@@ -44,6 +44,8 @@ class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     goal_tolerance: float = 0.01  # [m] the paper stops within 0.01 m
     planner: str = "vtpc-nav"  # the default stack (agents/planners/nav.py); "vtpc" = the paper
     traffic: bool = False  # fleet traffic rule (agents/traffic.py); the paper has none
+    # the safety governor after the planner (agents/nav/governor.py); false: the ablation
+    governor: bool = True
     # "p3dx": the world limits accelerations (below); "kinematic": the paper's eq. (2)-(4)
     dynamics: Dynamics = "p3dx"
     max_accel: float = 0.3  # [m/s^2] |v| increasing (MobileSim's P3-DX: accel [0.3 0 1.74])
@@ -71,6 +73,7 @@ class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     sonar_range: float | None = None
     goal_tolerance: float | None = None
     traffic: bool | None = None
+    governor: bool | None = None
     dynamics: Dynamics | None = None
     max_accel: float | None = None
     max_decel: float | None = None
@@ -94,6 +97,7 @@ class Robot(msgspec.Struct, frozen=True):
     sonar_range: float
     goal_tolerance: float
     traffic: bool = False
+    governor: bool = True
     dynamics: Dynamics = "p3dx"
     max_accel: float = 0.3  # [m/s^2]
     max_decel: float = 0.6  # [m/s^2]
@@ -376,7 +380,10 @@ def task_for(sc: Scenario, i: int, planner: str | None = None) -> m.Task:
         scenario=sc.name,
         planner=planner or r.planner,
         params=m.PlannerParams(
-            perception_radius=r.sonar_range, traffic=r.traffic, traffic_seed=sc.seed
+            perception_radius=r.sonar_range,
+            traffic=r.traffic,
+            traffic_seed=sc.seed,
+            governor=r.governor,
         ),
         dynamics=r.dynamics,
         max_accel=r.max_accel,

@@ -52,7 +52,7 @@ def make(name: str, task: Task) -> Planner:
             f"unknown planner {name!r}; known planners: {', '.join(sorted(REGISTRY))}"
         ) from None
     planner = factory(task)
-    if not (getattr(planner, "governed", True) and getattr(task.params, "governor", True)):
+    if not (getattr(planner, "governed", True) and task.params.governor):
         return planner
     return governor.Governed(
         planner,
