@@ -12,7 +12,10 @@ out for `horizon` [s] under the acceleration limits from the robot's current (v,
 scored by the smallest predicted gap to every threat (and, over the first `static_s` [s],
 to this scan's other echoes, so an escape does not run into a wall). The planner's command
 stands if its gap is at least `safe` [m]; otherwise the candidate with the largest gap
-(capped at `safe` + `slack`, so that among safe ones the one nearest the planner's wins).
+(capped at `safe` + `slack`, so that among safe ones the one nearest the planner's wins);
+when every one meets a threat, one that is not driving into it then (a robot hit while it
+stands or backs away is not at fault), and of those the one that meets it latest. The last escape keeps a small
+edge, so that near-equal escapes do not alternate pulse by pulse.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ class AvoidParams:
     slack: float = 0.25  # [m] gap beyond `safe` that still scores
     static_s: float = 1.0  # [s] roll-out time checked against the static echoes
     static_margin: float = 0.05  # [m]
+    stick: float = 0.05  # [m] edge of the last escape's gap
+    stick_s: float = 0.3  # [s] edge of the last escape's time to contact
 
 
 def threats(
@@ -87,10 +92,12 @@ def choose(
     vmax: float,
     accel: tuple[float, float, float],
     p: AvoidParams = AvoidParams(),
+    last: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     """(v_right, v_left) [m/s]: the planner's, or the escape with the largest predicted gap
     (module docstring). `current` = (v, ω) now; `accel` = (accelerate [m/s²], brake [m/s²],
-    rotate [rad/s²]), each ∞ for none."""
+    rotate [rad/s²]), each ∞ for none; `last`: the (v_right, v_left) of the last escape,
+    which keeps a small edge (`stick`) so that near-equal escapes do not alternate."""
     if not danger:
         return v_right, v_left
     x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
@@ -104,6 +111,8 @@ def choose(
     vels = np.array([u for _, u in danger])
     stat = np.asarray(static_points, dtype=float).reshape(-1, 2)
     gap = np.full(n, np.inf)
+    ttc = np.full(n, np.inf)  # [s] first predicted contact with a threat
+    driving_in = np.zeros(n, dtype=bool)  # ... with the robot driving into it then
     reach_o = radius + p.obstacle_radius
     steps = round(p.horizon / p.step)
     for k in range(1, steps + 1):
@@ -117,16 +126,32 @@ def choose(
         py = py + v * np.sin(pth) * dt
         obs = centres + vels * (k * dt)  # (K, 2)
         d = np.hypot(px[:, None] - obs[None, :, 0], py[:, None] - obs[None, :, 1]) - reach_o
-        gap = np.minimum(gap, d.min(axis=1))
+        dmin = d.min(axis=1)
+        gap = np.minimum(gap, dmin)
+        first = (dmin < 0.0) & np.isinf(ttc)
+        if first.any():
+            j = d.argmin(axis=1)
+            toward = (obs[j, 0] - px) * np.cos(pth) + (obs[j, 1] - py) * np.sin(pth)
+            driving_in |= first & (v * toward > 0.0)
+            ttc = np.where(first, k * dt, ttc)
         if stat.shape[0] and k * dt <= p.static_s + 1e-9:
             ds = np.hypot(px[:, None] - stat[None, :, 0], py[:, None] - stat[None, :, 1])
             hit = ds.min(axis=1) < radius + p.static_margin
             gap = np.where(hit, -np.inf, gap)
+            ttc = np.where(hit, 0.0, ttc)
     if gap[0] >= p.safe:
         return v_right, v_left
-    score = np.minimum(gap, p.safe + p.slack)
-    # among equal scores, the one nearest the planner's command (normalised distance)
+    # first the gap (capped: beyond safe + slack all are as good); candidates that meet a
+    # threat all share the lowest rank and go by the time they gain before contact
+    score = np.where(gap >= 0.0, np.minimum(gap, p.safe + p.slack), -1.0)
+    later = np.where(np.isinf(ttc), p.horizon, ttc)
+    if last is not None:
+        lv, lw = 0.5 * (last[0] + last[1]), (last[0] - last[1]) / wheel_base
+        same = (np.abs(cand[:, 0] - lv) < 1e-9) & (np.abs(cand[:, 1] - lw) < 1e-9)
+        score = np.where(same & (gap >= 0.0), score + p.stick, score)
+        later = np.where(same, later + p.stick_s, later)
+    # among equal ones, the one nearest the planner's command (normalised distance)
     near = np.hypot((cand[:, 0] - own[0, 0]) / vmax, (cand[:, 1] - own[0, 1]) / 2.0)
-    best = int(np.lexsort((near, -score))[0])
+    best = int(np.lexsort((near, -later, driving_in, -score))[0])
     vb, wb = cand[best]
     return float(vb + wb * wheel_base / 2), float(vb - wb * wheel_base / 2)

@@ -98,6 +98,7 @@ class NavPlanner:
         )
         self._last: np.ndarray | None = None
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
+        self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
@@ -169,10 +170,16 @@ class NavPlanner:
                 self.wheel_base,
                 self.vmax,
                 self.accel,
+                last=self._escape,
             )
             if (nr, nl) != (vr, vl):
                 self.escapes += 1
                 vr, vl = nr, nl
+                self._escape = (nr, nl)
+            else:
+                self._escape = None
+        else:
+            self._escape = None
         return vr, vl, res
 
 
