@@ -37,12 +37,12 @@ class EmptySpace:
         sonar_poses: npt.ArrayLike,
         max_range: float,
         beam_width: float,
-        window: int = 40,  # [pulses]
-        every: int = 4,  # [pulses]
+        window: int = 30,  # [pulses]
+        every: int = 5,  # [pulses]
         slack: float = 0.05,  # [m]
         ray_slack: float = 0.3,  # [m]
         lateral: float = 0.05,  # [m] half-width of an ideal ray's empty strip
-        arc_step: float = 0.1,  # [m]
+        arc_step: float = 0.25,  # [m]
     ) -> None:
         self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)
         self.max_range = float(max_range)
@@ -50,6 +50,8 @@ class EmptySpace:
         self.every, self.lateral, self.arc_step = every, lateral, arc_step
         self.slack = slack if self.half > 0.0 else ray_slack
         self._past: deque[FloatArray] = deque(maxlen=max(1, window // every))
+        self._stack: FloatArray | None = None  # (5, B) the kept sectors side by side
+        self._tan2 = math.tan(self.half) ** 2
         self._pulse = 0
 
     def _beams(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> FloatArray:
@@ -65,22 +67,31 @@ class EmptySpace:
     def seen_empty(self, pts: npt.ArrayLike) -> BoolArray:
         """(P,) whether each point (P, 2) [m] lies inside some kept empty sector."""
         p = np.asarray(pts, dtype=float).reshape(-1, 2)
-        if not self._past or p.shape[0] == 0:
+        b = self._stack
+        if b is None or p.shape[0] == 0:
             return np.zeros(p.shape[0], dtype=bool)
-        b = np.vstack(self._past)  # (B, 4)
-        dx = p[:, None, 0] - b[None, :, 0]
-        dy = p[:, None, 1] - b[None, :, 1]
-        dist = np.hypot(dx, dy)
-        inside_range = dist < b[None, :, 3] - self.slack
-        ux, uy = np.cos(b[:, 2]), np.sin(b[:, 2])
+        ox, oy, ux, uy, reach2 = b  # (B,) each
+        dx = p[:, None, 0] - ox
+        dy = p[:, None, 1] - oy
         along = dx * ux + dy * uy
+        across = dx * uy - dy * ux
+        inside = (dx * dx + dy * dy < reach2) & (along > 0.0)
         if self.half > 0.0:
-            across = np.abs(dx * uy - dy * ux)
-            in_beam = (along > 0.0) & (across <= along * math.tan(self.half))
+            inside &= across * across <= along * along * self._tan2
         else:
-            in_beam = (along > 0.0) & (np.abs(dx * uy - dy * ux) <= self.lateral)
-        seen: BoolArray = np.asarray((inside_range & in_beam).any(axis=1), dtype=bool)
+            inside &= np.abs(across) <= self.lateral
+        seen: BoolArray = np.asarray(inside.any(axis=1), dtype=bool)
         return seen
+
+    def _keep(self, beams: FloatArray) -> None:
+        """Keep this scan's sectors (those that reach beyond the slack) for later tests."""
+        reach = beams[:, 3] - self.slack
+        ok = reach > 0.0
+        b = beams[ok]
+        self._past.append(
+            np.stack([b[:, 0], b[:, 1], np.cos(b[:, 2]), np.sin(b[:, 2]), reach[ok] ** 2])
+        )
+        self._stack = np.concatenate(list(self._past), axis=1) if self._past else None
 
     def moving(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> BoolArray:
         """(S,) for each beam: an echo whose whole arc lies in space seen empty (module
@@ -89,7 +100,7 @@ class EmptySpace:
         echo = beams[:, 3] < self.max_range
         out = np.zeros(beams.shape[0], dtype=bool)
         idx = np.flatnonzero(echo)
-        if idx.size and self._past:
+        if idx.size and self._stack is not None:
             pts, owner = [], []
             for k in idx.tolist():
                 ox, oy, h, r = beams[k].tolist()
@@ -102,6 +113,6 @@ class EmptySpace:
             out[idx] = True
             np.logical_and.at(out, own, seen)
         if self._pulse % self.every == 0:
-            self._past.append(beams)
+            self._keep(beams)
         self._pulse += 1
         return out

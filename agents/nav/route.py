@@ -374,6 +374,14 @@ class SonarRoute:
             self.margin *= 2.0
             self._build(pos)
 
+    def follow(self, pose: npt.NDArray[np.float64]) -> None:
+        """Move the route's start to the robot at `pose` (3,) without taking in a scan."""
+        pos = pose[:2]
+        if not self._inside(pos):
+            self._build(pos)
+        self.ds.move_start(self._cell(pos))
+        self.ds.compute_shortest_path()
+
     def has_path(self) -> bool:
         return self.ds.cost() < INF
 

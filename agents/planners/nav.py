@@ -48,6 +48,7 @@ class NavPlanner:
     # [m] how far along the route VTPC's variable target lies: near enough that the target
     # circle (its diameter robot-target) leaves out the edges of a door the robot is centred in
     route_lookahead = 0.7
+    map_every = 2  # [pulses] the grid takes in every second scan (half the cost, same map)
     route_keep = 3.0  # [m] of the last route followed on while no route exists
     transient_s = 20.0  # [s] a wall where the sonar saw space this recently is transient
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
@@ -97,6 +98,7 @@ class NavPlanner:
             else (task.max_accel, task.max_decel, task.max_rot_accel)
         )
         self._last: np.ndarray | None = None
+        self._pulse = -1
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
 
@@ -136,13 +138,17 @@ class NavPlanner:
         pose = np.asarray(pose, dtype=float).reshape(3)
         pos = pose[:2]
         current = self._velocity(pose)
+        self._pulse += 1
         r = np.asarray(ranges, dtype=float)
         moving = self.empty.moving(pose, r)
         fresh = moving[r < self.max_range]
         self.moving = fresh  # (E,) which of this pulse's echoes are of something moving
         target: np.ndarray | None = None
         if self.use_route:
-            self.route.update(pose, ranges, ~moving)
+            if self._pulse % self.map_every == 0:
+                self.route.update(pose, ranges, ~moving)
+            else:
+                self.route.follow(pose)
             target = self.route.waypoint(pos, self.route_lookahead, self.route_keep)
         if target is None:
             target = self.goal
