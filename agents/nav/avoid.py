@@ -14,8 +14,8 @@ to this scan's other echoes, so an escape does not run into a wall). The planner
 stands if its gap is at least `safe` [m]; otherwise the candidate with the largest gap
 (capped at `safe` + `slack`, so that among safe ones the one nearest the planner's wins);
 when every one meets a threat, one that is not driving into it then (a robot hit while it
-stands or backs away is not at fault), and of those the one that meets it latest. The last escape keeps a small
-edge, so that near-equal escapes do not alternate pulse by pulse.
+stands or backs away is not at fault), and of those the one that meets it latest. The last
+escape keeps a small edge, so that near-equal escapes do not alternate pulse by pulse.
 """
 
 from __future__ import annotations
@@ -80,6 +80,42 @@ def _candidates(vmax: float, wheel_base: float) -> FloatArray:
     return np.array(out, dtype=float)
 
 
+def _own_gap(
+    pose: tuple[float, float, float],
+    v_right: float,
+    v_left: float,
+    current: tuple[float, float],
+    danger: list[tuple[FloatArray, FloatArray]],
+    radius: float,
+    wheel_base: float,
+    accel: tuple[float, float, float],
+    p: AvoidParams,
+) -> float:
+    """[m] the smallest predicted gap to any threat along the planner's own command: the
+    roll-out of `choose` for that one candidate, without the static echoes."""
+    x, y, th = pose
+    cv, cw = 0.5 * (v_right + v_left), (v_right - v_left) / wheel_base
+    v, w = current
+    acc, dec, rot = accel
+    dt = p.step
+    reach = radius + p.obstacle_radius
+    threats = [(float(c[0]), float(c[1]), float(u[0]), float(u[1])) for c, u in danger]
+    gap = math.inf
+    for k in range(1, round(p.horizon / dt) + 1):
+        lim = (acc if abs(cv) > abs(v) else dec) * dt
+        v += min(max(cv - v, -lim), lim)
+        w += min(max(cw - w, -rot * dt), rot * dt)
+        th += w * dt
+        x += v * math.cos(th) * dt
+        y += v * math.sin(th) * dt
+        t = k * dt
+        for ox, oy, ux, uy in threats:
+            g = math.hypot(x - ox - ux * t, y - oy - uy * t) - reach
+            if g < gap:
+                gap = g
+    return gap
+
+
 def choose(
     pose: npt.ArrayLike,
     v_right: float,
@@ -101,6 +137,10 @@ def choose(
     if not danger:
         return v_right, v_left
     x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
+    if _own_gap((x, y, th), v_right, v_left, current, danger, radius, wheel_base, accel, p) >= (
+        p.safe
+    ):
+        return v_right, v_left  # the common case, in plain floats: no escape needed
     own = np.array([[0.5 * (v_right + v_left), (v_right - v_left) / wheel_base]])
     cand = np.vstack([own, _candidates(vmax, wheel_base)])  # (C, 2)
     n = cand.shape[0]

@@ -8,7 +8,8 @@ that transducer's beam (its cone, `beam_width` wide; for an ideal ray, within `l
 would have been shorter), so an echo that does is of something that moved there: another
 robot or a mover. With the cone the echo's place across the beam is unknown, so the test
 asks it of every point of the echo's arc (the points at its range across the cone,
-`arc_step` [m] apart): only when all are inside past empty sectors is the echo "moving".
+`arc_step` [m] apart at `arc_range` [m]: a fixed number of samples per arc): only when
+all are inside past empty sectors is the echo "moving".
 `slack` [m] keeps points within it of a sector's end out (range noise, and the arc's
 samples next to a wall, a hair in front of it); an ideal ray's strip needs more, `ray_slack`
 [m], or a ray that grazes a wall would seem to see through the echoes of its neighbours.
@@ -43,6 +44,7 @@ class EmptySpace:
         ray_slack: float = 0.3,  # [m]
         lateral: float = 0.05,  # [m] half-width of an ideal ray's empty strip
         arc_step: float = 0.25,  # [m]
+        arc_range: float = 2.0,  # [m] (nearer arcs are sampled more densely, farther ones less)
     ) -> None:
         self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)
         self.max_range = float(max_range)
@@ -52,6 +54,10 @@ class EmptySpace:
         self._past: deque[FloatArray] = deque(maxlen=max(1, window // every))
         self._stack: FloatArray | None = None  # (5, B) the kept sectors side by side
         self._tan2 = math.tan(self.half) ** 2
+        # the echo arc's sample offsets [rad]: `arc_step` apart at `arc_range`, the axis
+        # alone for an ideal ray
+        n_arc = max(1, math.ceil(2.0 * self.half * arc_range / arc_step) + 1)
+        self._arc = np.linspace(-self.half, self.half, n_arc) if n_arc > 1 else np.zeros(1)
         self._pulse = 0
 
     def _beams(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> FloatArray:
@@ -99,19 +105,13 @@ class EmptySpace:
         beams = self._beams(pose, ranges)
         echo = beams[:, 3] < self.max_range
         out = np.zeros(beams.shape[0], dtype=bool)
-        idx = np.flatnonzero(echo)
-        if idx.size and self._stack is not None:
-            pts, owner = [], []
-            for k in idx.tolist():
-                ox, oy, h, r = beams[k].tolist()
-                n = max(1, math.ceil(2.0 * self.half * r / self.arc_step) + 1)
-                ang = h + np.linspace(-self.half, self.half, n) if n > 1 else np.array([h])
-                pts.append(np.column_stack([ox + r * np.cos(ang), oy + r * np.sin(ang)]))
-                owner.append(np.full(n, k))
-            allp, own = np.vstack(pts), np.concatenate(owner)
-            seen = self.seen_empty(allp)
-            out[idx] = True
-            np.logical_and.at(out, own, seen)
+        if echo.any() and self._stack is not None:
+            b = beams[echo]
+            ang = b[:, 2:3] + self._arc  # (E, A)
+            px = b[:, 0:1] + b[:, 3:4] * np.cos(ang)
+            py = b[:, 1:2] + b[:, 3:4] * np.sin(ang)
+            seen = self.seen_empty(np.column_stack([px.ravel(), py.ravel()]))
+            out[echo] = seen.reshape(px.shape).all(axis=1)
         if self._pulse % self.every == 0:
             self._keep(beams)
         self._pulse += 1
