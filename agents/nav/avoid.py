@@ -86,13 +86,15 @@ def _own_gap(
     v_left: float,
     current: tuple[float, float],
     danger: list[tuple[FloatArray, FloatArray]],
+    stat: FloatArray,
     radius: float,
     wheel_base: float,
     accel: tuple[float, float, float],
     p: AvoidParams,
 ) -> float:
-    """[m] the smallest predicted gap to any threat along the planner's own command: the
-    roll-out of `choose` for that one candidate, without the static echoes."""
+    """[m] the smallest predicted gap to any threat along the planner's own command (-∞
+    if it meets a static echo within `static_s`): the roll-out of `choose` for that one
+    candidate, in plain floats."""
     x, y, th = pose
     cv, cw = 0.5 * (v_right + v_left), (v_right - v_left) / wheel_base
     v, w = current
@@ -100,6 +102,8 @@ def _own_gap(
     dt = p.step
     reach = radius + p.obstacle_radius
     threats = [(float(c[0]), float(c[1]), float(u[0]), float(u[1])) for c, u in danger]
+    statics: list[list[float]] = stat.tolist()
+    near2 = (radius + p.static_margin) ** 2
     gap = math.inf
     for k in range(1, round(p.horizon / dt) + 1):
         lim = (acc if abs(cv) > abs(v) else dec) * dt
@@ -113,6 +117,10 @@ def _own_gap(
             g = math.hypot(x - ox - ux * t, y - oy - uy * t) - reach
             if g < gap:
                 gap = g
+        if t <= p.static_s + 1e-9:
+            for sx, sy in statics:
+                if (x - sx) ** 2 + (y - sy) ** 2 < near2:
+                    return -math.inf
     return gap
 
 
@@ -137,9 +145,11 @@ def choose(
     if not danger:
         return v_right, v_left
     x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
-    if _own_gap((x, y, th), v_right, v_left, current, danger, radius, wheel_base, accel, p) >= (
-        p.safe
-    ):
+    stat = np.asarray(static_points, dtype=float).reshape(-1, 2)
+    own_gap = _own_gap(
+        (x, y, th), v_right, v_left, current, danger, stat, radius, wheel_base, accel, p
+    )
+    if own_gap >= p.safe:
         return v_right, v_left  # the common case, in plain floats: no escape needed
     own = np.array([[0.5 * (v_right + v_left), (v_right - v_left) / wheel_base]])
     cand = np.vstack([own, _candidates(vmax, wheel_base)])  # (C, 2)
@@ -149,7 +159,6 @@ def choose(
     acc, dec, rot = accel
     centres = np.array([c for c, _ in danger])  # (K, 2)
     vels = np.array([u for _, u in danger])
-    stat = np.asarray(static_points, dtype=float).reshape(-1, 2)
     gap = np.full(n, np.inf)
     ttc = np.full(n, np.inf)  # [s] first predicted contact with a threat
     driving_in = np.zeros(n, dtype=bool)  # ... with the robot driving into it then

@@ -38,12 +38,12 @@ class EmptySpace:
         sonar_poses: npt.ArrayLike,
         max_range: float,
         beam_width: float,
-        window: int = 30,  # [pulses]
-        every: int = 5,  # [pulses]
+        window: int = 40,  # [pulses]
+        every: int = 4,  # [pulses]
         slack: float = 0.05,  # [m]
         ray_slack: float = 0.3,  # [m]
         lateral: float = 0.05,  # [m] half-width of an ideal ray's empty strip
-        arc_step: float = 0.25,  # [m]
+        arc_step: float = 0.15,  # [m]
         arc_range: float = 2.0,  # [m] (nearer arcs are sampled more densely, farther ones less)
     ) -> None:
         self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)

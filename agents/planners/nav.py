@@ -48,7 +48,7 @@ class NavPlanner:
     # [m] how far along the route VTPC's variable target lies: near enough that the target
     # circle (its diameter robot-target) leaves out the edges of a door the robot is centred in
     route_lookahead = 0.7
-    map_every = 3  # [pulses] the grid takes in every third scan (0.15 s: the map barely moves)
+    map_every = 2  # [pulses] the grid takes in every second scan (0.1 s: the map barely moves)
     route_keep = 3.0  # [m] of the last route followed on while no route exists
     transient_s = 20.0  # [s] a wall where the sonar saw space this recently is transient
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
