@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -125,6 +126,7 @@ def test_p3dx_defaults_and_per_robot_overrides_reach_the_task():
         ("beam_width = 0.0", "$.robots[0].beam_width: a cone needs 0 < beam_width < pi rad"),
         ('dynamics = "dynamic"', "$.robots[0].dynamics"),
         ('sonar_model = "laser"', "$.robots[0].sonar_model"),
+        ('replan = "sometimes"', "$.robots[0].replan"),
     ],
 )
 def test_model_field_errors_name_file_field_and_problem(field: str, needle: str):
@@ -141,3 +143,34 @@ def test_model_field_errors_name_file_field_and_problem(field: str, needle: str)
 def test_a_ray_ignores_its_beam_width():
     sc = loads(BASE + 'sonar_model = "ray"\nbeam_width = 0.0\n', "x.toml")
     assert sc.robots[0].sonar_model == "ray"
+
+
+# --- VTPC's re-planning schedule and run overrides (issue 12, Table III both ways) --------
+
+
+def test_replan_defaults_to_every_pulse_and_reaches_the_task_params():
+    from world.scenario import task_for
+
+    sc = loads(BASE.replace("[[robots]]", '[robot]\nreplan = "waypoint"\n[[robots]]'), "x.toml")
+    assert sc.robots[0].replan == "waypoint"
+    assert task_for(sc, 0).params.replan == "waypoint"
+    assert task_for(loads(BASE, "x.toml"), 0).params.replan == "pulse"
+
+
+def test_with_robot_fields_overrides_every_robot_checked_as_a_file():
+    from world.scenario import task_for, with_robot_fields
+
+    base = load("fig11_dynamic2")  # the figure file: exact rays, re-planned every pulse
+    sc = with_robot_fields(base, "fig11-cone", sonar_model="cone", replan="waypoint")
+    assert sc.name == "fig11-cone" and base.name == "fig11_dynamic2"
+    assert {(r.sonar_model, r.replan) for r in sc.robots} == {("cone", "waypoint")}
+    assert {(r.sonar_model, r.replan) for r in base.robots} == {("ray", "pulse")}
+    t = task_for(sc, 0)
+    assert (t.sonar_model, t.params.replan, t.dynamics) == ("cone", "waypoint", "kinematic")
+    for bad, needle in (
+        ({"sonar_model": "laser"}, "$.sonar_model"),
+        ({"goall": 1.0}, "goall"),
+        ({"beam_width": -1.0}, "$.robots[0].beam_width"),
+    ):
+        with pytest.raises(ScenarioError, match=re.escape(needle)):
+            with_robot_fields(base, **bad)

@@ -94,7 +94,7 @@ def test_fig11_reaches_its_goal_through_the_distributed_runtime(tmp_path: Path) 
 def test_paper_scenarios_reach_with_no_collision(name: str, tmp_path: Path) -> None:
     m = run_scenario(name, tmp_path / "run")
     assert m["all_reached"] and m["collisions"] == 0, bench.table3_markdown(
-        bench.table3_rows(name, m)
+        bench.table3_rows(name, bench.REFERENCE, m)
     )
     for r in m["robots"]:
         assert r["min_clearance_m"] > 0.0
@@ -126,18 +126,45 @@ def _fake_metrics(path: float, reached: bool = True) -> dict[str, object]:
     }
 
 
+def _cells(md: str) -> list[list[str]]:
+    return [[c.strip() for c in line.strip("|").split("|")] for line in md.splitlines()[2:]]
+
+
 def test_table3_rows_sit_beside_the_paper() -> None:
-    rows = bench.table3_rows("fig09_narrow", _fake_metrics(22.76))
-    md = bench.table3_markdown(rows)
-    line = md.splitlines()[2]
-    cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[:5] == ["9", "fig09_narrow", "0", "21.971", "22.760"]
-    assert cells[5:9] == ["0.3170", "0.2500", "8.241", "0.200"]
-    assert cells[10:] == ["yes", "0", "0.086", "62.60"]
-    failed = bench.table3_markdown(bench.table3_rows("fig10_cluttered", None))
-    assert "| NO |" in failed and "32.435" in failed
+    v = bench.Variant("vtpc", "waypoint", "cone")
+    rows = [
+        bench.paper_row("fig09_narrow"),
+        *bench.table3_rows("fig09_narrow", v, _fake_metrics(22.76), {0: 31}, True),
+    ]
+    paper, ours = _cells(bench.table3_markdown(rows))
+    # the paper's Table III, Fig. 9; its VTPC plans are CT/PT = 0.317 s / 8.241 ms = 38.47 -> 38
+    assert paper == ["9", "fig09_narrow", "paper", "waypoint", "-", "-", "21.971", "0.3170",
+                     "8.241", "38", "-", "-", "-", "-", "-"]  # fmt: skip
+    assert ours == ["9", "fig09_narrow", "vtpc", "waypoint", "cone", "0", "22.760", "0.2500",
+                    "0.200", "31", "1250", "yes", "0", "0.086", "62.60"]  # fmt: skip
+    # the implied counts of Figs. 9-12: 38.47, 35.42, 29.99, 24.67 iterations
+    assert [p.plans for p in bench.PAPER_TABLE3.values()] == [38, 35, 30, 25]
+    inexact = bench.table3_rows("fig09_narrow", v, _fake_metrics(22.76), {0: 31}, False)
+    assert _cells(bench.table3_markdown(inexact))[0][9] == "~31"
+    failed = bench.table3_markdown(bench.table3_rows("fig10_cluttered", v, None))
+    assert "| NO |" in failed and "| 10 | fig10_cluttered | vtpc | waypoint | cone |" in failed
     rows_csv = list(csv.DictReader(bench.table3_csv(rows).splitlines()))
-    assert rows_csv[0]["path_m"] == "22.76" and rows_csv[0]["paper_path_m"] == "21.971"
+    assert rows_csv[0]["path_m"] == "21.971" and rows_csv[0]["plans"] == "38"
+    assert rows_csv[1]["path_m"] == "22.76" and rows_csv[1]["sonar"] == "cone"
+    assert rows_csv[1]["replay_exact"] == "True"
+
+
+def test_table3_variants_run_every_schedule_only_where_a_planner_reads_it() -> None:
+    got = bench.variants(["vtpc", "vtpc-nav"], ["pulse", "waypoint"], ["ray", "cone"])
+    assert [v.tag for v in got] == [
+        "vtpc-pulse-ray", "vtpc-pulse-cone", "vtpc-waypoint-ray", "vtpc-waypoint-cone",
+        "vtpc-nav-ray", "vtpc-nav-cone",
+    ]  # fmt: skip
+    args = bench.build_parser().parse_args(["table3", "--out", "x", "--sonar", "cone"])
+    assert (args.planners, args.replan, args.sonar) == ("vtpc,vtpc-nav", ["pulse", "waypoint"],
+                                                        ["cone"])  # fmt: skip
+    with pytest.raises(SystemExit):
+        bench.build_parser().parse_args(["table3", "--out", "x", "--sonar", "laser"])
 
 
 def test_bench_registry_refuses_duplicates_and_builds_subparsers() -> None:
@@ -154,14 +181,49 @@ def test_bench_registry_refuses_duplicates_and_builds_subparsers() -> None:
             assert mod.rsplit("_", 1)[1] in help_text
 
 
-def test_table3_runs_and_writes_table_csv_and_figures(tmp_path: Path) -> None:
-    code = bench.main(["table3", "--out", str(tmp_path), "--scenarios", "fig12_dynamic3"])
+def test_table3_runs_both_schedules_and_writes_table_csv_and_figures(tmp_path: Path) -> None:
+    # Fig. 12 (one robot, three movers), vtpc under exact rays, both schedules: two runs of
+    # real processes, about 5 s
+    code = bench.main(
+        ["table3", "--out", str(tmp_path), "--scenarios", "fig12_dynamic3", "--planners",
+         "vtpc", "--sonar", "ray", "--replan", "pulse,waypoint"]
+    )  # fmt: skip
     assert code == 0
-    md = (tmp_path / "table3.md").read_text()
-    assert "| 12 | fig12_dynamic3 | 0 | 11.200 |" in md
-    (row,) = csv.DictReader((tmp_path / "table3.csv").read_text().splitlines())
-    assert row["reached"] == "True" and row["collisions"] == "0"
-    assert math.isclose(float(row["path_m"]), 11.2, rel_tol=0.15)
-    png = tmp_path / "fig12_dynamic3.png"
+    paper, pulse, waypoint = _cells((tmp_path / "table3.md").read_text().split("\n\n")[1])
+    # the paper's Fig. 12: 11.2 m, CT 0.215 s, PT 8.716 ms, so 0.215 / 0.008716 = 24.67 -> 25
+    assert paper == ["12", "fig12_dynamic3", "paper", "waypoint", "-", "-", "11.200", "0.2150",
+                     "8.716", "25", "-", "-", "-", "-", "-"]  # fmt: skip
+    assert pulse[:6] == ["12", "fig12_dynamic3", "vtpc", "pulse", "ray", "0"]
+    assert waypoint[:6] == ["12", "fig12_dynamic3", "vtpc", "waypoint", "ray", "0"]
+    rows = list(csv.DictReader((tmp_path / "table3.csv").read_text().splitlines()))
+    assert [r["planner"] for r in rows] == ["paper", "vtpc", "vtpc"]
+    for r in rows[1:]:
+        assert r["reached"] == "True" and r["collisions"] == "0" and r["replay_exact"] == "True"
+        assert math.isclose(float(r["path_m"]), 11.2, rel_tol=0.2)
+    # per pulse, every pulse runs VTPC; on Algorithm 1's schedule only one in many does
+    # (0.6 m way-points on an ~12 m path: a few tens, as the paper's 25)
+    assert int(rows[1]["plans"]) == int(rows[1]["pulses"]) > 400
+    assert int(rows[2]["plans"]) < 100 < int(rows[2]["pulses"])
+    text = (tmp_path / "scenarios" / "fig12_dynamic3-vtpc-waypoint-ray.toml").read_text()
+    assert 'replan = "waypoint"' in text and 'sonar_model = "ray"' in text
+    png = tmp_path / "fig12_dynamic3-ray.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert (tmp_path / "fig12_dynamic3" / "metrics.json").exists()
+    assert (tmp_path / "fig12_dynamic3-vtpc-waypoint-ray" / "metrics.json").exists()
+    assert (tmp_path / "fig12_dynamic3-vtpc-waypoint-ray" / "paths.png").exists()
+
+
+def test_the_sonar_override_changes_what_the_robot_sees_and_where_it_drives() -> None:
+    # in process (tools/inproc.py, the same lockstep arithmetic), about 3 s: Fig. 10 under
+    # the figure's exact rays and under 30° cones
+    from tools import inproc
+    from world.scenario import with_robot_fields
+    from world.sim import World
+
+    ray = load("fig10_cluttered")
+    cone = with_robot_fields(ray, sonar_model="cone")
+    a, b = World(ray).scans()[0], World(cone).scans()[0]
+    assert (b <= a).all() and (b < a).any()  # a cone holds its ray: never a farther echo
+    runs = [inproc.run(sc) for sc in (ray, cone)]
+    assert all(r["reached"] == 1 and r["collisions"] == 0 for r in runs)
+    la, lb = (r["robots"][0]["path_length_m"] for r in runs)
+    assert la != lb

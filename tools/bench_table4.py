@@ -119,13 +119,25 @@ def replay(sc: Scenario, run_dir: Path, planner: str, ticks: int | None = None) 
     """Re-plan every pulse of a recorded run in-process (see the module docstring), or only
     those of its first `ticks` ticks (a prefix replays exactly too: a pulse depends only on
     the ones before it)."""
+    return replay_agents(sc, run_dir, planner, ticks)[0]
+
+
+def replay_agents(
+    sc: Scenario, run_dir: Path, planner: str | None, ticks: int | None = None
+) -> tuple[Replay, list[planners.Planner]]:
+    """``replay``, and the replayed planners as they stand after the last pulse (one per
+    robot, in scenario order: their counters, e.g. ``plans``, are the run's). ``planner``
+    None: each robot's own, from the scenario."""
     lines = [
         json.loads(s) for s in (run_dir / "trajectory.jsonl").read_text().splitlines() if s.strip()
     ]
     if ticks is not None:
         lines = lines[: ticks + 1]
     w = World(sc)
-    agents = [planners.make(planner, task_for(sc, i, planner)) for i in range(w.n)]
+    agents = [
+        planners.make(planner or r.planner, task_for(sc, i, planner))
+        for i, r in enumerate(sc.robots)
+    ]
     out = Replay()
     # scans go out at every recorded tick but the last (the world stops after recording it)
     for rec, nxt in itertools.pairwise(lines):
@@ -144,7 +156,7 @@ def replay(sc: Scenario, run_dir: Path, planner: str, ticks: int | None = None) 
             if cmd is not None:
                 out.compared += 1
                 out.identical += int(cmd == [float(vr), float(vl)])
-    return out
+    return out, agents
 
 
 # --- table ------------------------------------------------------------------------------------

@@ -191,6 +191,71 @@ def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
     return draw(sc, out, paths, movers, title=title, collisions=collision_points(run_dir, sc.dt))
 
 
+# --- several runs on one map (vtpc-bench table3, table4) ------------------------------------
+
+OVERLAY_COLOURS = [
+    (0, 150, 0),
+    (230, 120, 0),
+    (30, 80, 230),
+    (200, 0, 200),
+    (120, 120, 120),
+    (0, 170, 190),
+    (150, 90, 0),
+    (120, 0, 240),
+]
+
+
+def overlay(
+    sc: Scenario,
+    runs: dict[str, dict[int, np.ndarray]],
+    out: Path,
+    title: str,
+    colours: dict[str, tuple[int, int, int]] | None = None,
+    collisions: Sequence[tuple[float, float]] = (),
+) -> Path:
+    """Several runs' robot paths over the map of ``sc`` in one figure: ``runs`` maps a label
+    (a planner, a variant) to its paths (robot id -> (T, 2) [m]), each label in one colour
+    (``colours``, else ``OVERLAY_COLOURS`` in order), with a legend inside the bottom-right
+    corner of the map; ``collisions`` ((x, y) [m]) are red Xs. The map is ``draw``'s; the
+    paths go on top with its transform (50 px margin, 40 px/m, y up)."""
+    px_per_m, margin = 40.0, 50
+    draw(sc, out, None, title=title, px_per_m=px_per_m, legend=False, collisions=collisions)
+    img = Image.open(out).convert("RGB")
+    d = ImageDraw.Draw(img)
+    font = ImageFont.load_default()
+    x0, y0, _, _ = sc.bounds
+    h = img.height
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        return (margin + (x - x0) * px_per_m, h - margin - (y - y0) * px_per_m)
+
+    pick = {
+        label: (colours or {}).get(label, OVERLAY_COLOURS[k % len(OVERLAY_COLOURS)])
+        for k, label in enumerate(runs)
+    }
+    for label, robots in runs.items():
+        for path in robots.values():
+            if len(path) > 1:
+                d.line(
+                    [px(float(a), float(b)) for a, b in path.tolist()], fill=pick[label], width=2
+                )
+    labels = list(runs) + (["collision"] if collisions else [])
+    box_w = 44 + 6 * max((len(s) for s in labels), default=0)
+    box_h = 8 + 14 * len(labels)
+    lx, ly = img.width - margin - box_w - 8, h - margin - 8 - box_h
+    d.rectangle([lx, ly, lx + box_w, ly + box_h], fill="white", outline=BLACK)
+    for k, label in enumerate(labels):
+        y = ly + 5 + 14 * k
+        if label in pick:
+            d.line([(lx + 6, y + 6), (lx + 30, y + 6)], fill=pick[label], width=3)
+        else:
+            d.line([(lx + 12, y), (lx + 24, y + 12)], fill=RED, width=3)
+            d.line([(lx + 12, y + 12), (lx + 24, y)], fill=RED, width=3)
+        d.text((lx + 36, y), label, fill=BLACK, font=font)
+    img.save(out)
+    return out
+
+
 # --- line charts against N (vtpc-bench scale) ----------------------------------------------
 
 CHART_COLOURS = [(30, 80, 230), (220, 60, 0), (0, 150, 60), (150, 0, 170), (120, 120, 120)]

@@ -34,6 +34,9 @@ class ScenarioError(ValueError):
 
 Dynamics = Literal["p3dx", "kinematic"]
 SonarModel = Literal["cone", "ray"]
+# When VTPC plans its next way-point: every pulse, or once the last one is reached
+# (Algorithm 1, lines 13-17); read by `vtpc` and `apf` (agents/planners/__init__.py)
+Replan = Literal["pulse", "waypoint"]
 
 
 class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -54,6 +57,8 @@ class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     beam_width: float = 0.5236  # [rad] full cone width, 30 deg (ignored by "ray")
     range_noise: float = 0.0  # [m] std of Gaussian noise on each echo (seeded)
     miss_prob: float = 0.0  # [-] probability that a reading misses its echo (max range)
+    # "pulse": VTPC plans a way-point every pulse; "waypoint": the paper's schedule
+    replan: Replan = "pulse"
 
 
 # The per-robot settings: RobotSpec's optional overrides, Robot's filled-in values.
@@ -79,6 +84,7 @@ class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     beam_width: float | None = None
     range_noise: float | None = None
     miss_prob: float | None = None
+    replan: Replan | None = None
 
 
 class Robot(msgspec.Struct, frozen=True):
@@ -102,6 +108,7 @@ class Robot(msgspec.Struct, frozen=True):
     beam_width: float = 0.5236  # [rad]
     range_noise: float = 0.0  # [m]
     miss_prob: float = 0.0  # [-]
+    replan: Replan = "pulse"
 
 
 class Rect(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -247,6 +254,26 @@ def _fill(spec: ScenarioFile, text: str) -> Scenario:
     )
 
 
+def with_robot_fields(sc: Scenario, name: str | None = None, **values: object) -> Scenario:
+    """``sc`` with ``values`` (``[robot]`` keys: ``sonar_model = "ray"``, ``replan``, ...) set
+    on every robot and, if given, a new ``name``; checked as a file's would be (types, then
+    ``validate``). ``source`` is emptied: the text it was read from no longer says what runs
+    (``generate.dumps(generate.to_file(...))`` writes the new one)."""
+    try:
+        filled = msgspec.convert(
+            {**msgspec.to_builtins(RobotDefaults()), **values}, RobotDefaults, strict=True
+        )
+    except msgspec.ValidationError as e:
+        raise ScenarioError(f"{sc.name}: override {path_first(str(e))}") from None
+    fields = {k: getattr(filled, k) for k in values}
+    robots = [msgspec.structs.replace(r, **fields) for r in sc.robots]
+    out = msgspec.structs.replace(sc, robots=robots, name=name or sc.name, source="")
+    problems = validate(out)
+    if problems:
+        raise ScenarioError("\n".join(f"{sc.name}: override {p}" for p in problems))
+    return out
+
+
 def _finite(*xs: float) -> bool:
     return all(math.isfinite(x) for x in xs)
 
@@ -375,7 +402,10 @@ def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int 
         scenario=sc.name,
         planner=planner or r.planner,
         params=m.PlannerParams(
-            perception_radius=r.sonar_range, traffic=r.traffic, traffic_seed=sc.seed
+            perception_radius=r.sonar_range,
+            traffic=r.traffic,
+            traffic_seed=sc.seed,
+            replan=r.replan,
         ),
         world_nonce=world_nonce,
         dynamics=r.dynamics,

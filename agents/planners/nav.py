@@ -95,6 +95,7 @@ class NavPlanner:
         )
         self._last: np.ndarray | None = None
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
+        self.plans = 0  # VTPC iterations so far: one a pulse (Table III's count)
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
@@ -148,6 +149,7 @@ class NavPlanner:
         rule = self.traffic if self.use_traffic else None
         params = self.yield_params if rule is not None and rule.yielding else self.params
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
+        self.plans += 1
         if math.hypot(*(self.goal - pos)) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
