@@ -299,7 +299,7 @@ class SonarRoute:
         ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
         flat = np.where(ok, i * self.ny + j, 0)
         occ = ok & self.occupied.reshape(-1)[flat]
-        known = occ.any(axis=1)  # (H,)
+        known = np.asarray(occ.any(axis=1))  # (H,)
         out = [flat[known][occ[known]]]
         fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
         cand = ok & ~fresh & ~known[:, None]
