@@ -313,3 +313,19 @@ def test_table4_seeds_move_only_the_starts() -> None:
         assert (r.goal, r.planner, r.max_wheel_speed) == (r0.goal, r0.planner, r0.max_wheel_speed)
     assert (a.bounds, a.rects, a.walls, a.circles) == (base.bounds, base.rects, base.walls,
                                                         base.circles)  # fmt: skip
+
+
+def test_table4_runs_every_planner_under_both_sonar_models() -> None:
+    from tools import bench, bench_table4
+
+    assert {"vtpc", "vtpc-nav"} <= set(bench_table4.PLANNERS)
+    args = bench.build_parser().parse_args(["table4", "--out", "x"])
+    assert (args.sonar, args.planners.split(",")) == ("ray,cone", list(bench_table4.PLANNERS))
+    rows = bench_table4.run_rows("vtpc-nav", 13, None, "cone")
+    assert rows == [
+        {"planner": "vtpc-nav", "sonar": "cone", "seed": 13, "robot": None, "reached": False}
+    ]
+    row = bench_table4.summary("vtpc-nav", rows, "cone")
+    assert (row["planner"], row["sonar"], row["paper"], row["success"]) == (
+        "vtpc-nav", "cone", "-", "0/1"
+    )  # fmt: skip

@@ -2,7 +2,9 @@
 
 Each planner drives both robots of ``fig13_crossing`` through the distributed runtime
 (``tools.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent`` process per robot over
-Zenoh, lockstep clock), once per seed. The map is static, so in lockstep a seed alone would
+Zenoh, lockstep clock), once per seed and sonar model (``--sonar ray,cone``: the figure
+file's exact rays, and the 30° cones, set in a copy of the file; the figure's pure
+kinematics stay). The map is static, so in lockstep a seed alone would
 change nothing: each seed's copy of the scenario (written to ``OUT/scenarios/``) also moves
 both start poses by a seeded draw, x and y uniform in ±0.2 m and θ in ±0.1 rad
 (``numpy.random.default_rng(seed)``), so the seeds sample the neighbourhood of Fig. 13.
@@ -33,17 +35,18 @@ from typing import Any
 
 import msgspec
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
 
 from agents import planners
 from tools.procs import signals_stop
 from world import generate
-from world.scenario import Scenario, ScenarioError, load, loads, task_for
+from world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
 from world.sim import World
 
 HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"
 SCENARIO = "fig13_crossing"
-PLANNERS = ("vtpc", "pso", "dstar", "dwa", "apf")  # the paper's order, then the ablation
+# the paper's method and the default stack, the paper's baselines in its order, the ablation
+PLANNERS = ("vtpc", "vtpc-nav", "pso", "dstar", "dwa", "apf")
+SONARS = ("ray", "cone")  # the scenario's sonar_model
 PERTURB_XY = 0.2  # [m] start x, y moved by up to this per seed
 PERTURB_THETA = 0.1  # [rad] start heading moved by up to this per seed
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -63,11 +66,12 @@ PAPER_TABLE4: dict[str, PaperRow] = {
     "dstar": PaperRow(23.3864, 0.4680, 15.1724),
     "dwa": PaperRow(23.2650, 0.4498, 14.2307),
 }
-PAPER_NAMES = {"vtpc": "VTPC", "pso": "PSO based", "dstar": "D*", "dwa": "DWA", "apf": "-"}
+PAPER_NAMES = {"vtpc": "VTPC", "pso": "PSO based", "dstar": "D*", "dwa": "DWA"}
 
 # planner -> colour of its paths in the figure
 COLOURS = {
     "vtpc": (0, 150, 0),
+    "vtpc-nav": (0, 170, 190),
     "pso": (230, 120, 0),
     "dstar": (30, 80, 230),
     "dwa": (200, 0, 200),
@@ -163,6 +167,7 @@ def replay_agents(
 
 COLUMNS = (
     ("planner", "planner"),
+    ("sonar", "sonar"),
     ("paper", "paper"),
     ("paper_path_m", "path [m] paper"),
     ("path_m", "path [m] ours"),
@@ -177,7 +182,7 @@ COLUMNS = (
     ("pulses", "planner calls"),
 )
 RUN_COLUMNS = (
-    "planner", "seed", "robot", "reached", "collisions", "path_m", "ct_s", "pt_ms",
+    "planner", "sonar", "seed", "robot", "reached", "collisions", "path_m", "ct_s", "pt_ms",
     "pt_p99_ms", "min_clearance_m", "time_to_goal_s", "pulses", "finish_reason",
 )  # fmt: skip
 _DIGITS = {
@@ -186,12 +191,15 @@ _DIGITS = {
 }  # fmt: skip
 
 
-def run_rows(planner: str, seed: int, metrics: dict[str, Any] | None) -> list[dict[str, Any]]:
+def run_rows(
+    planner: str, seed: int, metrics: dict[str, Any] | None, sonar: str = "ray"
+) -> list[dict[str, Any]]:
     if metrics is None:
-        return [{"planner": planner, "seed": seed, "robot": None, "reached": False}]
+        return [{"planner": planner, "sonar": sonar, "seed": seed, "robot": None, "reached": False}]
     return [
         {
             "planner": planner,
+            "sonar": sonar,
             "seed": seed,
             "robot": r["id"],
             "reached": bool(r["reached"]),
@@ -217,17 +225,18 @@ def _mean_sd(xs: list[float], nd: int) -> str:
     return f"{statistics.fmean(xs):.{nd}f} ± {statistics.stdev(xs):.{nd}f}"
 
 
-def summary(planner: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """One Table IV row. Path, CT, PT, time to goal and planner calls: means (± sample SD)
-    over the robots that reached their goal without a collision (a stalled or crashed robot's
-    path is not comparable); success, collisions and min clearance: over every robot of every
-    seed."""
+def summary(planner: str, runs: list[dict[str, Any]], sonar: str = "ray") -> dict[str, Any]:
+    """One Table IV row (`planner` under the `sonar` model). Path, CT, PT, time to goal and
+    planner calls: means (± sample SD) over the robots that reached their goal without a
+    collision (a stalled or crashed robot's path is not comparable); success, collisions and
+    min clearance: over every robot of every seed."""
     got = [r for r in runs if r.get("robot") is not None]
     paper = PAPER_TABLE4.get(planner)
     ok = [r for r in got if r["reached"] and r["collisions"] == 0]
     clear = [r["min_clearance_m"] for r in got if r["min_clearance_m"] is not None]
     return {
         "planner": planner,
+        "sonar": sonar,
         "paper": PAPER_NAMES.get(planner, "-"),
         "paper_path_m": f"{paper.path_length_m:.4f}" if paper else "-",
         "path_m": _mean_sd([r["path_m"] for r in ok], 3),
@@ -245,7 +254,8 @@ def summary(planner: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 def markdown(rows: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]) -> str:
     head = "| " + " | ".join(title for _, title in columns) + " |"
-    rule = "|" + "|".join("---" if k in ("planner", "paper") else "---:" for k, _ in columns) + "|"
+    left = ("planner", "sonar", "paper")
+    rule = "|" + "|".join("---" if k in left else "---:" for k, _ in columns) + "|"
     body = ["| " + " | ".join(str(r.get(k, "-")) for k, _ in columns) + " |" for r in rows]
     return "\n".join([head, rule, *body]) + "\n"
 
@@ -273,54 +283,23 @@ NOTES = """\
 Paper: Table IV of Osmic, Velagic & Tahirovic (MATLAB/Simulink; it does not say whether its
 numbers are one robot's or both robots', nor how many runs). Ours: `vtpc-bench table4`, each
 planner on both robots of fig13_crossing through one `vtpc-world` and one `vtpc-agent` process
-per robot over Zenoh, lockstep clock, dt = 0.05 s. Each seed's scenario moves both starts by
-a seeded draw (x, y in ±0.2 m, θ in ±0.1 rad): the map is static and lockstep runs are
-deterministic, so the seed alone would change nothing. Path, CT, PT, time to goal and planner
-calls are means ± sample SD over the robots that reached their goal (0.01 m) without a
-collision ("success"); collisions and min clearance (the smallest gap between a robot's disc
-and anything, negative = overlap) cover every robot of every seed. CT is the sum, PT the
-mean, of the agent's per-pulse wall time (planner + controller); "planner calls" is the
-number of pulses. The paper's CT/PT imply about 33 planning pulses per run; ours re-plan
-every 50 ms tick. `apf` is our ablation (VTPC's forces over every echo, no target circle);
-the paper has no such row. The baselines' own choices are listed at the top of
-agents/planners/{pso,dstar,dwa,apf}.py.
+per robot over Zenoh, lockstep clock, dt = 0.05 s, the figure file's pure kinematics, under
+each sonar model (`ray`: one exact ray per sonar, the figure file's; `cone`: the nearest echo
+inside a 30° beam). Each seed's scenario moves both starts by a seeded draw (x, y in ±0.2 m,
+θ in ±0.1 rad): the map is static and lockstep runs are deterministic, so the seed alone
+would change nothing. Path, CT, PT, time to goal and planner calls are means ± sample SD
+over the robots that reached their goal (0.01 m) without a collision ("success");
+collisions and min clearance (the smallest gap between a robot's disc and anything,
+negative = overlap) cover every robot of every seed. CT is the sum, PT the mean, of the
+agent's per-pulse wall time (planner + controller); "planner calls" is the number of
+pulses. The paper's CT/PT imply 31-34 planner iterations per run (VTPC: 0.4832 s /
+14.3792 ms = 34); ours re-plan every 50 ms tick (`vtpc` also offers Algorithm 1's schedule,
+`replan = "waypoint"`: see `vtpc-bench table3`). `vtpc-nav` is the default stack (a route
+on the robot's own sonar grid feeding VTPC's variable target, tracked echoes, the safety
+governor, the traffic rule); `apf` is our ablation (VTPC's forces over every echo, no target
+circle); the paper has neither row. The baselines' own choices are listed at the top of
+agents/planners/{pso,dstar,dwa,apf,nav}.py.
 """
-
-
-# --- figure -----------------------------------------------------------------------------------
-
-
-def figure(sc: Scenario, paths: dict[str, dict[int, np.ndarray]], out: Path, title: str) -> Path:
-    """Every planner's robot paths over the map of `sc` in one figure, a colour per planner
-    and a legend. The map is tools/plot.draw's; the paths go on top with draw's transform
-    (50 px margin, 40 px/m, y up)."""
-    from tools.plot import draw
-
-    px_per_m, margin = 40.0, 50
-    draw(sc, out, None, title=title, px_per_m=px_per_m, legend=False)  # its own legend
-    img = Image.open(out).convert("RGB")
-    d = ImageDraw.Draw(img)
-    font = ImageFont.load_default()
-    x0, y0, _, _ = sc.bounds
-    h = img.height
-
-    def px(x: float, y: float) -> tuple[float, float]:
-        return (margin + (x - x0) * px_per_m, h - margin - (y - y0) * px_per_m)
-
-    for planner, robots in paths.items():
-        colour = COLOURS.get(planner, (0, 0, 0))
-        for path in robots.values():
-            if len(path) > 1:
-                d.line([px(float(a), float(b)) for a, b in path.tolist()], fill=colour, width=2)
-    box_h = 8 + 14 * len(paths)  # legend, inside the bottom-right corner of the map
-    lx, ly = img.width - margin - 88, h - margin - 8 - box_h
-    d.rectangle([lx, ly, lx + 80, ly + box_h], fill="white", outline=(0, 0, 0))
-    for k, planner in enumerate(paths):
-        y = ly + 5 + 14 * k
-        d.line([(lx + 6, y + 6), (lx + 30, y + 6)], fill=COLOURS.get(planner, (0, 0, 0)), width=3)
-        d.text((lx + 36, y), planner, fill=(0, 0, 0), font=font)
-    img.save(out)
-    return out
 
 
 # --- the command ------------------------------------------------------------------------------
@@ -332,7 +311,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         type=Path,
         required=True,
         metavar="DIR",
-        help="writes table4.md, table4.csv, table4.png and one run folder per run",
+        help="writes table4.md, table4.csv, table4-SONAR.png (every planner's paths, one "
+        "figure per sonar model) and one run folder per run",
+    )
+    p.add_argument(
+        "--figures",
+        type=Path,
+        metavar="DIR",
+        help="write the figures here instead of --out (e.g. docs/)",
     )
     p.add_argument(
         "--seeds",
@@ -345,6 +331,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=",".join(PLANNERS),
         metavar="NAME,...",
         help=f"default {','.join(PLANNERS)}",
+    )
+    p.add_argument(
+        "--sonar",
+        default=",".join(SONARS),
+        metavar="MODEL,...",
+        help="sonar models, each run with every planner: ray (one exact ray per sonar), cone "
+        "(30° beam); default ray,cone",
     )
     p.add_argument("--scenario", default=SCENARIO, help=f"default {SCENARIO}")
     p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
@@ -364,11 +357,14 @@ def cmd_table4(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"vtpc-bench table4: --seeds must be integers, got {args.seeds!r}", file=sys.stderr)
         return EXIT_USAGE
+    sonars = [s.strip() for s in str(args.sonar).split(",") if s.strip()]
     unknown = [n for n in names if n not in planners.REGISTRY]
-    if not seeds or not names or unknown:
+    bad_sonar = [s for s in sonars if s not in SONARS]
+    if not seeds or not names or unknown or not sonars or bad_sonar:
         print(
-            f"vtpc-bench table4: need seeds and known planners (unknown: {unknown}; known: "
-            f"{', '.join(sorted(planners.REGISTRY))})",
+            f"vtpc-bench table4: need seeds, known planners (unknown: {unknown}; known: "
+            f"{', '.join(sorted(planners.REGISTRY))}) and sonar models "
+            f"({', '.join(SONARS)}; got {args.sonar!r})",
             file=sys.stderr,
         )
         return EXIT_USAGE
@@ -378,70 +374,84 @@ def cmd_table4(args: argparse.Namespace) -> int:
         print(f"vtpc-bench table4: {e}", file=sys.stderr)
         return EXIT_USAGE
     with signals_stop() as stop:
-        return _table4(args.out, base, seeds, names, args.timeout, stop)
+        return _table4(
+            args.out, args.figures or args.out, base, seeds, names, sonars, args.timeout, stop
+        )
 
 
 def _table4(
     out: Path,
+    figures: Path,
     base: Scenario,
     seeds: list[int],
     names: list[str],
+    sonars: list[str],
     timeout: float | None,
     stop: threading.Event,
 ) -> int:
-    from tools.plot import read_paths
+    from tools.plot import overlay, read_paths
     from tools.run import run_scenario
 
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
-    scen: dict[int, tuple[Path, Scenario]] = {}
-    for seed in seeds:
-        text = seeded_scenario(base, seed)
-        path = out / "scenarios" / f"{base.name}_s{seed}.toml"
-        path.write_text(text)
-        scen[seed] = (path, loads(text, str(path)))
-    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
+    figures.mkdir(parents=True, exist_ok=True)
+    scen: dict[tuple[str, int], tuple[Path, Scenario]] = {}
+    for sonar in sonars:
+        # the figure file with every robot's sonar_model set, then each seed's starts moved
+        model = with_robot_fields(base, f"{base.name}-{sonar}", sonar_model=sonar)
+        for seed in seeds:
+            text = seeded_scenario(model, seed)
+            path = out / "scenarios" / f"{model.name}_s{seed}.toml"
+            path.write_text(text)
+            scen[(sonar, seed)] = (path, loads(text, str(path)))
+    keys = [(n, sonar) for n in names for sonar in sonars]  # ray and cone on adjacent rows
+    runs: dict[tuple[str, str], list[dict[str, Any]]] = {k: [] for k in keys}
     counts: dict[str, Replay] = {}
-    fig_paths: dict[str, dict[int, np.ndarray]] = {}
-    for name in names:
+    fig_paths: dict[str, dict[str, dict[int, np.ndarray]]] = {s: {} for s in sonars}
+    for name, sonar in keys:
         for seed in seeds:
             if stop.is_set():
                 print("vtpc-bench table4: interrupted", file=sys.stderr)
                 return 130
-            path, sc = scen[seed]
-            run_dir = out / f"{name}-s{seed}"
+            path, sc = scen[(sonar, seed)]
+            run_dir = out / f"{name}-{sonar}-s{seed}"
             t0 = time.monotonic()
-            print(f"table4: {name} seed {seed} ...", file=sys.stderr, flush=True)
+            print(f"table4: {name} {sonar} seed {seed} ...", file=sys.stderr, flush=True)
             try:
                 metrics: dict[str, Any] | None = run_scenario(
                     str(path.resolve()), run_dir, planner=name, timeout=timeout, stop=stop
                 )
             except RuntimeError as e:
-                print(f"vtpc-bench table4: {name} seed {seed}: {e}", file=sys.stderr)
+                print(f"vtpc-bench table4: {name} {sonar} seed {seed}: {e}", file=sys.stderr)
                 metrics = None
-            runs[name] += run_rows(name, seed, metrics)
+            runs[(name, sonar)] += run_rows(name, seed, metrics, sonar)
             if metrics is None:
                 continue
             if seed == seeds[0]:
-                fig_paths[name] = read_paths(run_dir)[0]
+                fig_paths[sonar][name] = read_paths(run_dir)[0]
             msg = ", ".join(f"R{r['id']} {r['path_length_m']:.2f} m" for r in metrics["robots"])
             print(
-                f"table4: {name} seed {seed}: {msg} ({metrics['finish_reason']}) in "
+                f"table4: {name} {sonar} seed {seed}: {msg} ({metrics['finish_reason']}) in "
                 f"{time.monotonic() - t0:.1f} s",
                 file=sys.stderr,
                 flush=True,
             )
             if name in ("vtpc", "apf"):
-                counts[name] = counts.get(name, Replay())
-                counts[name] += replay(sc, run_dir, name)
+                key = f"{name} ({sonar})"
+                counts[key] = counts.get(key, Replay())
+                counts[key] += replay(sc, run_dir, name)
 
-    table = [summary(n, runs[n]) for n in names]
+    table = [summary(n, runs[(n, sonar)], sonar) for n, sonar in keys]
     md = markdown(table, COLUMNS)
     obstacle = _obstacle_lines(counts)
-    all_rows = [r for n in names for r in runs[n]]
-    png = figure(
-        scen[seeds[0]][1], fig_paths, out / "table4.png",
-        title=f"{base.name}, seed {seeds[0]}: every planner (both robots)",
-    )  # fmt: skip
+    all_rows = [r for k in keys for r in runs[k]]
+    pngs = [
+        overlay(
+            scen[(sonar, seeds[0])][1], fig_paths[sonar], figures / f"table4-{sonar}.png",
+            title=f"{base.name}, seed {seeds[0]}, {sonar} sonar: every planner (both robots)",
+            colours=COLOURS,
+        )
+        for sonar in sonars
+    ]  # fmt: skip
     (out / "table4.md").write_text(
         "# Table IV, paper vs vtpc\n\n" + md + "\n" + obstacle + "\n" + NOTES
         + "\n## Every run\n\n" + markdown(
@@ -452,13 +462,17 @@ def _table4(
     (out / "table4.csv").write_text(runs_csv(all_rows))
     print(md, end="")
     print(obstacle, end="")
-    print(f"wrote {out / 'table4.md'}, {out / 'table4.csv'}, {png}", file=sys.stderr)
-    # A baseline that fails a seed is a result (it is in the table), not a benchmark error;
-    # the paper's own method failing is a regression.
+    print(
+        f"wrote {out / 'table4.md'}, {out / 'table4.csv'}, {', '.join(map(str, pngs))}",
+        file=sys.stderr,
+    )
+    # A baseline that fails a seed is a result (it is in the table), not a benchmark error,
+    # and so is any planner under the cones; the paper's own method failing in the paper's
+    # setting (exact rays) is a regression.
     ok = all(
         r.get("reached") and r.get("collisions") == 0
         for r in all_rows
-        if r.get("planner") == "vtpc"
+        if r.get("planner") == "vtpc" and r.get("sonar") == "ray"
     )
     return EXIT_OK if ok else EXIT_FAILED
 
