@@ -9,15 +9,20 @@ BG (Fig. 6). Ten rules per output, Tables I-II; product t-norm, weighted-average
 defuzzification. §III's behaviour: pivot in place beyond a "critical" angle error, correct
 while driving below it, full speed on both wheels when the error is "zero".
 
+Where the paper contradicts itself, and what we chose:
+
+- Sign convention of Tables I-II. The paper fixes it: θ counter-clockwise from the X axis
+  (eq. 2), ω = (vR - vL)/D with u1 = vR the right wheel (eq. 3, §II: "u1 = vR, u2 = vL"),
+  and Δθ = θt - θ (eq. 5), so a target to the left (Δθ > 0, PO) must make u1 > u2. Its
+  printed tables contradict that: R = BG, Δθ = PO gives u1 = SM < u2 = ME, i.e. ω < 0, a
+  right turn, away from the target. The tables are kept exactly as printed (`RULES_U1`,
+  `RULES_U2`) and their columns are read as labels of the error e = θ - θt = -Δθ: a target
+  to the left fires the NE/NEZ columns, the right wheel runs faster and the robot turns
+  left, towards it, as eqs. (3) and (5) require. `memberships_dtheta` returns the labels of
+  Δθ itself (Fig. 5); the mirroring is only in how rules pick their column.
+
 What the paper leaves unspecified, and what we chose:
 
-- Sign convention of Tables I-II. With θ counter-clockwise (eq. 2) and Δθ = θt - θ, the
-  printed tables turn the robot away from its target: target to the left (Δθ > 0, PO),
-  R = BG gives u1 = SM < u2 = ME, i.e. ω = (vR - vL)/L < 0, a right turn. The tables are
-  kept exactly as printed (`RULES_U1`, `RULES_U2`) and their columns are read as labels of
-  the error e = θ - θt = -Δθ: a target to the left fires the NE/NEZ columns, the right
-  wheel runs faster and the robot turns left, towards it. `memberships_dtheta` returns the
-  labels of Δθ itself (Fig. 5); the mirroring is only in how rules pick their column.
 - Output singletons, as fractions of the maximum wheel speed: SM = 0 (a wheel at rest, so
   the all-SM row R = SM brings the robot to rest on the target and the approach slows down
   smoothly instead of overshooting), ME = 0.5, BG = 1 (§III: "the maximum allowed

@@ -1,12 +1,13 @@
 """Fleet traffic rule: what one reactive robot does among many (not in the paper).
 
 The paper's VTPC (agents/vtpc.py) is a single-robot planner. Its repulsion, 1/Rob², only
-outweighs the attraction, Ra, when an echo is closer than 1/sqrt(Ra) — inside the body while
-the goal is farther than 4 m — so among other robots it does not slow down and, in a
-symmetric meeting, has no side to choose. Measured with ``vtpc-bench scale``: antipodal circle
-swaps of 8 robots collide. This module is the smallest rule we found that makes circle swaps
-succeed without collision, switched on per scenario (``traffic = true`` in ``[robot]``; the
-generated circle swaps set it, the paper's figures do not):
+outweighs the attraction, Ra, when an echo is closer than 1/sqrt(Ra) — 0.5 m with the goal
+4 m away, 0.25 m (the body's radius: contact) only once it is 16 m away — so among other
+robots it does not slow down and, in a symmetric meeting, has no side to choose. Measured
+with ``vtpc-bench scale``: antipodal circle swaps of 8 robots collide. This module is the
+smallest rule we found that makes circle swaps succeed without collision, switched on per
+scenario (``traffic = true`` in ``[robot]``; the generated circle swaps set it, the paper's
+figures do not):
 
 1. **Speed governor.** The forward part of the wheel speeds, v = (vR + vL)/2, is scaled by
    k in [0, 1]: linear in the gap to the nearest echo in the robot's lane (body-frame

@@ -11,13 +11,17 @@ F = Fa + Fr points to the new intermediate target (way-point), which the fuzzy c
 
 What the paper leaves unspecified, and what we chose:
 
-- How far along F the way-point lies. Algorithm 1 re-plans when a way-point is reached;
-  Table III's computational time / pulse time gives the number of planner iterations:
-  0.317 s / 8.241 ms = 38 for the 22.0 m of Fig. 9, 0.4354 s / 12.293 ms = 35 for 32.4 m
-  (Fig. 10), 30 for 16.1 m, 25 for 11.2 m, i.e. way-points 0.45-0.9 m apart. We re-plan
-  every pulse (DESIGN.md) and put the way-point `lookahead` = 0.6 m along F, that spacing,
-  never farther than the goal (min(lookahead, Ra)). 0.6 m also exceeds the fuzzy
-  controller's slow-down radius (0.3 m), so the robot cruises between re-plans. With no
+- How far along F the way-point lies, and when to plan the next. Algorithm 1 re-plans
+  only when a way-point is reached (lines 13-17); Table III's computational time / pulse
+  time gives the number of planner iterations: 0.317 s / 8.241 ms = 38 for the 22.0 m of
+  Fig. 9, 0.4354 s / 12.293 ms = 35 for 32.4 m (Fig. 10), 30 for 16.1 m, 25 for 11.2 m,
+  i.e. 25-38 iterations per run, way-points 0.45-0.9 m apart. We put the way-point
+  `lookahead` = 0.6 m along F, that spacing, never farther than the goal (min(lookahead,
+  Ra)). 0.6 m also exceeds the fuzzy controller's slow-down radius (0.3 m), so the robot
+  cruises while it re-plans every pulse, our default (DESIGN.md); `replan = "waypoint"`
+  (a scenario's robot field, `PlannerParams.replan`) follows Algorithm 1's schedule
+  instead: the next way-point once the robot is within 0.05 m of the last, or after 3 s
+  (agents/planners/__init__.py `VtpcPlanner`; `vtpc-bench table3` prints both). With no
   relevant echo and the goal within the look-ahead, the way-point is exactly the goal, so
   the fuzzy controller converges on it.
 - "Sum" or "closest". §IV says both: "the currently closest relevant obstacle is
