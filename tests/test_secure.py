@@ -519,12 +519,10 @@ def test_on_path_relay_reads_every_key_over_plain_tcp(launcher: Launcher, tmp_pa
 # --- who may command which robot ------------------------------------------------------------
 
 
-def _command(tick: int, nonce: int) -> bytes:
-    """A well-formed Command for ``tick`` carrying ``nonce``: full speed, spinning."""
+def _command(tick: int, mac: bytes) -> bytes:
+    """A well-formed Command for ``tick`` carrying tag ``mac``: full speed, spinning."""
     return m.encode(
-        m.Command(
-            tick=tick, v_right=0.5, v_left=-0.5, waypoint=(0.0, 0.0), compute_s=1e-4, nonce=nonce
-        )
+        m.Command(tick=tick, v_right=0.5, v_left=-0.5, waypoint=(0.0, 0.0), compute_s=1e-4, mac=mac)
     )
 
 
@@ -534,7 +532,7 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
     """Real time (20 Hz). Both agents, each with its own certificate, start the run; agent 1
     is killed, so robot 1 stands "lost" with nobody commanding it — the moment a hijacker
     would use. A session with robot 0's certificate then does what an agent of robot 1
-    would (asks robot 1's task, binding its own nonce; publishes well-formed commands and
+    would (asks robot 1's task with its own nonce; publishes well-formed commands and
     garbage on robot 1's cmd key, following the ticks of its own scans), and tries to listen
     to robot 1's scans and the ground truth. A real vtpc-agent --id 1 with robot 0's
     certificate tries too. None of it reaches the world: robot 1's pose never changes, the
@@ -569,9 +567,10 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
         own_scan = s.declare_subscriber(keys.scan(W, 0), fifo(4096))
         other_scan = s.declare_subscriber(keys.scan(W, 1), fifo(4096))
         state = s.declare_subscriber(keys.state(W), fifo(4096))
-        nonce = 4242
+        nonce = b"\x42" * 16
         # the world answers every task query it receives (a Task or an error): none arrives
-        replies = list(s.get(keys.task(W, 1), payload=str(nonce).encode(), timeout=1.0))
+        query = m.encode(m.TaskQuery(nonce))
+        replies = list(s.get(keys.task(W, 1), payload=query, timeout=1.0))
         assert replies == []
         rel = dict(
             congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
@@ -588,7 +587,7 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
                 continue
             tick = m.decode(sample.payload.to_bytes(), m.Scan).tick
             for k in (tick, tick + 1):
-                hijack.put(_command(k, nonce))
+                hijack.put(_command(k, nonce))  # (any 16 bytes: a tag it cannot make)
             hijack.put(b"\xc1 not msgpack")
             sent += 3
         assert sent >= 30  # ~40 scans of robot 0 in 2 s (fewer on a loaded machine), 3 each

@@ -47,6 +47,8 @@ class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     goal_tolerance: float = 0.01  # [m] the paper stops within 0.01 m
     planner: str = "vtpc-nav"  # the default stack (agents/planners/nav.py); "vtpc" = the paper
     traffic: bool = False  # fleet traffic rule (agents/traffic.py); the paper has none
+    # the safety governor after the planner (agents/nav/governor.py); false: the ablation
+    governor: bool = True
     # "p3dx": the world limits accelerations (below); "kinematic": the paper's eq. (2)-(4)
     dynamics: Dynamics = "p3dx"
     max_accel: float = 0.3  # [m/s^2] |v| increasing (MobileSim's P3-DX: accel [0.3 0 1.74])
@@ -76,6 +78,7 @@ class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     sonar_range: float | None = None
     goal_tolerance: float | None = None
     traffic: bool | None = None
+    governor: bool | None = None
     dynamics: Dynamics | None = None
     max_accel: float | None = None
     max_decel: float | None = None
@@ -100,6 +103,7 @@ class Robot(msgspec.Struct, frozen=True):
     sonar_range: float
     goal_tolerance: float
     traffic: bool = False
+    governor: bool = True
     dynamics: Dynamics = "p3dx"
     max_accel: float = 0.3  # [m/s^2]
     max_decel: float = 0.6  # [m/s^2]
@@ -384,9 +388,10 @@ def _check_models(r: Robot, at: str) -> list[str]:
     return out
 
 
-def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int = 0) -> m.Task:
+def task_for(sc: Scenario, i: int, planner: str | None = None) -> m.Task:
     """The ``Task`` for robot index ``i``: everything its agent may know (DESIGN.md), the
-    world's answer on ``srv/task/K``. ``planner`` overrides the scenario's."""
+    world's answer on ``srv/task/K`` (the world adds the binding key). ``planner`` overrides the
+    scenario's."""
     r = sc.robots[i]
     return m.Task(
         robot=r.id,
@@ -406,8 +411,8 @@ def task_for(sc: Scenario, i: int, planner: str | None = None, world_nonce: int 
             traffic=r.traffic,
             traffic_seed=sc.seed,
             replan=r.replan,
+            governor=r.governor,
         ),
-        world_nonce=world_nonce,
         dynamics=r.dynamics,
         max_accel=r.max_accel,
         max_decel=r.max_decel,
