@@ -399,6 +399,9 @@ def _table3_run(
     from world import generate
 
     fields: dict[str, object] = {"planner": v.planner, "sonar_model": v.sonar}
+    # the figure files run the paper's method alone (governor = false); the default stack is
+    # run whole, its safety governor included
+    fields["governor"] = v.planner != "vtpc"
     if v.replan is not None:
         fields["replan"] = v.replan
     sc = with_robot_fields(base, f"{base.name}-{v.tag}", **fields)
