@@ -261,9 +261,11 @@ def test_sniffed_tags_forge_no_command(launcher: Launcher, scen: Path, clean: li
     assert agents.wait(10) == 0
     m = _metrics(out)
     assert sent > 400  # ~2 a tick at least, over 287 ticks
-    # every forgery that reached the world failed its tag (a few may be lost on the way:
-    # commands travel best-effort)
-    assert m["rejected"]["bad_mac"] > 0.9 * sent, (m["rejected"], sent)
+    # every forgery that reached the world failed its tag; some are lost on the way
+    # (commands travel best-effort, and a loaded 2-core machine drops more: 88 % arrived in
+    # one CI run), so the count is a floor, and the trajectories below are the proof
+    assert m["rejected"]["bad_mac"] > 0.5 * sent, (m["rejected"], sent)
+    assert set(m["rejected"]) == {"bad_mac"}, m["rejected"]
     assert _poses(out) == clean
 
 
