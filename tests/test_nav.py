@@ -160,3 +160,46 @@ def test_no_threat_no_change() -> None:
 def test_echo_points_are_beam_order() -> None:
     pts = echo_points((0, 0, 0), [1.0, 4.0], [[0, 0, 0], [0, 0, math.pi / 2]], 4.0)
     assert pts.tolist() == [[1.0, 0.0]]
+
+
+# -- the route's grid ------------------------------------------------------------------------
+
+
+def test_cones_keep_a_wall_they_pass_at_a_grazing_angle() -> None:
+    """The robot drives 6 m along a wall 0.8 m to its left with 30° cones. Every 0.2 m cell
+    the wall's face crosses beside its path must end occupied: cones carve only cells whose
+    centre they saw empty (carving by sample point wore such walls away, and the route then
+    led through them)."""
+    from world import shapes, sonar
+
+    from agents.nav.route import SonarRoute
+
+    width = math.radians(30)
+    m = shapes.build_static_map((-5.0, -5.0, 30.0, 5.0), [], [([(-5, 0.85), (30, 0.85)], 0.1)], [])
+    route = SonarRoute((0, 0, 0), (20.0, 0.0), 0.25, P3DX_SONAR, 4.0, beam_width=width)
+    for k in range(120):  # 6 m at 0.05 m a pulse
+        pose = np.array([0.05 * k, 0.0, 0.0])
+        r = sonar.scan(
+            pose[None], np.array([0.25]), P3DX_SONAR, m, np.zeros((0, 3)), 4.0, beam_width=width
+        )[0]
+        route.update(pose, r)
+    # the wall's face is at y = 0.8: cells j = floor(0.8 / 0.2) = 4, for x from 2 m (the
+    # first metres are seen only obliquely, from the start) to 6 m: cells i = 10 .. 29
+    j = 4 - route.j0
+    row = [bool(route.occupied[i - route.i0, j]) for i in range(10, 30)]
+    assert all(row), row
+
+
+def test_every_ablation_switches_off_one_layer() -> None:
+    from agents.planners import REGISTRY, nav
+
+    full = nav.NavPlanner
+    layers = ("use_route", "use_tracks", "use_traffic", "governed")
+    for name, layer in zip(
+        ("vtpc-nav-no-route", "vtpc-nav-no-tracks", "vtpc-nav-no-traffic", "vtpc-nav-no-governor"),
+        layers,
+        strict=True,
+    ):
+        cls = REGISTRY[name]
+        assert isinstance(cls, type) and issubclass(cls, full)
+        assert [getattr(cls, a) for a in layers] == [a != layer for a in layers]
