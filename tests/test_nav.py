@@ -170,9 +170,8 @@ def test_cones_keep_a_wall_they_pass_at_a_grazing_angle() -> None:
     the wall's face crosses beside its path must end occupied: cones carve only cells whose
     centre they saw empty (carving by sample point wore such walls away, and the route then
     led through them)."""
-    from world import shapes, sonar
-
     from agents.nav.route import SonarRoute
+    from world import shapes, sonar
 
     width = math.radians(30)
     m = shapes.build_static_map((-5.0, -5.0, 30.0, 5.0), [], [([(-5, 0.85), (30, 0.85)], 0.1)], [])
