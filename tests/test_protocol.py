@@ -164,8 +164,7 @@ def test_zenoh_refuses_messages_above_the_largest_legitimate_one(tmp_path: Path)
     assert config_from_args(_args("connect", "--zenoh-config", str(bare))).get_json(key) == str(
         limit
     )
-    # every deployment config says so itself (deployments/secure/ is the secure profile's
-    # and checked with it)
+    # every deployment config says so itself, the secure profile's included
     deploy = Path(__file__).resolve().parents[1] / "deployments"
-    for f in sorted(deploy.glob("*.json5")):
+    for f in sorted([*deploy.glob("*.json5"), *deploy.glob("secure/*.json5")]):
         assert zenoh.Config.from_file(str(f)).get_json(key) == str(limit), f.name

@@ -36,7 +36,9 @@ import zenoh
 from protocol.zenoh_cfg import (
     DEFAULT_ENDPOINT,
     ENV_CONFIG,
+    close_session,
     config_from_args,
+    exit_now,
     open_session,
     stop_on_signals,
 )
@@ -222,12 +224,17 @@ def main(argv: list[str] | None = None) -> int:
         session = open_session(conf, "vtpc-router")
         if session is None:
             return 1
-        with session:
+        try:
             _serve(session, conf, stop, acl_log)
+        finally:
+            # bounded, like every vtpc process: a frozen peer changes no exit or shutdown time
+            closed = close_session(session, "router")
     finally:
         if acl_log is not None:
             acl_log.close()
     log.info("stopped")
+    if not closed:
+        exit_now(0)
     return 0
 
 
