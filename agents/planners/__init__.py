@@ -65,6 +65,36 @@ def make(name: str, task: Task) -> Planner:
     )
 
 
+def vtpc_params(task: Task, target_circle: bool = True) -> vtpc.VtpcParams:
+    """VTPC's parameters from the task (`target_circle` False: the `apf` ablation)."""
+    p = task.params
+    return vtpc.VtpcParams(
+        perception_radius=p.perception_radius,
+        k_attr=p.k_attr,
+        lookahead=p.lookahead,
+        mode=p.mode,
+        target_circle=target_circle,
+    )
+
+
+def traffic_rule(
+    task: Task, params: vtpc.VtpcParams
+) -> tuple[traffic.TrafficRule, vtpc.VtpcParams]:
+    """The fleet traffic rule for this robot, and `params` with its pass-on-the-right share
+    (what VTPC plans with while the rule yields)."""
+    tp = traffic.TrafficParams()
+    rule = traffic.TrafficRule(
+        task.radius, task.max_wheel_speed, task.dt, task.params.traffic_seed, task.robot, tp
+    )
+    yielding = dataclasses.replace(
+        params,
+        vortex=tp.vortex,
+        vortex_ahead=task.radius + tp.vortex_ahead,
+        vortex_half_width=task.radius + tp.vortex_margin,
+    )
+    return rule, yielding
+
+
 # [m] with `replan = "waypoint"`, how near the robot must come to its way-point before VTPC
 # plans the next one: a small fraction of the 0.6 m spacing (the controller slows inside 0.3 m)
 WAYPOINT_REACHED = 0.05
@@ -91,13 +121,7 @@ class VtpcPlanner:
         self.sonar_poses = np.array(task.sonar_poses, dtype=float).reshape(-1, 3)
         self.max_range = float(task.sonar_range)
         self.tol = float(task.goal_tolerance)
-        self.params = vtpc.VtpcParams(
-            perception_radius=p.perception_radius,
-            k_attr=p.k_attr,
-            lookahead=p.lookahead,
-            mode=p.mode,
-            target_circle=self.target_circle,
-        )
+        self.params = vtpc_params(task, self.target_circle)
         self.controller = fuzzy.FuzzyController(task.max_wheel_speed)
         self.replan_at_waypoint = p.replan == "waypoint"
         self._held: vtpc.PlanResult | None = None  # the way-point being driven to
@@ -107,16 +131,7 @@ class VtpcPlanner:
         self.traffic: traffic.TrafficRule | None = None
         self.yield_params = self.params
         if p.traffic:
-            tp = traffic.TrafficParams()
-            self.traffic = traffic.TrafficRule(
-                task.radius, task.max_wheel_speed, task.dt, p.traffic_seed, task.robot, tp
-            )
-            self.yield_params = dataclasses.replace(
-                self.params,
-                vortex=tp.vortex,
-                vortex_ahead=task.radius + tp.vortex_ahead,
-                vortex_half_width=task.radius + tp.vortex_margin,
-            )
+            self.traffic, self.yield_params = traffic_rule(task, self.params)
 
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
         rule = self.traffic

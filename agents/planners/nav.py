@@ -22,15 +22,14 @@ echoes, nothing is shared):
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
-from agents import fuzzy, traffic, vtpc
+from agents import fuzzy, vtpc
 from agents.nav import avoid, freespace, tracks
 from agents.nav.route import SonarRoute
-from agents.planners import register
+from agents.planners import register, traffic_rule, vtpc_params
 from agents.planners.dstar import beam_width
 from protocol.messages import Task
 
@@ -56,28 +55,13 @@ class NavPlanner:
     ahead_angle = 0.8  # [rad]
 
     def __init__(self, task: Task) -> None:
-        p = task.params
         self.goal = np.array(task.goal, dtype=float)
         self.sonar_poses = np.array(task.sonar_poses, dtype=float).reshape(-1, 3)
         self.max_range = float(task.sonar_range)
         self.tol = float(task.goal_tolerance)
-        self.params = vtpc.VtpcParams(
-            perception_radius=p.perception_radius,
-            k_attr=p.k_attr,
-            lookahead=p.lookahead,
-            mode=p.mode,
-        )
-        tp = traffic.TrafficParams()
-        self.yield_params = dataclasses.replace(
-            self.params,
-            vortex=tp.vortex,
-            vortex_ahead=task.radius + tp.vortex_ahead,
-            vortex_half_width=task.radius + tp.vortex_margin,
-        )
+        self.params = vtpc_params(task)
         self.controller = fuzzy.FuzzyController(task.max_wheel_speed)
-        self.traffic = traffic.TrafficRule(
-            task.radius, task.max_wheel_speed, task.dt, p.traffic_seed, task.robot, tp
-        )
+        self.traffic, self.yield_params = traffic_rule(task, self.params)
         self.route = SonarRoute(
             task.start,
             task.goal,
