@@ -8,12 +8,15 @@ echoes, nothing is shared):
    and a D* Lite route on it. The route's way-point `route_lookahead` ahead becomes VTPC's
    variable target, so the paper's force model (eqs. 6-9) still picks the way-point the
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
-   and along slaloms. With no route (every way blocked, e.g. by robots standing in a door)
-   VTPC heads for the goal itself, as in the paper.
-2. **Moving echoes** (agents/nav/tracks.py, agents/nav/avoid.py): echoes clustered and
-   tracked from pulse to pulse in the world frame, each with a velocity estimate; a
-   velocity-obstacle check rolls the command out against every track that drives at the
-   robot and, when the gap would close, picks the escape that keeps the largest one.
+   and along slaloms. While no route exists (every way blocked, e.g. by robots standing
+   in a door) the robot follows its last route; with none ever, VTPC heads for the goal
+   itself, as in the paper.
+2. **Moving echoes** (agents/nav/freespace.py, tracks.py, avoid.py): echoes inside space
+   the robot's own cones saw empty are of something that moved; they stay out of the grid
+   and are clustered and tracked from pulse to pulse in the world frame, each with a
+   velocity estimate; the command is rolled out against every moving track and, when the
+   gap would close, the escape that keeps the largest one is sent. Something coming from
+   ahead also moves the target to the robot's right (keep right, pass left to left).
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing.
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
