@@ -35,9 +35,8 @@ FloatArray = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class AvoidParams:
     min_seen: int = 3  # [pulses]
-    min_speed: float = 0.05  # [m/s] slower tracks count as static
-    min_closing: float = -math.inf  # [m/s] own closing speed of a threat (any: the roll-out
-    # tells whether the robot's own command would meet it)
+    min_speed: float = 0.05  # [m/s] slower tracks count as static (whether one closes in
+    # is the roll-out's to tell, not a gate's)
     reach: float = 3.0  # [m]
     obstacle_radius: float = 0.3  # [m]
     horizon: float = 2.5  # [s]
@@ -62,8 +61,6 @@ def threats(
         to_robot = here - t.near
         d = math.hypot(float(to_robot[0]), float(to_robot[1]))
         if d <= 0.0 or d > p.reach:
-            continue
-        if float(t.vel @ to_robot) / d < p.min_closing:
             continue
         out.append((t.near - to_robot / d * p.obstacle_radius, t.vel.copy()))
     return out

@@ -17,9 +17,9 @@ The check, per pulse, from the robot's own echoes (world-frame points) only:
    brake, then the robot brakes at `decel`, so
    v·dt + v²/(2·decel) <= d - buffer, i.e. v <= decel·(√(dt² + 2·(d - buffer)/decel) - dt).
    With no braking limit (the paper's pure kinematics) the cap is (d - buffer)/dt.
-4. Echoes that close in on the robot (a tracked echo's velocity, agents/nav/tracks.py) are
-   moved to where they will be when the robot would have stopped: ``closing`` [m/s] per
-   echo adds closing·t_stop to the distance needed.
+
+It brakes for echoes where they are: something coming at the robot is the moving-echo
+layer's to avoid (agents/nav/avoid.py).
 
 A reverse command (v < 0) is checked the same way behind the robot.
 """
@@ -102,11 +102,9 @@ def govern(
     decel: float,
     dt: float,
     params: GovernorParams = GovernorParams(),
-    closing: float = 0.0,
 ) -> tuple[float, float]:
     """(v_right, v_left) [m/s] with the linear part capped so the robot can stop before the
-    nearest echo of `points` (E, 2) [m] in its swept path (module docstring); `closing`
-    [m/s] >= 0 is how fast the nearest obstacle comes towards the robot."""
+    nearest echo of `points` (E, 2) [m] in its swept path (module docstring)."""
     v = 0.5 * (v_right + v_left)
     if v == 0.0:
         return v_right, v_left
@@ -118,11 +116,11 @@ def govern(
     for _ in range(3):
         av = abs(v)
         t_stop = dt + (av / decel if 0.0 < decel < math.inf else 0.0)
-        need = av * t_stop + params.reach + closing * t_stop
+        need = av * t_stop + params.reach
         free = free_length(pose, v, omega, points, radius + params.margin, need, params.step)
         if not math.isfinite(free):
             break
-        cap = stop_speed(free - params.buffer - closing * t_stop, decel, dt)
+        cap = stop_speed(free - params.buffer, decel, dt)
         if av <= cap:
             break
         v, capped = math.copysign(cap, v), True

@@ -202,11 +202,6 @@ class SonarRoute:
                         flips.append(c)
         return flips
 
-    def blocked_at(self, xy: npt.ArrayLike) -> bool:
-        """Whether the cell holding `xy` (2,) [m] is inside a hard disc (False outside)."""
-        p = np.asarray(xy, dtype=float).reshape(2)
-        return self._inside(p) and self.hard[self._cell(p)] > 0
-
     # -- sonar -> grid -------------------------------------------------------------------------
 
     def integrate(
@@ -381,9 +376,6 @@ class SonarRoute:
             self._build(pos)
         self.ds.move_start(self._cell(pos))
         self.ds.compute_shortest_path()
-
-    def has_path(self) -> bool:
-        return self.ds.cost() < INF
 
     def waypoint(
         self, pos: npt.NDArray[np.float64], lookahead: float, keep: float = 0.0

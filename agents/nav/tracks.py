@@ -14,16 +14,16 @@ Per pulse:
 3. Filter: an alpha-beta filter on the cluster centroid, gains `alpha`, `beta` per pulse.
    A track unseen for `max_miss` pulses is dropped.
 
-What the estimate is good for: the *closing* component of a track's own velocity towards
-the robot. Sliding of a static surface's nearest point is along the surface, across the
-line of sight, so it does not look like something coming at the robot; an object that
-drives at the robot does (agents/nav/avoid.py uses exactly that).
+`vtpc-nav` feeds it only the echoes agents/nav/freespace.py finds moving: a static
+surface's echoes, whose nearest point slides along with the robot and whose cluster changes
+as beams come and go, would make velocities of their own. Cone echoes still jitter round a
+body, hence the slow velocity gain (`beta`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -39,7 +39,6 @@ class Track:
     near: FloatArray  # (2,) [m] this pulse's point of the cluster nearest to the robot
     seen: int = 1  # pulses with an associated cluster
     missed: int = 0  # pulses since the last one
-    points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def speed(self) -> float:
@@ -138,5 +137,4 @@ class EchoTracker:
 
     @staticmethod
     def _attach(t: Track, pts: FloatArray, here: FloatArray) -> None:
-        t.points = pts
         t.near = pts[int(np.argmin(np.hypot(*(pts - here).T)))].copy()

@@ -129,8 +129,7 @@ class NavPlanner:
         self._pulse += 1
         r = np.asarray(ranges, dtype=float)
         moving = self.empty.moving(pose, r)
-        fresh = moving[r < self.max_range]
-        self.moving = fresh  # (E,) which of this pulse's echoes are of something moving
+        fresh = moving[r < self.max_range]  # (E,) which of this pulse's echoes move
         target: np.ndarray | None = None
         if self.use_route:
             if self._pulse % self.map_every == 0:
