@@ -23,8 +23,8 @@ What we chose:
   + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m). Entering a margin cell
   costs `SOFT_WEIGHT` times its length: allowed but dear. A hard margin would wall two robots
   in forever once they stop face to face, each inside the other's margin.
-- Transient cells (`transient_pulses` > 0, `vtpc-nav`): a cell that becomes occupied
-  though some beam saw it empty within the last `transient_pulses` pulses holds something
+- Transient cells (`transient_scans` > 0, `vtpc-nav`): a cell that becomes occupied
+  though some beam saw it empty within the last `transient_scans` scans taken in holds something
   that came there — a robot waiting in a corridor, a mover that stopped — not a wall no
   beam ever passed. Its hard disc weighs `TRANSIENT_WEIGHT` instead of ∞: the route still
   goes through (dearly) when that is the only way, and the robots meet there, where the
@@ -53,7 +53,7 @@ FloatArray = npt.NDArray[np.float64]
 _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
 _NEVER = -(1 << 40)  # `carved` of a cell no beam has passed
-RECENT = 40  # [pulses] a cell seen empty this recently holds no new wall
+RECENT = 40  # [scans taken in] a cell seen empty this recently holds no new wall
 TRANSIENT_WEIGHT = 20.0  # [-] entering a cell blocked only by transient cells
 CENTRE_SLACK = 0.05  # [m] a cone carves cells whose centre is this much nearer than its echo
 
@@ -93,9 +93,9 @@ class SonarRoute:
         margin: float = 4.0,  # [m] first search window around start and goal
         max_margin: float = 16.0,  # [m] the window stops growing here
         rays: int = 5,  # sub-rays per cone
-        transient_pulses: int = 0,  # [pulses] see module docstring; 0 = every wall is hard
+        transient_scans: int = 0,  # [scans] see module docstring; 0 = every wall is hard
     ) -> None:
-        self.transient_pulses = transient_pulses
+        self.transient_scans = transient_scans
         self.goal = np.array(goal, dtype=float).reshape(2)
         self.start = np.array(start, dtype=float).reshape(-1)[:2].copy()
         self.sonar_poses = np.array(sonar_poses, dtype=float).reshape(-1, 3)
@@ -258,11 +258,11 @@ class SonarRoute:
         flipped: set[int] = set()
         tr = self.transient.reshape(-1)
         carved = self.carved.reshape(-1)
-        recent = self.pulse - self.transient_pulses
+        recent = self.pulse - self.transient_scans
         for cell in changed.tolist():
             i, j = divmod(cell, self.ny)
             if occ[cell]:  # newly occupied: transient if seen empty not long ago
-                tr[cell] = self.transient_pulses > 0 and bool(carved[cell] >= recent)
+                tr[cell] = self.transient_scans > 0 and bool(carved[cell] >= recent)
                 flipped.update(self._cover(i, j, +1, bool(tr[cell])))
             else:
                 flipped.update(self._cover(i, j, -1, bool(tr[cell])))

@@ -52,7 +52,7 @@ class NavPlanner:
     route_lookahead = 0.7
     map_every = 2  # [pulses] the grid takes in every second scan (0.1 s: the map barely moves)
     route_keep = 3.0  # [m] of the last route followed on while no route exists
-    transient_s = 20.0  # [s] a wall where the sonar saw space this recently is transient
+    transient_s = 40.0  # [s] a wall where the sonar saw space this recently is transient
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -72,7 +72,7 @@ class NavPlanner:
             self.sonar_poses,
             self.max_range,
             beam_width=beam_width(task),
-            transient_pulses=round(self.transient_s / task.dt),
+            transient_scans=round(self.transient_s / (task.dt * self.map_every)),
         )
 
         self.tracker = tracks.EchoTracker(task.dt)
