@@ -202,3 +202,23 @@ def test_every_ablation_switches_off_one_layer() -> None:
         cls = REGISTRY[name]
         assert isinstance(cls, type) and issubclass(cls, full)
         assert [getattr(cls, a) for a in layers] == [a != layer for a in layers]
+
+
+def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
+    """The switches act, not just exist: seed 1 of the U trap is left by the full stack and
+    not without its route (VTPC's local minimum, to the time limit); the traffic rule changes
+    the path; without the governor the registry hands out the bare planner."""
+    from agents import planners
+    from agents.nav.governor import Governed
+    from tools import inproc
+    from world import families
+    from world.scenario import loads, task_for
+
+    sc = loads(families.text("trap_u", 1))
+    full = inproc.run(sc, "vtpc-nav")["robots"][0]
+    no_route = inproc.run(sc, "vtpc-nav-no-route")["robots"][0]
+    no_traffic = inproc.run(sc, "vtpc-nav-no-traffic")["robots"][0]
+    assert full["reached"] and not no_route["reached"]
+    assert no_traffic["path_length_m"] != full["path_length_m"]
+    assert isinstance(planners.make("vtpc-nav", task_for(sc, 0)), Governed)
+    assert not isinstance(planners.make("vtpc-nav-no-governor", task_for(sc, 0)), Governed)
