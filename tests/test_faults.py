@@ -42,7 +42,9 @@ def test_killed_agent_stops_its_robot_and_a_restart_rejoins(launcher: Launcher, 
     # robot 0 holds still while its agent is away; robot 1 keeps driving
     n0 = (out / "trajectory.jsonl").read_text().count("\n")
     _wait_lines(out / "trajectory.jsonl", n0 + 60)
-    recs = [json.loads(x) for x in (out / "trajectory.jsonl").read_text().splitlines()[n0:]]
+    # the world is still writing: only the lines it has finished (up to the last newline)
+    done = (out / "trajectory.jsonl").read_text().split("\n")[:-1]
+    recs = [json.loads(x) for x in done[n0:]]
     poses0 = {tuple(r["robots"][0]["pose"]) for r in recs}
     assert len(poses0) == 1, "robot 0 moved without its agent"
     assert len({tuple(r["robots"][1]["pose"]) for r in recs}) > 1
