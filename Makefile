@@ -27,6 +27,8 @@ test-slow: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check protocol world agents tools tests
 	$(BIN)/ruff format --check protocol world agents tools tests
+	@mkdir -p build/typecheck/vtpc
+	@for d in protocol world agents tools; do ln -sfn ../../../$$d build/typecheck/vtpc/$$d; done
 	$(BIN)/mypy
 
 freeze: $(STAMP)

@@ -8,8 +8,8 @@ import logging
 import sys
 import time
 
-from protocol import auth, keys
-from protocol.zenoh_cfg import (
+from vtpc.protocol import auth, keys
+from vtpc.protocol.zenoh_cfg import (
     add_zenoh_args,
     close_session,
     config_from_args,
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vtpc-agent: {e}", file=sys.stderr)
         return 2
 
-    from agents.node import AgentConfig, AgentStartError, run_agents
+    from vtpc.agents.node import AgentConfig, AgentStartError, run_agents
 
     stop = stop_on_signals()
     session = open_session(conf, "vtpc-agent")

@@ -21,9 +21,9 @@ import msgspec
 import numpy as np
 import zenoh
 
-from agents import planners
-from protocol import auth, keys
-from protocol import messages as m
+from vtpc.agents import planners
+from vtpc.protocol import auth, keys
+from vtpc.protocol import messages as m
 
 log = logging.getLogger("vtpc.agent")
 

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import msgspec
 
-from protocol import messages as m
+from vtpc.protocol import messages as m
 
 KEY_BYTES = 32  # [bytes] a binding key (256 bits)
 MAC_BYTES = 16  # [bytes] a tag (128 bits)

@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world import beam
-from world.scenario import loads
-from world.shapes import build_static_map
-from world.sim import World
-from world.sonar import P3DX_SONAR, cast, scan
+from vtpc.world import beam
+from vtpc.world.scenario import loads
+from vtpc.world.shapes import build_static_map
+from vtpc.world.sim import World
+from vtpc.world.sonar import P3DX_SONAR, cast, scan
 
 CONE = math.radians(30.0)  # the P3-DX's 30 deg beam (0.5236 rad in the scenario files)
 NO_SEGMENTS = np.zeros((0, 4))

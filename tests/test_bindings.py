@@ -10,9 +10,9 @@ from pathlib import Path
 import msgspec
 import pytest
 
-from protocol import auth
-from protocol import messages as m
-from world.bindings import Bindings, Grant, Refusal, State, Verdict
+from vtpc.protocol import auth
+from vtpc.protocol import messages as m
+from vtpc.world.bindings import Bindings, Grant, Refusal, State, Verdict
 
 KEY = bytes(range(32))
 

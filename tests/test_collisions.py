@@ -12,13 +12,13 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from tools import inproc
-from tools.plot import collision_points
-from tools.procs import script
-from tools.run import finish_text, table
-from world.metrics import RobotMetrics, RunMetrics, from_state, to_state
-from world.scenario import loads
-from world.sim import COLLIDED, World
+from vtpc.tools import inproc
+from vtpc.tools.plot import collision_points
+from vtpc.tools.procs import script
+from vtpc.tools.run import finish_text, table
+from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
+from vtpc.world.scenario import loads
+from vtpc.world.sim import COLLIDED, World
 
 HEAD_ON = """
 name = "head_on"

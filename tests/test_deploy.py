@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from protocol import keys
 from tests.conftest import Launcher
-from tools import manifest, router
-from tools.procs import Proc, free_port
+from vtpc.protocol import keys
+from vtpc.tools import manifest, router
+from vtpc.tools.procs import Proc, free_port
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deployments"
 CONFIGS = sorted(DEPLOY.rglob("*.json5"))
@@ -351,7 +351,7 @@ connect = ["{b}"]
         [
             sys.executable,
             "-m",
-            "tools.manifest",
+            "vtpc.tools.manifest",
             str(tmp_path / "m.toml"),
             "--host",
             "local",

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world import kinematics
-from world.kinematics import limit_acceleration
-from world.scenario import loads
-from world.sim import World
+from vtpc.world import kinematics
+from vtpc.world.kinematics import limit_acceleration
+from vtpc.world.scenario import loads
+from vtpc.world.sim import World
 
 DT = 0.05  # [s] every built-in scenario's tick
 L = 0.33  # [m] P3-DX wheel separation

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agents.fuzzy import (
+from vtpc.agents.fuzzy import (
     BG,
     ME,
     RULES_U1,
@@ -261,7 +261,7 @@ def test_memberships_are_scikit_fuzzys_own_functions() -> None:
 
     import skfuzzy as full  # type: ignore[import-untyped]
 
-    from agents import fuzzy
+    from vtpc.agents import fuzzy
 
     for name in ("trimf", "trapmf"):
         ours, theirs = getattr(fuzzy.skfuzzy, name), getattr(full, name)
@@ -273,14 +273,13 @@ def test_memberships_are_scikit_fuzzys_own_functions() -> None:
         fuzzy.skfuzzy.trapmf(x, [-3, -1, 1, 3]), full.trapmf(x, [-3, -1, 1, 3])
     )
     # and an agent process really does not import scipy or networkx
-    probe = (
-        "import sys, agents.node; print(sorted({'scipy', 'networkx', 'skfuzzy'} & {*sys.modules}))"
-    )
+    heavy = "{'scipy', 'networkx', 'skfuzzy'}"
+    probe = f"import sys, vtpc.agents.node; print(sorted({heavy} & {{*sys.modules}}))"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
     # ... while it does load the memberships (else the probe above would hold vacuously)
     probe2 = (
-        "import sys, agents.node; f = sys.modules['agents.fuzzy']; "
+        "import sys, vtpc.agents.node; f = sys.modules['vtpc.agents.fuzzy']; "
         "print(f.skfuzzy.trimf(__import__('numpy').array([0.5]), [0, 1, 2]).tolist(), "
         "sorted({'scipy', 'networkx', 'skfuzzy'} & {*sys.modules}))"
     )

@@ -17,9 +17,9 @@ import zenoh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from protocol import keys
-from protocol import messages as m
 from tests.conftest import Launcher
+from vtpc.protocol import keys
+from vtpc.protocol import messages as m
 
 floats = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from world.kinematics import sinc, step, wheel_to_body, wrap_angle
+from vtpc.world.kinematics import sinc, step, wheel_to_body, wrap_angle
 
 L = 0.33  # Pioneer 3-DX wheel separation [m]
 

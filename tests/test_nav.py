@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents.nav import avoid, freespace, governor, tracks
-from agents.vtpc import echo_points
-from world.sonar import P3DX_SONAR
+from vtpc.agents.nav import avoid, freespace, governor, tracks
+from vtpc.agents.vtpc import echo_points
+from vtpc.world.sonar import P3DX_SONAR
 
 # -- governor -------------------------------------------------------------------------------
 
@@ -100,7 +100,7 @@ def test_static_wall_never_moving_while_the_robot_drives_along_it() -> None:
     """A wall at y = 1, the robot driving along y = 0: every echo of it is of the static
     map, and no past reading can have seen through it (each stopped at the wall)."""
     es = freespace.EmptySpace(P3DX_SONAR, 4.0, 0.0)
-    from world import shapes, sonar
+    from vtpc.world import shapes, sonar
 
     m = shapes.build_static_map((-5.0, -5.0, 30.0, 5.0), [], [([(-5, 1.0), (30, 1.0)], 0.1)], [])
     for k in range(200):
@@ -170,8 +170,8 @@ def test_cones_keep_a_wall_they_pass_at_a_grazing_angle() -> None:
     the wall's face crosses beside its path must end occupied: cones carve only cells whose
     centre they saw empty (carving by sample point wore such walls away, and the route then
     led through them)."""
-    from agents.nav.route import SonarRoute
-    from world import shapes, sonar
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes, sonar
 
     width = math.radians(30)
     m = shapes.build_static_map((-5.0, -5.0, 30.0, 5.0), [], [([(-5, 0.85), (30, 0.85)], 0.1)], [])
@@ -190,7 +190,7 @@ def test_cones_keep_a_wall_they_pass_at_a_grazing_angle() -> None:
 
 
 def test_every_ablation_switches_off_one_layer() -> None:
-    from agents.planners import REGISTRY, nav
+    from vtpc.agents.planners import REGISTRY, nav
 
     full = nav.NavPlanner
     layers = ("use_route", "use_tracks", "use_traffic", "governed")
@@ -208,11 +208,11 @@ def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     """The switches act, not just exist: seed 1 of the U trap is left by the full stack and
     not without its route (VTPC's local minimum, to the time limit); the traffic rule changes
     the path; without the governor the registry hands out the bare planner."""
-    from agents import planners
-    from agents.nav.governor import Governed
-    from tools import inproc
-    from world import families
-    from world.scenario import loads, task_for
+    from vtpc.agents import planners
+    from vtpc.agents.nav.governor import Governed
+    from vtpc.tools import inproc
+    from vtpc.world import families
+    from vtpc.world.scenario import loads, task_for
 
     sc = loads(families.text("trap_u", 1))
     full = inproc.run(sc, "vtpc-nav")["robots"][0]

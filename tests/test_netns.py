@@ -27,8 +27,8 @@ from pathlib import Path
 
 import pytest
 
-from tools import router
-from tools.procs import Proc, script, wait_all
+from vtpc.tools import router
+from vtpc.tools.procs import Proc, script, wait_all
 
 pytestmark = pytest.mark.netns
 

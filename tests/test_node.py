@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from agents.cli import parse_ids
-from agents.node import AgentCore
-from protocol import auth
-from protocol import messages as m
-from world.sonar import P3DX_SONAR
+from vtpc.agents.cli import parse_ids
+from vtpc.agents.node import AgentCore
+from vtpc.protocol import auth
+from vtpc.protocol import messages as m
+from vtpc.world.sonar import P3DX_SONAR
 
 KEY = bytes(range(32))  # the binding key the world would send in the task reply
 MAC = auth.BindingMac(KEY, "default", 0)
@@ -132,8 +132,8 @@ def test_parse_ids_rejects(bad: str):
 
 
 def test_world_clamps_wheel_speeds_and_ignores_nan():
-    from world.scenario import loads
-    from world.sim import World
+    from vtpc.world.scenario import loads
+    from vtpc.world.sim import World
 
     def world() -> World:
         return World(

@@ -12,9 +12,9 @@ import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
 
-from protocol import keys
-from protocol import messages as m
-from protocol.zenoh_cfg import add_zenoh_args, config_from_args
+from vtpc.protocol import keys
+from vtpc.protocol import messages as m
+from vtpc.protocol.zenoh_cfg import add_zenoh_args, config_from_args
 
 
 def test_keys_follow_design():

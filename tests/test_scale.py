@@ -15,13 +15,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tools import bench_scale
-from tools.procs import script
-from world import shapes, sonar
-from world.scenario import loads
-from world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
-from world.sim import World
-from world.sonar import P3DX_SONAR, cast, scan
+from vtpc.tools import bench_scale
+from vtpc.tools.procs import script
+from vtpc.world import shapes, sonar
+from vtpc.world.scenario import loads
+from vtpc.world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
+from vtpc.world.sim import World
+from vtpc.world.sonar import P3DX_SONAR, cast, scan
 
 # --- the broad phase ------------------------------------------------------------------------
 

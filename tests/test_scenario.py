@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from world.scenario import ScenarioError, builtin_names, load, loads
+from vtpc.world.scenario import ScenarioError, builtin_names, load, loads
 
 BASE = """
 name = "t"
@@ -95,7 +95,7 @@ def test_mover_errors_name_the_field(mover: str, needle: str):
 
 
 def test_p3dx_defaults_and_per_robot_overrides_reach_the_task():
-    from world.scenario import task_for
+    from vtpc.world.scenario import task_for
 
     two = BASE + (
         "[[robots]]\nid = 1\nstart = [5.0, 5.0, 0.0]\ngoal = [2.0, 8.0]\n"
@@ -149,7 +149,7 @@ def test_a_ray_ignores_its_beam_width():
 
 
 def test_replan_defaults_to_every_pulse_and_reaches_the_task_params():
-    from world.scenario import task_for
+    from vtpc.world.scenario import task_for
 
     sc = loads(BASE.replace("[[robots]]", '[robot]\nreplan = "waypoint"\n[[robots]]'), "x.toml")
     assert sc.robots[0].replan == "waypoint"
@@ -158,7 +158,7 @@ def test_replan_defaults_to_every_pulse_and_reaches_the_task_params():
 
 
 def test_with_robot_fields_overrides_every_robot_checked_as_a_file():
-    from world.scenario import task_for, with_robot_fields
+    from vtpc.world.scenario import task_for, with_robot_fields
 
     base = load("fig11_dynamic2")  # the figure file: exact rays, re-planned every pulse
     sc = with_robot_fields(base, "fig11-cone", sonar_model="cone", replan="waypoint")

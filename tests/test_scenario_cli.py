@@ -15,10 +15,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from tools.procs import script
-from tools.scenario_cli import main
-from world import generate, shapes
-from world.scenario import ScenarioFile, builtin_names, load, loads
+from vtpc.tools.procs import script
+from vtpc.tools.scenario_cli import main
+from vtpc.world import generate, shapes
+from vtpc.world.scenario import ScenarioFile, builtin_names, load, loads
 
 BASE = """\
 name = "t"

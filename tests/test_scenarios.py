@@ -14,10 +14,10 @@ from pathlib import Path
 import msgspec
 import pytest
 
-from tools import bench
-from tools.run import run_scenario
-from world import generate, movers, shapes
-from world.scenario import Scenario, builtin_names, load, loads
+from vtpc.tools import bench
+from vtpc.tools.run import run_scenario
+from vtpc.world import generate, movers, shapes
+from vtpc.world.scenario import Scenario, builtin_names, load, loads
 
 PAPER = ["fig09_narrow", "fig10_cluttered", "fig11_dynamic2", "fig12_dynamic3", "fig13_crossing"]
 
@@ -215,9 +215,9 @@ def test_table3_runs_both_schedules_and_writes_table_csv_and_figures(tmp_path: P
 def test_the_sonar_override_changes_what_the_robot_sees_and_where_it_drives() -> None:
     # in process (tools/inproc.py, the same lockstep arithmetic), about 3 s: Fig. 10 under
     # the figure's exact rays and under 30° cones
-    from tools import inproc
-    from world.scenario import with_robot_fields
-    from world.sim import World
+    from vtpc.tools import inproc
+    from vtpc.world.scenario import with_robot_fields
+    from vtpc.world.sim import World
 
     ray = load("fig10_cluttered")
     cone = with_robot_fields(ray, sonar_model="cone")

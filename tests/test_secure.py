@@ -26,12 +26,12 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from protocol import keys
-from protocol import messages as m
 from tests.conftest import Launcher
-from tools import router, secure_profile
-from tools.procs import Proc, free_port
-from world.scenario import load
+from vtpc.protocol import keys
+from vtpc.protocol import messages as m
+from vtpc.tools import router, secure_profile
+from vtpc.tools.procs import Proc, free_port
+from vtpc.world.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
 SECURE = ROOT / "deployments" / "secure"

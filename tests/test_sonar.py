@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from world.shapes import (
+from vtpc.world.shapes import (
     StaticMap,
     build_static_map,
     clearance,
@@ -20,7 +20,7 @@ from world.shapes import (
     rect_corners,
     wall_polygons,
 )
-from world.sonar import P3DX_SONAR, cast, scan, sensor_rays
+from vtpc.world.sonar import P3DX_SONAR, cast, scan, sensor_rays
 
 NO_SEGMENTS = np.zeros((0, 4))
 NO_CIRCLES = np.zeros((0, 3))
@@ -410,7 +410,7 @@ def test_block_fallbacks_equal_brute_force(monkeypatch: pytest.MonkeyPatch) -> N
     # queries that do not fit a block (only on grids where rounding or huge coordinates
     # widen a box; forced here for every third) and robots the first lookup cannot settle
     # (many, large) take the generic paths
-    from world import broadphase
+    from vtpc.world import broadphase
 
     blocks = broadphase.BlockGrid.blocks
 

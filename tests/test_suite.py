@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tools import bench_suite, inproc
-from tools.procs import script
-from tools.scenario_cli import main as scenario_main
-from world import families, generate, shapes
-from world.layouts import BODY
-from world.scenario import RobotDefaults, Scenario, loads
-from world.sim import Collision
+from vtpc.tools import bench_suite, inproc
+from vtpc.tools.procs import script
+from vtpc.tools.scenario_cli import main as scenario_main
+from vtpc.world import families, generate, shapes
+from vtpc.world.layouts import BODY
+from vtpc.world.scenario import RobotDefaults, Scenario, loads
+from vtpc.world.sim import Collision
 
 FAMILIES = list(families.FAMILIES)
 DEFAULT = RobotDefaults().planner

@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents import traffic, vtpc
-from agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
-from tools import bench_scale, inproc
-from world import generate
-from world.scenario import loads, task_for
+from vtpc.agents import traffic, vtpc
+from vtpc.agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
+from vtpc.tools import bench_scale, inproc
+from vtpc.world import generate
+from vtpc.world.scenario import loads, task_for
 
 R = 0.25  # [m] robot radius in these tests
 VMAX = 0.5  # [m/s]

@@ -16,13 +16,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from protocol import keys
-from protocol import messages as m
 from tests.conftest import Launcher
-from tools import viz, viz_paint
-from tools.procs import Proc, script, wait_all
-from world.scenario import load
-from world.sonar import P3DX_SONAR
+from vtpc.protocol import keys
+from vtpc.protocol import messages as m
+from vtpc.tools import viz, viz_paint
+from vtpc.tools.procs import Proc, script, wait_all
+from vtpc.world.scenario import load
+from vtpc.world.sonar import P3DX_SONAR
 
 LOGGED = re.compile(r"vtpc-viz: logged (\d+) ticks \(last tick (\w+)\)")
 
@@ -169,7 +169,7 @@ def _rows(path: Path, entity: str, column: str) -> dict[int, list]:
 def test_fig13_recording_holds_the_run(tmp_path: Path):
     from rerun.chunk import RrdReader
 
-    from tools.run import run_scenario
+    from vtpc.tools.run import run_scenario
 
     out, rrd = tmp_path / "run", tmp_path / "run" / "fig13.rrd"
     metrics = run_scenario("fig13_crossing", out, rrd=rrd)

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from agents.vtpc import (
+from vtpc.agents.vtpc import (
     PlanResult,
     VtpcParams,
     attractive,
@@ -272,7 +272,7 @@ def test_plan_invariants(pose: np.ndarray, goal: np.ndarray, ranges: np.ndarray,
 )
 def test_plan_equals_the_vectorised_reference(pose, goal, ranges, mode):
     # plan() is a scalar loop for speed; the vectorised functions are the reference
-    from world.sonar import P3DX_SONAR
+    from vtpc.world.sonar import P3DX_SONAR
 
     params = VtpcParams(mode=mode)
     res = plan(pose, goal, ranges, P3DX_SONAR, 4.0, params)

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tools.procs import signals_stop
-from world.scenario import Scenario, ScenarioError, load, with_robot_fields
+from vtpc.tools.procs import signals_stop
+from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -46,7 +46,12 @@ SUBCOMMANDS: dict[str, Subcommand] = {}
 # Subcommands kept in their own modules, each with a ``register(subparsers)`` function
 # (``vtpc-bench scale``, ``soak``, ``table4``, ``suite``); a module that is not in this
 # checkout is skipped.
-MODULES = ("tools.bench_scale", "tools.bench_soak", "tools.bench_table4", "tools.bench_suite")
+MODULES = (
+    "vtpc.tools.bench_scale",
+    "vtpc.tools.bench_soak",
+    "vtpc.tools.bench_table4",
+    "vtpc.tools.bench_suite",
+)
 
 
 def subcommand(
@@ -332,7 +337,7 @@ def _table3_args(p: argparse.ArgumentParser) -> None:
     "table3", "Figs. 9-12 through the distributed runtime vs the paper's Table III", _table3_args
 )
 def cmd_table3(args: argparse.Namespace) -> int:
-    from agents import planners
+    from vtpc.agents import planners
 
     names = [s.strip() for s in str(args.planners).split(",") if s.strip()]
     unknown = [n for n in names if n not in planners.REGISTRY]
@@ -393,10 +398,10 @@ def _table3_run(
     the figure file with every robot's planner, replan and sonar_model set
     (OUT/scenarios/NAME-TAG.toml, also the run's own record); VTPC's iterations are counted
     by replaying the run in-process (tools/bench_table4.py ``replay_agents``)."""
-    from tools.bench_table4 import replay_agents
-    from tools.plot import collision_points, draw_run, read_paths
-    from tools.run import run_scenario
-    from world import generate
+    from vtpc.tools.bench_table4 import replay_agents
+    from vtpc.tools.plot import collision_points, draw_run, read_paths
+    from vtpc.tools.run import run_scenario
+    from vtpc.world import generate
 
     fields: dict[str, object] = {"planner": v.planner, "sonar_model": v.sonar}
     # the figure files run the paper's method alone (governor = false); the default stack is
@@ -446,7 +451,7 @@ def _table3_figure(
     figures: Path,
 ) -> Path:
     """FIGURES/NAME-SONAR.png: every variant's paths under one sonar model on the map."""
-    from tools.plot import overlay
+    from vtpc.tools.plot import overlay
 
     png = overlay(
         base,

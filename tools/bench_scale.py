@@ -36,13 +36,13 @@ import msgspec
 import numpy as np
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
-from tools import inproc
-from tools.plot import chart
-from tools.procs import Proc, free_port, script, signals_stop
-from world import generate
-from world.kinematics import wrap_angle
-from world.scenario import Rect, Scenario, ScenarioFile, load, loads
-from world.sim import DRIVING, REACHED, World
+from vtpc.tools import inproc
+from vtpc.tools.plot import chart
+from vtpc.tools.procs import Proc, free_port, script, signals_stop
+from vtpc.world import generate
+from vtpc.world.kinematics import wrap_angle
+from vtpc.world.scenario import Rect, Scenario, ScenarioFile, load, loads
+from vtpc.world.sim import DRIVING, REACHED, World
 
 BODY = 0.25  # [m] robot radius the radius rule is written for (scenario default)
 ARC_SPACING = 6 * BODY  # [m] centre to centre along the circle: 1 diameter + 2 of free arc
@@ -240,7 +240,7 @@ def run_distributed(
     """Run the scenario file through ``vtpc-world`` + agent processes in lockstep, sampling
     every process's RSS; returns the row of figures (metrics.json plus what is measured
     here). Every process started is ended on return."""
-    from tools.run import agent_groups, read_metrics
+    from vtpc.tools.run import agent_groups, read_metrics
 
     sc = load(str(path))
     out.mkdir(parents=True, exist_ok=True)

@@ -20,8 +20,8 @@ from typing import Any
 
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
-from tools.procs import Proc, free_port, script
-from world.scenario import load
+from vtpc.tools.procs import Proc, free_port, script
+from vtpc.world.scenario import load
 
 
 def _rss_mb(pid: int) -> float:

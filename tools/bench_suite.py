@@ -34,10 +34,10 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from tools.bench_scale import markdown, to_csv
-from tools.procs import signals_stop
-from world import families
-from world.scenario import RobotDefaults, loads, task_for
+from vtpc.tools.bench_scale import markdown, to_csv
+from vtpc.tools.procs import signals_stop
+from vtpc.world import families
+from vtpc.world.scenario import RobotDefaults, loads, task_for
 
 HELP = "the generated scenario families x planners, in process and in parallel"
 DEFAULT_SEEDS = "1-6"  # 11 families x 6 seeds = 66 scenarios
@@ -157,7 +157,7 @@ def make_jobs(fams: Sequence[str], seeds: Sequence[int], planner_names: Sequence
 
 def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
     """One in-process run; a planner that raises gives ``{"error": ...}``, never a crash."""
-    from tools import inproc
+    from vtpc.tools import inproc
 
     sc = loads(job.text, job.name)
     try:
@@ -404,7 +404,7 @@ def run_distributed(
     stop: threading.Event,
 ) -> tuple[list[str], bool]:
     """Markdown lines about the sample and whether every sampled run matched."""
-    from tools.run import run_scenario
+    from vtpc.tools.run import run_scenario
 
     lines: list[str] = []
     ok = True
@@ -449,7 +449,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     jobs = make_jobs(args.families, args.seeds, planner_names)
     probe = loads(jobs[0].text)
-    from agents import planners
+    from vtpc.agents import planners
 
     for pl in planner_names:
         try:
@@ -497,7 +497,7 @@ def write_report(
     wall_note: str,
     dist_lines: Sequence[str],
 ) -> None:
-    from tools.plot import bars
+    from vtpc.tools.plot import bars
 
     seeds = ",".join(map(str, args.seeds))
     scenarios = len({r["scenario"] for r in runs})

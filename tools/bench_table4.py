@@ -36,11 +36,11 @@ from typing import Any
 import msgspec
 import numpy as np
 
-from agents import planners
-from tools.procs import signals_stop
-from world import generate
-from world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
-from world.sim import World
+from vtpc.agents import planners
+from vtpc.tools.procs import signals_stop
+from vtpc.world import generate
+from vtpc.world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
+from vtpc.world.sim import World
 
 HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"
 SCENARIO = "fig13_crossing"
@@ -389,8 +389,8 @@ def _table4(
     timeout: float | None,
     stop: threading.Event,
 ) -> int:
-    from tools.plot import overlay, read_paths
-    from tools.run import run_scenario
+    from vtpc.tools.plot import overlay, read_paths
+    from vtpc.tools.run import run_scenario
 
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)

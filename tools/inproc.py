@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from agents import planners
-from world.scenario import Scenario, task_for
-from world.sim import COLLIDED, DRIVING, REACHED, Collision, World
+from vtpc.agents import planners
+from vtpc.world.scenario import Scenario, task_for
+from vtpc.world.sim import COLLIDED, DRIVING, REACHED, Collision, World
 
 
 def run(

@@ -29,11 +29,11 @@ from typing import Literal
 
 import msgspec
 
-from protocol import keys
-from protocol.zenoh_cfg import stop_on_signals
-from tools import router
-from tools.procs import Proc, script
-from world.scenario import path_first
+from vtpc.protocol import keys
+from vtpc.protocol.zenoh_cfg import stop_on_signals
+from vtpc.tools import router
+from vtpc.tools.procs import Proc, script
+from vtpc.world.scenario import path_first
 
 Mode = Literal["router", "peer", "client"]
 
@@ -109,13 +109,13 @@ def load(path: str | Path) -> Manifest:
 
 def robot_ids(man: Manifest) -> dict[int, int]:
     """robot id -> index of the ``agents`` entry that hosts it (the manifest is valid)."""
-    from agents.cli import parse_ids
+    from vtpc.agents.cli import parse_ids
 
     return {rid: k for k, a in enumerate(man.agents) for rid in parse_ids(a.ids)}
 
 
 def _check(man: Manifest) -> list[str]:
-    from agents.cli import parse_ids
+    from vtpc.agents.cli import parse_ids
 
     out: list[str] = []
     try:
@@ -219,7 +219,7 @@ def check_scenario(man: Manifest) -> str | None:
     """If the world's scenario can be read here: an error naming robots with no agent
     host, or agents for robots the scenario does not have. None when it all matches or
     the scenario is only on the world host."""
-    from world import scenario
+    from vtpc.world import scenario
 
     try:
         sc = scenario.load(man.world.scenario)
@@ -346,7 +346,7 @@ def main_manifest(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m tools.manifest FILE [--host H] [--print] [--out DIR]`` (what ``vtpc-run
+    """``python -m vtpc.tools.manifest FILE [--host H] [--print] [--out DIR]`` (what ``vtpc-run
     --manifest`` calls)."""
     p = argparse.ArgumentParser(prog="vtpc-manifest", description=__doc__.split("\n\n")[0])
     p.add_argument("manifest", type=Path)

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from world import shapes
-from world.scenario import Scenario
+from vtpc.world import shapes
+from vtpc.world.scenario import Scenario
 
 ROBOT_COLOURS = [
     (0, 160, 0),

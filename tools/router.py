@@ -33,7 +33,7 @@ from pathlib import Path
 
 import zenoh
 
-from protocol.zenoh_cfg import (
+from vtpc.protocol.zenoh_cfg import (
     DEFAULT_ENDPOINT,
     ENV_CONFIG,
     close_session,
@@ -42,7 +42,7 @@ from protocol.zenoh_cfg import (
     open_session,
     stop_on_signals,
 )
-from tools.secure_profile import (
+from vtpc.tools.secure_profile import (
     ACL_TARGET,
     AclTally,
     is_secure,
@@ -55,10 +55,10 @@ log = logging.getLogger("vtpc.router")
 
 def command() -> list[str]:
     """The argv prefix that runs vtpc-router from this interpreter's environment: the
-    console script when it is installed, else ``python -m tools.router``."""
+    console script when it is installed, else ``python -m vtpc.tools.router``."""
     exe = Path(sys.executable)
     script = exe.with_name("vtpc-router")
-    return [str(script)] if script.exists() else [str(exe), "-m", "tools.router"]
+    return [str(script)] if script.exists() else [str(exe), "-m", "vtpc.tools.router"]
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

@@ -19,10 +19,10 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from protocol import keys
-from protocol.zenoh_cfg import stop_on_signals
-from tools.procs import Proc, free_port, script, wait_all
-from world.scenario import ScenarioError, load
+from vtpc.protocol import keys
+from vtpc.protocol.zenoh_cfg import stop_on_signals
+from vtpc.tools.procs import Proc, free_port, script, wait_all
+from vtpc.world.scenario import ScenarioError, load
 
 
 def run_scenario(
@@ -152,7 +152,7 @@ def _start_viz(
     """Start ``vtpc-viz`` on the world's endpoint and wait for its ready line, which it
     prints once the world has answered its scenario query (so it is connected and
     subscribed). Raises RuntimeError if it exits or is not ready in time."""
-    from tools.viz import READY
+    from vtpc.tools.viz import READY
 
     args = [script("vtpc-viz"), "--world", world, "--connect", ep]
     if rrd is not None:
@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--print", action="store_true", help="with --manifest: only print")
     args = p.parse_args(argv)
     if args.manifest is not None:
-        from tools.manifest import main_manifest
+        from vtpc.tools.manifest import main_manifest
 
         return main_manifest(
             args.manifest,
@@ -282,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
         print("vtpc-run: --hosts-per-process must be >= 1", file=sys.stderr)
         return 2
     if args.fleet_key_file is not None:
-        from protocol.auth import FleetKey
+        from vtpc.protocol.auth import FleetKey
 
         try:
             FleetKey.from_file(args.fleet_key_file)  # one line here, not one per process
@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, ScenarioError, FileNotFoundError) as e:
         print(f"vtpc-run: {e}", file=sys.stderr)
         return 1
-    from tools.plot import draw_run
+    from vtpc.tools.plot import draw_run
 
     png = draw_run(sc, out, out / "paths.png", title=f"{sc.name} ({finish_text(metrics)})")
     print(table(metrics))

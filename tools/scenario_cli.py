@@ -25,8 +25,8 @@ from pathlib import Path
 
 import msgspec
 
-from world import families, generate, shapes
-from world.scenario import Scenario, ScenarioError, ScenarioFile, builtin_names, load
+from vtpc.world import families, generate, shapes
+from vtpc.world.scenario import Scenario, ScenarioError, ScenarioFile, builtin_names, load
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
@@ -96,7 +96,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from tools.plot import draw, draw_run
+    from vtpc.tools.plot import draw, draw_run
 
     if (args.file is None) == (args.run is None):
         print(

@@ -69,16 +69,16 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from protocol import keys
-from protocol import messages as m
-from protocol.zenoh_cfg import (
+from vtpc.protocol import keys
+from vtpc.protocol import messages as m
+from vtpc.protocol.zenoh_cfg import (
     add_zenoh_args,
     close_session,
     config_from_args,
     open_session,
     stop_on_signals,
 )
-from tools.viz_paint import Painter, Scene, blueprint, make_scene
+from vtpc.tools.viz_paint import Painter, Scene, blueprint, make_scene
 
 log = logging.getLogger("vtpc.viz")
 
@@ -303,8 +303,8 @@ def _learn(session: zenoh.Session, world: str, stop: threading.Event) -> Scene |
     """The scene, from the world's scenario query. The sonar poses are the P3-DX ones the
     world ray-casts for every robot: a ``srv/task/K`` query is an agent's (it binds robot K
     to the asker's nonce), so the bridge never sends one."""
-    from world.scenario import ScenarioError, loads
-    from world.sonar import P3DX_SONAR
+    from vtpc.world.scenario import ScenarioError, loads
+    from vtpc.world.sonar import P3DX_SONAR
 
     text = _fetch(session, keys.scenario(world), stop)
     if text is None:

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from protocol import messages as m
-from world.scenario import Scenario
+from vtpc.protocol import messages as m
+from vtpc.world.scenario import Scenario
 
 ARROW_MAX = 1.5  # [m] longest force arrow
 FloatArray = np.ndarray
@@ -50,7 +50,7 @@ def beam_segments(
     perpendicular offset, ahead of the sensor). Returns (T, S, 2, 2) segments [m] and
     (T, S) bool.
     """
-    from world.sonar import sensor_rays
+    from vtpc.world.sonar import sensor_rays
 
     origins, dirs = sensor_rays(poses, sonar_poses)  # (T, S, 2) each
     t, s = origins.shape[:2]
@@ -100,7 +100,7 @@ def segments_arrow(segs: FloatArray) -> Any:
 def palette(n: int) -> np.ndarray:
     """(n, 3) uint8 colours: the first eight as tools/plot.py's paths.png, then golden-ratio
     hues."""
-    from tools.plot import ROBOT_COLOURS
+    from vtpc.tools.plot import ROBOT_COLOURS
 
     out = [ROBOT_COLOURS[i] if i < len(ROBOT_COLOURS) else None for i in range(n)]
     for i in range(len(ROBOT_COLOURS), n):
@@ -138,7 +138,7 @@ class Scene:
 
 def make_scene(sc: Scenario, world: str, sonar_poses: Any) -> Scene:
     """Scene from the scenario the world serves; ``sonar_poses`` (S, 3) body frame."""
-    from world import shapes
+    from vtpc.world import shapes
 
     smap = shapes.build_static_map(
         sc.bounds,
@@ -388,7 +388,7 @@ class Painter:
         """One Scalars batch per kind, one instance per robot."""
         import rerun as rr
 
-        from world import shapes
+        from vtpc.world import shapes
 
         rec, sc = self.rec, self.sc
         pos = self.pose[:, :2]

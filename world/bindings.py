@@ -40,8 +40,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 
-from protocol import auth
-from protocol import messages as m
+from vtpc.protocol import auth
+from vtpc.protocol import messages as m
 
 GRACE_S = 5.0  # [s] a reservation without a valid command lapses after this
 HOLD_S = 5.0  # [s] a lost binding is refused to others this long after its last valid command

@@ -7,8 +7,8 @@ import logging
 import sys
 from pathlib import Path
 
-from protocol import auth, keys
-from protocol.zenoh_cfg import (
+from vtpc.protocol import auth, keys
+from vtpc.protocol.zenoh_cfg import (
     add_zenoh_args,
     close_session,
     config_from_args,
@@ -16,8 +16,8 @@ from protocol.zenoh_cfg import (
     open_session,
     stop_on_signals,
 )
-from world.bindings import LEASE_S
-from world.scenario import ScenarioError, load
+from vtpc.world.bindings import LEASE_S
+from vtpc.world.scenario import ScenarioError, load
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vtpc-world: {e}", file=sys.stderr)
         return 2
 
-    from world.server import ServerConfig, WorldServer
+    from vtpc.world.server import ServerConfig, WorldServer
 
     stop = stop_on_signals()
     server = WorldServer(

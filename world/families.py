@@ -30,9 +30,9 @@ import numpy as np
 from msgspec.structs import replace
 from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type stubs
 
-from world import generate, shapes
-from world.layouts import FAMILIES, MARGIN, Layout, Retry, r4
-from world.scenario import RobotSpec, Scenario, ScenarioError, ScenarioFile, Vec2, loads
+from vtpc.world import generate, shapes
+from vtpc.world.layouts import FAMILIES, MARGIN, Layout, Retry, r4
+from vtpc.world.scenario import RobotSpec, Scenario, ScenarioError, ScenarioFile, Vec2, loads
 
 __all__ = ["FAMILIES", "MARGIN", "check", "reachable", "scenario", "static_map", "text"]
 

@@ -26,8 +26,8 @@ import msgspec
 import numpy as np
 from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type stubs
 
-from world import shapes
-from world.scenario import (
+from vtpc.world import shapes
+from vtpc.world.scenario import (
     ROBOT_FIELDS,
     Rect,
     RobotDefaults,

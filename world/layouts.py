@@ -40,9 +40,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world import generate, shapes
-from world.movers import check as check_movers
-from world.scenario import Circle, Mover, Pose, Rect, RobotDefaults, Vec2, Wall
+from vtpc.world import generate, shapes
+from vtpc.world.movers import check as check_movers
+from vtpc.world.scenario import Circle, Mover, Pose, Rect, RobotDefaults, Vec2, Wall
 
 MARGIN = 0.4  # [m] smallest gap of a start/goal disc to anything
 BODY = RobotDefaults().radius  # [m]

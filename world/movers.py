@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from world import shapes
-from world.scenario import Mover, Vec2
+from vtpc.world import shapes
+from vtpc.world.scenario import Mover, Vec2
 
 FloatArray = NDArray[np.float64]
 

@@ -18,9 +18,9 @@ from typing import Literal
 import msgspec
 import numpy as np
 
-from protocol import messages as m
-from world import shapes
-from world.sonar import P3DX_SONAR
+from vtpc.protocol import messages as m
+from vtpc.world import shapes
+from vtpc.world.sonar import P3DX_SONAR
 
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
 Vec2 = tuple[float, float]
@@ -174,7 +174,7 @@ class Scenario(msgspec.Struct, frozen=True):
 
 
 def builtin_dir() -> Path:
-    return Path(str(importlib.resources.files("world.scenarios")))
+    return Path(str(importlib.resources.files("vtpc.world.scenarios")))
 
 
 def builtin_names() -> list[str]:
@@ -358,7 +358,7 @@ def validate(sc: Scenario) -> list[str]:
             out.append(f"$.walls[{i}].points: a wall needs at least two points")
     if not out:
         # movers.py imports this module (Mover), so its checks are imported here, late
-        from world.movers import check as check_movers
+        from vtpc.world.movers import check as check_movers
 
         out.extend(check_movers(sc.movers, smap))
     return out

@@ -31,12 +31,12 @@ import msgspec
 import numpy as np
 import zenoh
 
-from protocol import auth, keys
-from protocol import messages as m
-from world.bindings import LEASE_S, Bindings, Grant, Verdict
-from world.metrics import RobotMetrics, RunMetrics, from_state, to_state
-from world.scenario import Scenario, task_for
-from world.sim import DRIVING, REACHED, STATUS_NAMES, World
+from vtpc.protocol import auth, keys
+from vtpc.protocol import messages as m
+from vtpc.world.bindings import LEASE_S, Bindings, Grant, Verdict
+from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
+from vtpc.world.scenario import Scenario, task_for
+from vtpc.world.sim import DRIVING, REACHED, STATUS_NAMES, World
 
 log = logging.getLogger("vtpc.world")
 

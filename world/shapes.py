@@ -28,7 +28,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from world.broadphase import (  # re-exported: sonar.py and the tests import them from here
+from vtpc.world.broadphase import (  # re-exported: sonar.py and the tests import them from here
     DISC_PAD,
     BlockGrid,
     Blocks,

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from world import beam, kinematics, shapes, sonar
-from world.movers import Movers
-from world.scenario import Scenario
+from vtpc.world import beam, kinematics, shapes, sonar
+from vtpc.world.movers import Movers
+from vtpc.world.scenario import Scenario
 
 DRIVING, REACHED, COLLIDED = 0, 1, 2
 STATUS_NAMES = ("driving", "reached", "collided")

@@ -36,8 +36,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from world import beam
-from world.broadphase import (
+from vtpc.world import beam
+from vtpc.world.broadphase import (
     DISC_PAD,
     box4,
     disc_blocks,
@@ -48,7 +48,7 @@ from world.broadphase import (
     query4,
     radii_of,
 )
-from world.shapes import (
+from vtpc.world.shapes import (
     BoxGrid,
     BoxLayer,
     IntArray,

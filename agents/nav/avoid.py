@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from agents.nav.tracks import Track
+from vtpc.agents.nav.tracks import Track
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -33,10 +33,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from agents.vtpc import PlanResult, echo_points
+from vtpc.agents.vtpc import PlanResult, echo_points
 
 if TYPE_CHECKING:
-    from agents.planners import Planner
+    from vtpc.agents.planners import Planner
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -45,7 +45,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from agents.nav.dstar_lite import INF, DStarLite
+from vtpc.agents.nav.dstar_lite import INF, DStarLite
 
 FloatArray = npt.NDArray[np.float64]
 

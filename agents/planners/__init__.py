@@ -15,9 +15,9 @@ from typing import Protocol
 
 import numpy as np
 
-from agents import fuzzy, traffic, vtpc
-from agents.nav import governor
-from protocol.messages import Task
+from vtpc.agents import fuzzy, traffic, vtpc
+from vtpc.agents.nav import governor
+from vtpc.protocol.messages import Task
 
 
 class Planner(Protocol):
@@ -158,4 +158,4 @@ class VtpcPlanner:
         return vr, vl, res
 
 
-from agents.planners import apf, dstar, dwa, nav, pso  # noqa: E402,F401  # register the baselines
+from vtpc.agents.planners import apf, dstar, dwa, nav, pso  # noqa: E402,F401  # register the baselines

@@ -27,7 +27,7 @@ Not done here: no local-minimum escape beyond VTPC's F = 0 sideways step, no mem
 
 from __future__ import annotations
 
-from agents.planners import VtpcPlanner, register
+from vtpc.agents.planners import VtpcPlanner, register
 
 
 @register("apf")

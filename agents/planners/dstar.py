@@ -18,10 +18,10 @@ import math
 
 import numpy as np
 
-from agents import fuzzy, vtpc
-from agents.nav.route import SonarRoute
-from agents.planners import register
-from protocol.messages import Task
+from vtpc.agents import fuzzy, vtpc
+from vtpc.agents.nav.route import SonarRoute
+from vtpc.agents.planners import register
+from vtpc.protocol.messages import Task
 
 
 def beam_width(task: Task) -> float:

@@ -60,9 +60,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents import vtpc
-from agents.planners import register
-from protocol.messages import Task
+from vtpc.agents import vtpc
+from vtpc.agents.planners import register
+from vtpc.protocol.messages import Task
 
 
 @dataclass(frozen=True)

@@ -29,12 +29,12 @@ import math
 
 import numpy as np
 
-from agents import fuzzy, vtpc
-from agents.nav import avoid, freespace, tracks
-from agents.nav.route import SonarRoute
-from agents.planners import register, traffic_rule, vtpc_params
-from agents.planners.dstar import beam_width
-from protocol.messages import Task
+from vtpc.agents import fuzzy, vtpc
+from vtpc.agents.nav import avoid, freespace, tracks
+from vtpc.agents.nav.route import SonarRoute
+from vtpc.agents.planners import register, traffic_rule, vtpc_params
+from vtpc.agents.planners.dstar import beam_width
+from vtpc.protocol.messages import Task
 
 
 @register("vtpc-nav")

@@ -45,9 +45,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents import fuzzy, vtpc
-from agents.planners import register
-from protocol.messages import Task
+from vtpc.agents import fuzzy, vtpc
+from vtpc.agents.planners import register
+from vtpc.protocol.messages import Task
 
 _SEED = 0x50534F  # "PSO"
 _TWO_PI = 2.0 * math.pi
