@@ -83,6 +83,9 @@ class Task(msgspec.Struct, frozen=True):
     max_rot_accel: float = 1.74  # [rad/s^2]
     sonar_model: str = "cone"  # "cone": nearest echo inside the beam; "ray": one exact ray
     beam_width: float = 0.5236  # [rad] full cone width
+    # [m] xmin, ymin, xmax, ymax: the site the robot works in, as its operator knows it (a
+    # geofence, not a map: what lies inside is the sonar's to find); None: unbounded
+    bounds: tuple[float, float, float, float] | None = None
     # fresh per binding, sent only here (XOR-wrapped under the fleet key if there is one);
     # empty in the answer to a holder's proof: "keep the key you have"
     binding_key: bytes = b""

@@ -419,4 +419,5 @@ def task_for(sc: Scenario, i: int, planner: str | None = None) -> m.Task:
         max_rot_accel=r.max_rot_accel,
         sonar_model=r.sonar_model,
         beam_width=r.beam_width,
+        bounds=sc.bounds,
     )

@@ -28,9 +28,15 @@ What we chose:
   that came there — a robot waiting in a corridor, a mover that stopped — not a wall no
   beam ever passed. Its hard disc weighs `TRANSIENT_WEIGHT` instead of ∞: the route still
   goes through (dearly) when that is the only way, and the robots meet there, where the
-  traffic rule and the governor decide, instead of the route giving up.
+  traffic rule and the governor decide, instead of the route giving up. What stays there
+  for `transient_hold` scans taken in is no longer passing by: it becomes a wall like any
+  other (a corner or wall end first seen empty from afar would else keep a robot circling
+  it, each lap through the 20x cells it keeps hitting).
 - Extent: the search window is the box around start and goal grown by `margin` = 4 m (the
-  sonar range) on every side. If the robot leaves the window, the window grows to take it
+  sonar range) on every side, never beyond the task's `bounds` (the site's fence) when it
+  has them: cells whose centre lies within the robot radius of the fence are blocked from
+  the start (and within radius + inflation in the margin), so no route leaves the site or
+  squeezes between the fence and a wall that meets it. If the robot leaves the window, the window grows to take it
   in; if no path exists inside it, the margin doubles (once per pulse, up to 16 m). Either
   way the evidence is copied into the larger grid and D* Lite restarts from scratch on it
   (incremental repair only holds on a fixed graph).
@@ -94,8 +100,18 @@ class SonarRoute:
         max_margin: float = 16.0,  # [m] the window stops growing here
         rays: int = 5,  # sub-rays per cone
         transient_scans: int = 0,  # [scans] see module docstring; 0 = every wall is hard
+        transient_hold: int = 0,  # [scans] a transient cell occupied this long turns hard
+        bounds: npt.ArrayLike | None = None,  # [m] xmin, ymin, xmax, ymax: the site's fence
+        unknown_weight: float = 1.0,  # [-] entering a cell no beam has reached costs this
+        forget_young: int = 0,  # [scans] with no way out, forget walls this young (0: never)
+        forget_near: float = 1.5,  # [m] ... that lie farther than this from the robot
     ) -> None:
+        self.forget_young, self.forget_near = forget_young, float(forget_near)
+        self._forgot = -(1 << 40)
+        self.unknown_weight = float(unknown_weight)
+        self.fence = None if bounds is None else np.asarray(bounds, dtype=float).reshape(4)
         self.transient_scans = transient_scans
+        self.transient_hold = transient_hold
         self.goal = np.array(goal, dtype=float).reshape(2)
         self.start = np.array(start, dtype=float).reshape(-1)[:2].copy()
         self.sonar_poses = np.array(sonar_poses, dtype=float).reshape(-1, 3)
@@ -112,12 +128,15 @@ class SonarRoute:
         self._arc = arc[np.argsort(np.abs(arc), kind="stable")]
         step = 0.5 * self.res
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
+        self.radius, self.inflation = float(radius), float(inflation)
         self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
         self.evidence = np.zeros((0, 0), dtype=np.int8)
         self.carved = np.zeros((0, 0), dtype=np.int64)  # pulse of each cell's last miss
         self.transient = np.zeros((0, 0), dtype=bool)  # occupied where seen empty shortly before
+        self.since = np.zeros((0, 0), dtype=np.int64)  # scan at which a transient cell filled
+        self.seen = np.zeros((0, 0), dtype=bool)  # some beam has carved or hit the cell
         self.pulse = 0  # scans integrated so far
         self._kept: list[tuple[float, float]] = []  # the last path's first metres
         self._build(self.start)
@@ -131,6 +150,11 @@ class SonarRoute:
         hi = np.maximum(np.maximum(self.start, self.goal), pos) + self.margin
         i0, j0 = (int(v) for v in np.floor(lo / self.res))
         i1, j1 = (int(v) for v in np.ceil(hi / self.res))
+        if self.fence is not None:  # the window ends one cell outside the fence
+            f0 = np.floor(self.fence[:2] / self.res).astype(int) - 1
+            f1 = np.ceil(self.fence[2:] / self.res).astype(int) + 1
+            i0, j0 = max(i0, int(f0[0])), max(j0, int(f0[1]))
+            i1, j1 = min(i1, int(f1[0])), min(j1, int(f1[1]))
         onx, ony = self.evidence.shape
         if self.evidence.size:  # the new window always holds the old one
             i0, j0 = min(i0, self.i0), min(j0, self.j0)
@@ -139,12 +163,19 @@ class SonarRoute:
         ev = np.zeros((nx, ny), dtype=np.int8)
         carved = np.full((nx, ny), _NEVER, dtype=np.int64)
         transient = np.zeros((nx, ny), dtype=bool)
+        since = np.zeros((nx, ny), dtype=np.int64)
+        seen = np.zeros((nx, ny), dtype=bool)
         if self.evidence.size:  # copy the old window's evidence into the new one
             oi, oj = self.i0 - i0, self.j0 - j0
             ev[oi : oi + onx, oj : oj + ony] = self.evidence
             carved[oi : oi + onx, oj : oj + ony] = self.carved
             transient[oi : oi + onx, oj : oj + ony] = self.transient
+            since[oi : oi + onx, oj : oj + ony] = self.since
+            seen[oi : oi + onx, oj : oj + ony] = self.seen
         self.transient = transient
+        self.since = since
+        self.seen = seen
+        self._seen = self.seen.reshape(-1)
         self.i0, self.j0, self.nx, self.ny = i0, j0, nx, ny
         self.evidence = ev
         self.carved = carved
@@ -155,11 +186,26 @@ class SonarRoute:
         self.soft = [0] * n  # ... whose soft disc does
         for i, j in zip(*np.nonzero(self.occupied), strict=True):
             self._cover(int(i), int(j), +1, bool(self.transient[i, j]))
+        self._fence()
         weights = [self._weight(c) for c in range(n)]
         start = self._cell(pos)
         goal = self._cell(self.goal)
         self.ds = DStarLite(nx, ny, self.res, start, goal, weights=weights)
         self.ds.compute_shortest_path()
+
+    def _fence(self) -> None:
+        """Cover the cells whose centre lies within the robot radius of the fence (or beyond
+        it) as hard, within radius + inflation as soft: walls from the start, that no scan
+        undoes. Exact to the cell centre, so a wall that meets the fence leaves no gap."""
+        if self.fence is None:
+            return
+        x0, y0, x1, y1 = self.fence
+        xs = (np.arange(self.nx) + self.i0 + 0.5) * self.res  # cell centres [m]
+        ys = (np.arange(self.ny) + self.j0 + 0.5) * self.res
+        gap = np.minimum.outer(np.minimum(xs - x0, x1 - xs), np.minimum(ys - y0, y1 - ys))
+        for cover, reach in ((self.hard, self.radius), (self.soft, self.radius + self.inflation)):
+            for c in np.flatnonzero(gap.reshape(-1) < reach).tolist():
+                cover[c] += 1
 
     def _cell(self, xy: npt.NDArray[np.float64]) -> int:
         i = min(max(math.floor(xy[0] / self.res) - self.i0, 0), self.nx - 1)
@@ -177,12 +223,15 @@ class SonarRoute:
 
     def _weight(self, c: int) -> float:
         """Entry weight of cell `c`: ∞ inside a hard disc, TRANSIENT_WEIGHT inside only
-        transient ones, SOFT_WEIGHT inside a soft one."""
+        transient ones, SOFT_WEIGHT inside a soft one; times `unknown_weight` where no beam
+        has been yet."""
         if self.hard[c]:
             return INF
         if self.hard_t[c]:
-            return TRANSIENT_WEIGHT
-        return SOFT_WEIGHT if self.soft[c] else 1.0
+            w = TRANSIENT_WEIGHT
+        else:
+            w = SOFT_WEIGHT if self.soft[c] else 1.0
+        return w if self._seen[c] else w * self.unknown_weight
 
     def _cover(self, i: int, j: int, delta: int, transient: bool = False) -> list[int]:
         """Add `delta` (±1) to the cover counts of the hard (or, `transient`, hard_t) and
@@ -252,21 +301,40 @@ class SonarRoute:
         occ = self.occupied.reshape(-1)
         now = ev[touched] >= _OCCUPIED
         changed = touched[now != occ[touched]]
-        if changed.size == 0:
+        tr = self.transient.reshape(-1)
+        since = self.since.reshape(-1)
+        settled = np.zeros(0, dtype=np.int64)
+        if self.transient_hold > 0:
+            settled = np.flatnonzero(tr & (since <= self.pulse - self.transient_hold))
+        newly = np.zeros(0, dtype=np.int64)
+        if self.unknown_weight != 1.0:
+            newly = touched[~self._seen[touched]]
+            self._seen[newly] = True
+        if changed.size == 0 and settled.size == 0 and newly.size == 0:
             return
         occ[changed] = ~occ[changed]
-        flipped: set[int] = set()
-        tr = self.transient.reshape(-1)
+        flipped: set[int] = set(newly.tolist())
         carved = self.carved.reshape(-1)
         recent = self.pulse - self.transient_scans
         for cell in changed.tolist():
             i, j = divmod(cell, self.ny)
             if occ[cell]:  # newly occupied: transient if seen empty not long ago
                 tr[cell] = self.transient_scans > 0 and bool(carved[cell] >= recent)
+                since[cell] = self.pulse
                 flipped.update(self._cover(i, j, +1, bool(tr[cell])))
             else:
                 flipped.update(self._cover(i, j, -1, bool(tr[cell])))
                 tr[cell] = False
+        for cell in settled.tolist():
+            if tr[cell] and occ[cell]:  # still there: a wall after all
+                i, j = divmod(cell, self.ny)
+                flipped.update(self._cover(i, j, -1, True))
+                flipped.update(self._cover(i, j, +1, False))
+                tr[cell] = False
+        self._reweigh(flipped)
+
+    def _reweigh(self, flipped: set[int]) -> None:
+        """Tell D* Lite the new weight of every cell of `flipped`."""
         by_weight: dict[float, list[int]] = {}
         for cc in sorted(flipped):  # sorted: the same update order in every process
             by_weight.setdefault(self._weight(cc), []).append(cc)
@@ -368,6 +436,41 @@ class SonarRoute:
             # --step-timeout for this pulse's command (the robot stands still meanwhile)
             self.margin *= 2.0
             self._build(pos)
+        elif self.ds.cost() == INF and self.forget_young > 0:
+            self._forget(pos)
+
+    def _forget(self, pos: npt.NDArray[np.float64]) -> None:
+        """No way out even on the largest window: something that came lately blocks every
+        way — most likely other robots, and they move on. Cells occupied in the last
+        `forget_young` scans and farther than `forget_near` [m] from `pos` (out of the
+        sonar's sure reach) go back to unknown, so the route leads there to look again;
+        at most once every `forget_young` scans, and what the robot sees near it stays."""
+        if self.pulse - self._forgot < self.forget_young:
+            return
+        self._forgot = self.pulse
+        occ = self.occupied.reshape(-1)
+        since = self.since.reshape(-1)
+        cells = np.flatnonzero(occ & (since > self.pulse - self.forget_young))
+        if cells.size == 0:
+            return
+        i, j = np.divmod(cells, self.ny)
+        cx = (i + self.i0 + 0.5) * self.res - float(pos[0])
+        cy = (j + self.j0 + 0.5) * self.res - float(pos[1])
+        far = cells[np.hypot(cx, cy) > self.forget_near]
+        if far.size == 0:
+            return
+        self.evidence.reshape(-1)[far] = 0
+        self._seen[far] = False
+        self.carved.reshape(-1)[far] = _NEVER
+        flipped: set[int] = set(far.tolist())
+        tr = self.transient.reshape(-1)
+        for cell in far.tolist():
+            occ[cell] = False
+            a, b = divmod(cell, self.ny)
+            flipped.update(self._cover(a, b, -1, bool(tr[cell])))
+            tr[cell] = False
+        self._reweigh(flipped)
+        self.ds.compute_shortest_path()
 
     def follow(self, pose: npt.NDArray[np.float64]) -> None:
         """Move the route's start to the robot at `pose` (3,) without taking in a scan."""

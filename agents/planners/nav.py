@@ -53,6 +53,9 @@ class NavPlanner:
     map_every = 2  # [pulses] the grid takes in every second scan (0.1 s: the map barely moves)
     route_keep = 3.0  # [m] of the last route followed on while no route exists
     transient_s = 40.0  # [s] a wall where the sonar saw space this recently is transient
+    transient_hold_s = 10.0  # [s] ... until it has stood this long
+    unknown_weight = 2.0  # [-] a route through space no beam has reached costs this much more
+    forget_young_s = 30.0  # [s] with no way out, walls this young and out of reach go
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -73,6 +76,10 @@ class NavPlanner:
             self.max_range,
             beam_width=beam_width(task),
             transient_scans=round(self.transient_s / (task.dt * self.map_every)),
+            transient_hold=round(self.transient_hold_s / (task.dt * self.map_every)),
+            bounds=task.bounds,
+            unknown_weight=self.unknown_weight,
+            forget_young=round(self.forget_young_s / (task.dt * self.map_every)),
         )
 
         self.tracker = tracks.EchoTracker(task.dt)
