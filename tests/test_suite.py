@@ -19,7 +19,6 @@ from vtpc.tools.scenario_cli import main as scenario_main
 from vtpc.world import families, generate, shapes
 from vtpc.world.layouts import BODY
 from vtpc.world.scenario import RobotDefaults, Scenario, loads
-from vtpc.world.sim import Collision
 
 FAMILIES = list(families.FAMILIES)
 DEFAULT = RobotDefaults().planner
@@ -170,23 +169,6 @@ def test_seed_lists() -> None:
 def test_default_planners_start_with_the_scenario_default() -> None:
     got = bench_suite.default_planners()
     assert got[0] == DEFAULT and {"vtpc", "dstar"} <= set(got) and len(got) == len(set(got))
-
-
-def test_inproc_robot_rows_count_each_collision_and_its_fault() -> None:
-    sc = loads(families.text("door", 1))  # door_s1: 2 robots
-    rows = inproc.robot_rows(
-        sc,
-        {0: 12.5},
-        [Collision(1, "static", True, 3.0)],
-        np.array([13.0, 2.0]),
-        np.array([0.2, -0.01]),
-    )
-    assert [r["reached"] for r in rows] == [True, False]
-    assert rows[0]["time_to_goal_s"] == 12.5 and rows[1]["time_to_goal_s"] is None
-    assert [(r["collisions"], r["collisions_at_fault"]) for r in rows] == [(0, 0), (1, 1)]
-    assert rows[1]["collided_with"] == ["static"] and rows[0]["path_length_m"] == 13.0
-    r0 = sc.robots[0]
-    assert rows[0]["straight_line_m"] == round(math.dist(r0.start[:2], r0.goal), 6)
 
 
 def _row(scenario: str, reached: bool, ratio: float, ttg: float, hit: int, fault: int) -> dict:

@@ -1,5 +1,10 @@
 """Run metrics (DESIGN.md, "Run record and metrics"): accumulated per tick, written once.
 
+The one home of the accounting: the world server and the in-process runner
+(``tools/inproc.py``) both build a ``RunMetrics`` with ``RunMetrics.of`` and call
+``account`` after every ``World.step``, so a path length, a clearance or a time to goal is
+summed the same way wherever a run happens.
+
 ``computational_time_s`` and ``pulse_time_ms`` are the paper's Table III columns: the sum
 and the mean of the agent's per-pulse ``compute_s``. ``collision_events`` lists every
 collision as it happened: time, robot, the other party (``"robot K"``, ``"mover J"`` or
@@ -12,9 +17,13 @@ from __future__ import annotations
 import base64
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from vtpc.world.scenario import Scenario
+    from vtpc.world.sim import StepEvents, World
 
 
 def _pct(xs: list[float], q: float) -> float:
@@ -36,11 +45,11 @@ class RobotMetrics:
     compute_s: list[float] = field(default_factory=list)
     missed_ticks: int = 0
 
-    def as_dict(self) -> dict[str, Any]:
-        c = self.compute_s
+    def outcome(self) -> dict[str, Any]:
+        """How the robot's run went (metrics.json's names and order): reached,
+        time_to_goal_s, path_length_m, straight_line_m, min_clearance_m, collisions and
+        collisions_at_fault."""
         return {
-            "id": self.id,
-            "planner": self.planner,
             "reached": self.reached,
             "time_to_goal_s": self.time_to_goal_s,
             "path_length_m": round(self.path_length_m, 6),
@@ -50,6 +59,15 @@ class RobotMetrics:
             else None,
             "collisions": self.collisions,
             "collisions_at_fault": self.collisions_at_fault,
+        }
+
+    def as_dict(self) -> dict[str, Any]:
+        """The robot's row of metrics.json: its outcome and its planner's pulse times."""
+        c = self.compute_s
+        return {
+            "id": self.id,
+            "planner": self.planner,
+            **self.outcome(),
             "computational_time_s": round(float(sum(c)), 6),
             "pulse_time_ms": round(1e3 * float(np.mean(c)), 6) if c else 0.0,
             "pulse_time_p50_ms": round(1e3 * _pct(c, 50), 6),
@@ -74,6 +92,59 @@ class RunMetrics:
     missed_deadlines: int = 0  # realtime: ticks the world itself started late
     resends: int = 0  # lockstep: scans sent again because their command was late
     collision_events: list[dict[str, Any]] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, sc: Scenario, clock: str, planner: str | None = None) -> RunMetrics:
+        """Empty accumulators for a run of ``sc``; ``planner`` overrides every robot's."""
+        return cls(
+            scenario=sc.name,
+            clock=clock,
+            dt=sc.dt,
+            seed=sc.seed,
+            robots=[
+                RobotMetrics(r.id, planner or r.planner, (r.start[0], r.start[1]), r.goal)
+                for r in sc.robots
+            ],
+        )
+
+    def clearance(self, gap_m: np.ndarray) -> None:
+        """Take in every robot's gap to anything else, (N,) [m]."""
+        for rm, gap in zip(self.robots, gap_m.tolist(), strict=True):
+            rm.min_clearance_m = min(rm.min_clearance_m, gap)
+
+    def account(self, w: World, before_xy: np.ndarray, ev: StepEvents) -> None:
+        """One ``World.step`` that went from positions ``before_xy`` (N, 2) [m] to ``w``'s,
+        with the events it returned: path lengths, clearances, arrivals, collisions."""
+        self.ticks = w.tick
+        step = np.hypot(*(w.poses[:, :2] - before_xy).T)
+        for rm, d in zip(self.robots, step.tolist(), strict=True):
+            rm.path_length_m += d
+        self.clearance(w.last_clearance)
+        for i in ev.reached:
+            self.robots[i].reached = True
+            self.robots[i].time_to_goal_s = round(w.t, 6)
+        for col in ev.collided:
+            self.collided(col.index, col.other, col.at_fault, col.t)
+
+    def command(self, index: int, compute_s: float, latency_s: float | None) -> None:
+        """Take in an admitted command of robot ``index``: its planner's wall time [s] (a
+        value outside [0, 10) s is not believed) and scan-to-command latency [s], if known."""
+        if latency_s is not None:
+            self.latency_s.append(latency_s)
+        if 0.0 <= compute_s < 10.0:
+            self.robots[index].compute_s.append(compute_s)
+
+    def outcomes(self) -> list[dict[str, Any]]:
+        """Per robot: its id, ``RobotMetrics.outcome`` and ``collided_with`` (the other
+        parties, in order): the rows of an in-process run."""
+        return [
+            {
+                "id": rm.id,
+                **rm.outcome(),
+                "collided_with": [e["other"] for e in self.collision_events if e["robot"] == rm.id],
+            }
+            for rm in self.robots
+        ]
 
     def collided(self, index: int, other: str, at_fault: bool, t: float) -> None:
         """Record that robot ``index`` (0..N-1) collided with ``other`` at sim time t [s]."""
