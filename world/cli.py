@@ -135,29 +135,27 @@ def main(argv: list[str] | None = None) -> int:
     from vtpc.world.server import ServerConfig, WorldServer
 
     stop = stop_on_signals()
-    server = WorldServer(
-        sc,
-        ServerConfig(
-            world=args.world,
-            clock=args.clock,
-            step_timeout=args.step_timeout,
-            agent_timeout=args.agent_timeout,
-            rate=args.rate,
-            watchdog=args.watchdog,
-            checkpoint_every=args.checkpoint_every,
-            record=args.record,
-            planner_override=args.planner,
-            agent_lease=args.agent_lease,
-            fleet=fleet,
-        ),
+    cfg = ServerConfig(
+        world=args.world,
+        clock=args.clock,
+        step_timeout=args.step_timeout,
+        agent_timeout=args.agent_timeout,
+        rate=args.rate,
+        watchdog=args.watchdog,
+        checkpoint_every=args.checkpoint_every,
+        record=args.record,
+        planner_override=args.planner,
+        agent_lease=args.agent_lease,
+        fleet=fleet,
+        resume=args.resume is not None,
     )
-    server.stop = stop
-    if args.resume is not None:
-        try:
-            server.resume(args.resume)
-        except (OSError, ValueError, KeyError) as e:
-            print(f"vtpc-world: cannot resume from {args.resume}: {e}", file=sys.stderr)
-            return 2
+    try:
+        server = WorldServer(sc, cfg, stop)
+    except (OSError, ValueError, KeyError) as e:
+        if args.resume is None:
+            raise
+        print(f"vtpc-world: cannot resume from {args.resume}: {e}", file=sys.stderr)
+        return 2
     session = open_session(conf, "vtpc-world")
     if session is None:
         return 1
