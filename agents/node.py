@@ -1,10 +1,11 @@
 """``vtpc-agent``: the Zenoh shell around one or more robots' planners.
 
-``AgentCore`` is the node logic with no transport (scan in -> command and trace out), so
-it can be tested with scripted inputs. ``run_agents`` wires cores to a Zenoh session:
-callbacks only enqueue bytes; the main loop decodes, plans, publishes. An agent learns
-everything from the world's ``srv/task/K`` queryable and from its own scans: it never
-sees the scenario file, the state key, or another robot's keys.
+The logic with no transport is ``agents/loop.py`` (``AgentCore``: one robot's pulse;
+``AgentLoop``: the process's main loop). ``run_agents`` wires them to a Zenoh session:
+callbacks only enqueue typed events; the loop decodes, plans and publishes through
+``ZenohTransport``. An agent learns everything from the world's ``srv/task/K`` queryable
+and from its own scans: it never sees the scenario file, the state key, or another robot's
+keys.
 """
 
 from __future__ import annotations
@@ -18,98 +19,26 @@ from dataclasses import dataclass
 from typing import Any
 
 import msgspec
-import numpy as np
 import zenoh
 
-from vtpc.agents import planners
+from vtpc.agents.loop import (
+    EXIT_DUPLICATE,
+    EXIT_ERROR,
+    EXIT_OK,
+    EXIT_USAGE,
+    AgentCore,
+    AgentInbox,
+    AgentLoop,
+    EventIn,
+    ScanIn,
+    WorldLive,
+)
 from vtpc.protocol import auth, keys
 from vtpc.protocol import messages as m
 
 log = logging.getLogger("vtpc.agent")
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DUPLICATE = 0, 1, 2, 3
 RETRY_S = 0.25  # [s] between task queries the world did not grant yet (reserved, held)
-
-
-class AgentCore:
-    """One robot's planning state. ``on_scan`` is the whole per-pulse pipeline.
-
-    ``task.binding_key`` is the key in the clear (``_fetch_task`` unwraps it): every scan
-    must carry the world's tag under it, and every command carries ours."""
-
-    def __init__(
-        self,
-        task: m.Task,
-        planner: str | None = None,
-        trace: bool = True,
-        world: str = "default",
-    ) -> None:
-        self.task = task
-        self.world = world
-        self.mac = auth.BindingMac(task.binding_key, world, task.robot)
-        self.planner = planners.make(planner or task.planner, task)
-        self.n_sonars = len(task.sonar_poses)
-        self.last_tick = -1
-        self._last: m.Command | None = None
-        self.trace = trace  # build PlanTraces (off: --no-trace, no per-pulse conversions)
-        self.bad_macs = 0  # scans dropped for a tag that did not verify
-
-    def rebind(self, task: m.Task) -> None:
-        """A new binding (a resumed world): its key and tick count, the same planner."""
-        self.task = task
-        self.mac = auth.BindingMac(task.binding_key, self.world, task.robot)
-        self.last_tick = -1
-        self._last = None
-
-    def finished(self, ev: m.Finished) -> bool:
-        """Whether ``ev`` is our world's: it carries a valid tag for our robot."""
-        return self.mac.check_finished(ev, self.task.robot)
-
-    def on_scan(
-        self, scan: m.Scan, want_trace: bool = True
-    ) -> tuple[m.Command, m.PlanTrace | None] | None:
-        """Plan for one scan: its command and, if traces are on and `want_trace` (someone
-        subscribes to them), its PlanTrace. None (and nothing sent) for a scan without the
-        world's tag, a stale or a malformed one; a repeated scan gets the command it already
-        got and no trace (the viewer has it)."""
-        if not self.mac.check_scan(scan):
-            self.bad_macs += 1
-            return None  # not from the world that bound us: forged, or another binding's
-        if scan.tick == self.last_tick and self._last is not None:
-            return self._last, None  # the world re-sent it: our command was lost or late
-        if scan.tick <= self.last_tick or len(scan.ranges) != self.n_sonars:
-            return None
-        if not m.finite(*scan.pose, *scan.ranges):
-            return None
-        self.last_tick = scan.tick
-        t0 = time.perf_counter()
-        pose = np.array(scan.pose, dtype=float)
-        ranges = np.array(scan.ranges, dtype=float)
-        vr, vl, res = self.planner.step(pose, ranges)
-        compute_s = time.perf_counter() - t0
-        wp = (float(res.waypoint[0]), float(res.waypoint[1]))
-        cmd = self.mac.sign_command(scan.tick, float(vr), float(vl), wp, compute_s)
-        self._last = cmd
-        if not (self.trace and want_trace):
-            return cmd, None
-        trace = m.PlanTrace(
-            tick=scan.tick,
-            t=scan.t,
-            pose=scan.pose,
-            goal=self.task.goal,
-            waypoint=wp,
-            points=[(float(x), float(y)) for x, y in res.points.tolist()],
-            relevant=[bool(b) for b in res.relevant.tolist()],
-            f_att=(float(res.f_att[0]), float(res.f_att[1])),
-            f_rep=(float(res.f_rep[0]), float(res.f_rep[1])),
-            f_total=(float(res.f_total[0]), float(res.f_total[1])),
-            perception_radius=self.task.params.perception_radius,
-            v_right=float(vr),
-            v_left=float(vl),
-            compute_s=compute_s,
-            planner=self.planner.name,
-        )
-        return cmd, trace
 
 
 @dataclass(frozen=True)
@@ -129,9 +58,7 @@ class AgentStartError(Exception):
         self.code = code
 
 
-def _wait_world(
-    inbox: queue.Queue[tuple[Any, ...]], stop: threading.Event, deadline: float
-) -> bool:
+def _wait_world(inbox: queue.Queue[AgentInbox], stop: threading.Event, deadline: float) -> bool:
     while not stop.is_set():
         left = deadline - time.monotonic()
         if left <= 0:
@@ -140,7 +67,7 @@ def _wait_world(
             item = inbox.get(timeout=min(left, 0.1))
         except queue.Empty:
             continue
-        if item[0] == "world" and item[1]:
+        if item == WorldLive(up=True):
             return True
     return False
 
@@ -248,6 +175,45 @@ def _has_subscribers(pub: zenoh.Publisher) -> bool:
     return bool(getattr(status, "matching", status))
 
 
+class ZenohTransport:
+    """``Transport`` on a Zenoh session: one command and one trace publisher per robot."""
+
+    def __init__(
+        self, session: zenoh.Session, cfg: AgentConfig, ids: Sequence[int], stop: threading.Event
+    ) -> None:
+        self.session, self.cfg, self.stop = session, cfg, stop
+        w = cfg.world
+        self.cmd_pubs = {
+            rid: session.declare_publisher(
+                keys.cmd(w, rid),
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+            )
+            for rid in ids
+        }
+        self.trace_pubs = {
+            rid: session.declare_publisher(
+                keys.trace(w, rid),
+                priority=zenoh.Priority.DATA_LOW,
+                congestion_control=zenoh.CongestionControl.DROP,
+            )
+            for rid in ids
+        }
+
+    def send_cmd(self, cmd: m.Command, robot: int) -> None:
+        self.cmd_pubs[robot].put(m.encode(cmd))
+
+    def send_trace(self, trace: m.PlanTrace, robot: int) -> None:
+        self.trace_pubs[robot].put(m.encode(trace))
+
+    def traced(self, robot: int) -> bool:
+        return _has_subscribers(self.trace_pubs[robot])
+
+    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> m.Task:
+        return _fetch_task(self.session, self.cfg, robot, self.stop, deadline, holder)
+
+
 def run_agents(
     session: zenoh.Session,
     ids: Sequence[int],
@@ -259,21 +225,21 @@ def run_agents(
     ``started`` (monotonic) is when the process began waiting for the world: the world
     timeout counts from then (the opening of a client session is part of the wait)."""
     w = cfg.world
-    inbox: queue.Queue[tuple[Any, ...]] = queue.Queue()
+    inbox: queue.Queue[AgentInbox] = queue.Queue()
     world_key = keys.world_token(w)
     deadline = (started if started is not None else time.monotonic()) + cfg.world_timeout
 
     def on_world(s: zenoh.Sample) -> None:
         if str(s.key_expr) == world_key:  # a wildcard token (@vtpc/**) matches, but is not it
-            inbox.put(("world", s.kind == zenoh.SampleKind.PUT))
+            inbox.put(WorldLive(s.kind == zenoh.SampleKind.PUT))
 
     def on_scan(s: zenoh.Sample) -> None:
         n = len(s.payload)  # before any copy: an oversized payload is never copied
-        inbox.put(("scan", str(s.key_expr), s.payload.to_bytes() if n <= m.MAX_PAYLOAD else n))
+        inbox.put(ScanIn(str(s.key_expr), s.payload.to_bytes() if n <= m.MAX_PAYLOAD else b"", n))
 
     def on_event(s: zenoh.Sample) -> None:
         n = len(s.payload)
-        inbox.put(("event", s.payload.to_bytes() if n <= m.MAX_PAYLOAD else n))
+        inbox.put(EventIn(s.payload.to_bytes() if n <= m.MAX_PAYLOAD else b"", n))
 
     # every declaration is held as long as the session lives (a token is undeclared when
     # dropped); closing the session (zenoh_cfg.close_session) undeclares them all
@@ -297,23 +263,7 @@ def run_agents(
     if stop.is_set():
         return EXIT_OK
 
-    cmd_pubs = {
-        rid: session.declare_publisher(
-            keys.cmd(w, rid),
-            congestion_control=zenoh.CongestionControl.DROP,
-            priority=zenoh.Priority.REAL_TIME,
-            express=True,
-        )
-        for rid in ids
-    }
-    trace_pubs = {
-        rid: session.declare_publisher(
-            keys.trace(w, rid),
-            priority=zenoh.Priority.DATA_LOW,
-            congestion_control=zenoh.CongestionControl.DROP,
-        )
-        for rid in ids
-    }
+    transport = ZenohTransport(session, cfg, ids, stop)
     # tokens first: the world learns of our crash from them
     held += [session.liveliness().declare_token(keys.agent_token(w, rid)) for rid in ids]
     held += [session.declare_subscriber(keys.scan(w, rid), on_scan) for rid in ids]
@@ -324,79 +274,4 @@ def run_agents(
         w,
         ",".join(sorted({c.planner.name for c in cores.values()})),
     )
-    rejected: dict[str, int] = {}
-
-    def reject(kind: str, detail: str, what: str = "scan") -> None:
-        """Count a dropped scan or event; log the first of each kind of each."""
-        key = f"{what}:{kind}"
-        if rejected.setdefault(key, 0) == 0:
-            log.warning("dropped a message: %s (%s); further ones are only counted", kind, detail)
-        rejected[key] += 1
-
-    world_gone_at: float | None = None
-    code = EXIT_OK
-    while not stop.is_set():
-        try:
-            item = inbox.get(timeout=0.1)
-        except queue.Empty:
-            if world_gone_at is not None and time.monotonic() - world_gone_at > cfg.world_timeout:
-                log.error("world %r gone for more than %.1f s: exiting", w, cfg.world_timeout)
-                code = EXIT_ERROR
-                break
-            continue
-        kind = item[0]
-        if kind == "scan":
-            scan_rid = keys.robot_of(item[1])
-            core = cores.get(scan_rid) if scan_rid is not None else None
-            if isinstance(item[2], int):
-                reject("oversized", f"a scan of {item[2]} bytes")
-                continue
-            try:
-                scan: m.Scan = m.decode(item[2], m.Scan)
-            except m.BadMessage as e:
-                reject(e.kind, str(e))
-                continue
-            if core is None:
-                continue
-            # a trace is built and sent only while someone subscribes to it (a viewer):
-            # at 256 robots, traces nobody reads were half of an agent's Zenoh puts;
-            # with --no-trace the per-pulse matching query is skipped too
-            trace_pub = trace_pubs[core.task.robot]
-            bad = core.bad_macs
-            out = core.on_scan(scan, core.trace and _has_subscribers(trace_pub))
-            if core.bad_macs > bad:
-                reject("bad_mac", f"robot {core.task.robot}: a scan without the world's tag")
-            if out is None:
-                continue
-            cmd_pubs[core.task.robot].put(m.encode(out[0]))
-            if out[1] is not None:
-                trace_pub.put(m.encode(out[1]))
-        elif kind == "event":
-            if isinstance(item[1], int):
-                reject("oversized", f"an event of {item[1]} bytes", "event")
-                continue
-            try:
-                ev: m.Event = m.decode(item[1], m.Event)
-            except m.BadMessage:
-                continue
-            if isinstance(ev, m.Finished):
-                if any(c.finished(ev) for c in cores.values()):
-                    log.info("world finished (%s) at t=%.2f s", ev.reason, ev.t)
-                    break
-                reject("bad_mac", "a Finished without the world's tag for our robots", "event")
-        elif kind == "world":
-            if item[1]:
-                if world_gone_at is not None:
-                    log.info("world is back: asking for the tasks again")
-                    again = time.monotonic() + cfg.world_timeout
-                    for rid, core in list(cores.items()):
-                        # with the proof of our key: the same world (after a cut longer than
-                        # the lease) keeps our binding; a resumed one has none and binds anew
-                        task = _fetch_task(session, cfg, rid, stop, again, core.mac)
-                        if task.binding_key:
-                            core.rebind(task)
-                world_gone_at = None
-            else:
-                log.warning("world token lost; waiting up to %.1f s", cfg.world_timeout)
-                world_gone_at = time.monotonic()
-    return code
+    return AgentLoop(cores, transport, stop, w, cfg.world_timeout).run(inbox)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vtpc.agents.cli import parse_ids
-from vtpc.agents.node import AgentCore
+from vtpc.agents.loop import AgentCore
 from vtpc.protocol import auth
 from vtpc.protocol import messages as m
 from vtpc.world.sonar import P3DX_SONAR
