@@ -113,11 +113,11 @@ def test_bridge_drains_its_backlog_after_an_early_finished():
     args = SimpleNamespace(serve=None, world="default", world_timeout=10.0)
     scene = SimpleNamespace(index={0: 0})  # the bridge only maps ids to indices here
     bridge = viz.Bridge(painter, scene, args)  # type: ignore[arg-type]  # stand-ins
-    items = [("event", "", m.encode(m.Finished(3, 0.15, False, "max_time")))]
+    items: list[viz.VizInbox] = [viz.EventIn(m.encode(m.Finished(3, 0.15, False, "max_time")))]
     for k in (1, 2, 3):
-        items.append(("state", "", m.encode(_ws(k, {0: "driving"}))))
+        items.append(viz.StateIn(m.encode(_ws(k, {0: "driving"}))))
         if k < 3:
-            items.append(("trace", keys.trace("default", 0), m.encode(_tr(k))))
+            items.append(viz.TraceIn(keys.trace("default", 0), m.encode(_tr(k))))
     codes = []
     for item in items:
         bridge.handle(item, now=100.0)  # long after Finished came: a backlog being drained

@@ -63,6 +63,7 @@ import queue
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -93,6 +94,41 @@ FloatArray = np.ndarray
 
 
 Ready = tuple[m.WorldState, dict[int, m.PlanTrace]]
+
+
+# --- inbox events: what the Zenoh callbacks enqueue ---------------------------------------
+
+
+@dataclass(frozen=True)
+class StateIn:
+    """A sample on ``state``."""
+
+    data: bytes
+
+
+@dataclass(frozen=True)
+class TraceIn:
+    """A sample on ``robot/K/trace``."""
+
+    key: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class EventIn:
+    """A sample on ``events``."""
+
+    data: bytes
+
+
+@dataclass(frozen=True)
+class WorldIn:
+    """The world's exact token was declared (``up``) or went down."""
+
+    up: bool
+
+
+VizInbox = StateIn | TraceIn | EventIn | WorldIn
 
 
 class TickGrouper:
@@ -224,20 +260,20 @@ def run(
     import rerun as rr
 
     w = args.world
-    inbox: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[VizInbox] = queue.SimpleQueue()
 
     def on_state(s: zenoh.Sample) -> None:
-        inbox.put(("state", "", s.payload.to_bytes()))
+        inbox.put(StateIn(s.payload.to_bytes()))
 
     def on_trace(s: zenoh.Sample) -> None:
-        inbox.put(("trace", str(s.key_expr), s.payload.to_bytes()))
+        inbox.put(TraceIn(str(s.key_expr), s.payload.to_bytes()))
 
     def on_event(s: zenoh.Sample) -> None:
-        inbox.put(("event", "", s.payload.to_bytes()))
+        inbox.put(EventIn(s.payload.to_bytes()))
 
     def on_world(s: zenoh.Sample) -> None:
         if str(s.key_expr) == keys.world_token(w):  # a wildcard token matches, but is not it
-            inbox.put(("world", "", s.kind == zenoh.SampleKind.PUT))
+            inbox.put(WorldIn(s.kind == zenoh.SampleKind.PUT))
 
     subs = [
         session.declare_subscriber(keys.state(w), on_state),
@@ -245,7 +281,7 @@ def run(
         session.declare_subscriber(keys.events(w), on_event),
         session.liveliness().declare_subscriber(keys.world_token(w), on_world, history=True),
     ]
-    early: list[tuple[Any, ...]] = []  # what arrives before the world is known
+    early: list[VizInbox] = []  # what arrives before the world is known
     if not _wait_world(inbox, early, w, stop):
         return _close(subs, None, None, 130)
     scene = _learn(session, w, stop)
@@ -277,8 +313,8 @@ def run(
 
 
 def _wait_world(
-    inbox: queue.SimpleQueue[tuple[Any, ...]],
-    early: list[tuple[Any, ...]],
+    inbox: queue.SimpleQueue[VizInbox],
+    early: list[VizInbox],
     world: str,
     stop: threading.Event,
 ) -> bool:
@@ -292,10 +328,13 @@ def _wait_world(
                 log.info("waiting for world %r ...", world)
                 said = True
             continue
-        if item[0] != "world":
-            early.append(item)
-        elif item[2]:
-            return True
+        match item:
+            case WorldIn(up=True):
+                return True
+            case WorldIn():
+                pass
+            case _:
+                early.append(item)
     return False
 
 
@@ -348,30 +387,30 @@ class Bridge:
         for ws, traces in ready:
             self.painter.tick(ws, traces)
 
-    def handle(self, item: tuple[Any, ...], now: float) -> None:
-        kind, key, data = item
+    def handle(self, item: VizInbox, now: float) -> None:
         if self.finished is not None:  # still draining: the grace runs from the last message
             self.finish_by = now + FINISH_GRACE
         try:
-            if kind == "state":
-                self._emit(self.grouper.add_state(m.decode(data, m.WorldState), now))
-            elif kind == "trace":
-                rid = keys.robot_of(key)
-                if rid is None or rid not in self.scene.index:
-                    self._reject("unknown_robot", key)
-                    return
-                tr: m.PlanTrace = m.decode(data, m.PlanTrace)
-                if not _finite_trace(tr):
-                    self._reject("non_finite", f"trace of robot {rid}")
-                    return
-                self._emit(self.grouper.add_trace(rid, tr))
-            elif kind == "event":
-                ev: m.Event = m.decode(data, m.Event)
-                self.painter.event(ev)
-                if isinstance(ev, m.Finished):
-                    self.finished, self.finish_by = ev, now + FINISH_GRACE
-            elif kind == "world":
-                self.world_gone_at = None if data else now
+            match item:
+                case StateIn(data=data):
+                    self._emit(self.grouper.add_state(m.decode(data, m.WorldState), now))
+                case TraceIn(key=key, data=data):
+                    rid = keys.robot_of(key)
+                    if rid is None or rid not in self.scene.index:
+                        self._reject("unknown_robot", key)
+                        return
+                    tr: m.PlanTrace = m.decode(data, m.PlanTrace)
+                    if not _finite_trace(tr):
+                        self._reject("non_finite", f"trace of robot {rid}")
+                        return
+                    self._emit(self.grouper.add_trace(rid, tr))
+                case EventIn(data=data):
+                    ev: m.Event = m.decode(data, m.Event)
+                    self.painter.event(ev)
+                    if isinstance(ev, m.Finished):
+                        self.finished, self.finish_by = ev, now + FINISH_GRACE
+                case WorldIn(up=up):
+                    self.world_gone_at = None if up else now
         except m.BadMessage as e:
             self._reject(e.kind, str(e))
 
@@ -407,13 +446,13 @@ class Bridge:
 
     def loop(
         self,
-        inbox: queue.SimpleQueue[tuple[Any, ...]],
-        early: list[tuple[Any, ...]],
+        inbox: queue.SimpleQueue[VizInbox],
+        early: list[VizInbox],
         stop: threading.Event,
     ) -> int:
         code: int | None = None
         while code is None and not stop.is_set():
-            item: tuple[Any, ...] | None
+            item: VizInbox | None
             if early:
                 item = early.pop(0)
             else:
