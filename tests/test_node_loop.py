@@ -101,7 +101,8 @@ def test_each_scan_gets_its_command_and_finished_ends_the_loop() -> None:
     junk = ScanIn(keys.scan("default", 0), b"\xc1", 1)
     huge = ScanIn(keys.scan("default", 0), b"", m.MAX_PAYLOAD + 1)
     untagged_end = _finished(key=bytes(32))  # a Finished our world did not tag: ignored
-    items = [_scan(0), _scan(0), _scan(1), forged, junk, huge, untagged_end, _finished()]
+    items: list[AgentInbox] = [_scan(0), _scan(0), _scan(1), forged, junk, huge, untagged_end]
+    items.append(_finished())
     items.append(_scan(2))  # after Finished: never answered
     code, loop = _run(items, fake)
     assert code == EXIT_OK

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -37,7 +38,7 @@ def _record(out: Path, ticks: int, checkpoint_at: int) -> tuple[World, RunMetric
     return w, rm
 
 
-def _lines(out: Path) -> list[dict]:
+def _lines(out: Path) -> list[dict[str, Any]]:
     return [json.loads(s) for s in (out / "trajectory.jsonl").read_text().splitlines()]
 
 
@@ -86,7 +87,9 @@ def test_finish_writes_metrics_json(tmp_path: Path) -> None:
     assert (md["ticks"], md["sim_time_s"], md["finish_reason"]) == (2, 0.1, "max_time")
 
 
-def test_without_a_folder_nothing_is_written(tmp_path: Path, monkeypatch) -> None:
+def test_without_a_folder_nothing_is_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(tmp_path)  # a relative path written by mistake would land here
     w, rec = World(SC), Recorder(None, SC)
     rec.open()

@@ -7,7 +7,7 @@ from vtpc.protocol import auth, keys
 from vtpc.protocol import messages as m
 from vtpc.world.bindings import Bindings
 from vtpc.world.scenario import load
-from vtpc.world.tasks import TaskService
+from vtpc.world.tasks import Answer, TaskService
 
 KEY = bytes(range(32))
 SC = load("fig13_crossing")  # robots 0 and 1
@@ -22,7 +22,7 @@ def _bindings(fleet: auth.FleetKey | None = None) -> Bindings:
     return Bindings("default", list(INDEX), fleet, new_key=lambda: KEY)
 
 
-def _ask(svc: TaskService, b: Bindings, key: str, data: bytes, now: float = 0.0):
+def _ask(svc: TaskService, b: Bindings, key: str, data: bytes, now: float = 0.0) -> Answer:
     return svc.answer(key, data, len(data), b, now)
 
 

@@ -199,7 +199,8 @@ def _pack(xs: list[float]) -> str:
 
 
 def _unpack(text: str) -> list[float]:
-    return np.frombuffer(base64.b64decode(text), dtype=np.float64).tolist()
+    xs: list[float] = np.frombuffer(base64.b64decode(text), dtype=np.float64).tolist()
+    return xs
 
 
 _SERIES = ("compute_s", "latency_s", "step_s", "cmd_age_s")
