@@ -1,16 +1,17 @@
 """``vtpc-world``: the Zenoh shell around the pure ``world.sim.World``.
 
-One inbox (a ``queue.Queue`` of typed events) is fed by minimal Zenoh callbacks that only
-copy bytes and enqueue — no Zenoh call ever happens inside a callback — and drained by the
-main loop, which also answers queries (the ``Query`` objects are replied from the loop).
+One inbox of typed events (``CmdIn``, ``LiveIn``, ``QueryIn``) is fed by the minimal Zenoh
+callbacks of ``world.bus`` — they only copy bytes and enqueue — and drained by the main
+loop, which also replies to queries. Each tick: publish scan k to every driving robot that
+has a binding, let the clock (``world.clocks``: lockstep or realtime) gather the commands,
+integrate one dt, publish state and events, record the tick.
 
-Each tick: publish scan k to every driving robot that has a binding, let the clock
-(``world.clocks``: lockstep or realtime) gather the commands, integrate one dt, publish
-state and events, record the tick. The parts with one job each live beside this wiring:
-who may command a robot (``world.bindings``), whether a command is admitted
-(``world.admission``), the answers to task queries (``world.tasks``), the run record
-(``world.recorder``) and the metrics (``world.metrics``). Deterministic under lockstep:
-nothing here reads the wall clock to decide what a robot does.
+The parts with one job each live beside this wiring: who may command a robot
+(``world.bindings``), whether a command is admitted (``world.admission``), the answers to
+task queries (``world.tasks``), the messages built from the world's state
+(``world.views``), the run record (``world.recorder``) and the metrics
+(``world.metrics``). Deterministic under lockstep: nothing here reads the wall clock to
+decide what a robot does.
 """
 
 from __future__ import annotations
