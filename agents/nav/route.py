@@ -36,10 +36,18 @@ What we chose:
   sonar range) on every side, never beyond the task's `bounds` (the site's fence) when it
   has them: cells whose centre lies within the robot radius of the fence are blocked from
   the start (and within radius + inflation in the margin), so no route leaves the site or
-  squeezes between the fence and a wall that meets it. If the robot leaves the window, the window grows to take it
-  in; if no path exists inside it, the margin doubles (once per pulse, up to 16 m). Either
-  way the evidence is copied into the larger grid and D* Lite restarts from scratch on it
-  (incremental repair only holds on a fixed graph).
+  squeezes between the fence and a wall that meets it. If the robot leaves the window, the
+  window grows to take it in; if no path exists inside it, the margin doubles (once per
+  pulse, up to 16 m). Either way the evidence is copied into the larger grid and D* Lite
+  restarts from scratch on it (incremental repair only holds on a fixed graph).
+- Unknown space (`unknown_weight` > 1, `vtpc-nav`): entering a cell no beam has carved or
+  hit costs that much more, so of two ways the route takes the one the sonar has seen
+  open — back through a door it saw, rather than round a wall end it never looked behind.
+- Forgetting (`forget_young` > 0, `vtpc-nav`): with no way out on the largest window,
+  walls younger than `forget_young` scans and farther than `forget_near` from the robot
+  go back to unknown (once per `forget_young` scans). In a site where every goal can be
+  reached, no way out means something that came lately blocks it — robots met in a
+  corridor the robot then backed out of — and the robot must go and look again.
 - Way-point: the point `lookahead` along the path from the robot, the exact goal when the
   path ends closer than that; cell centres are path vertices, the goal replaces the last.
 """
@@ -227,10 +235,7 @@ class SonarRoute:
         has been yet."""
         if self.hard[c]:
             return INF
-        if self.hard_t[c]:
-            w = TRANSIENT_WEIGHT
-        else:
-            w = SOFT_WEIGHT if self.soft[c] else 1.0
+        w = TRANSIENT_WEIGHT if self.hard_t[c] else SOFT_WEIGHT if self.soft[c] else 1.0
         return w if self._seen[c] else w * self.unknown_weight
 
     def _cover(self, i: int, j: int, delta: int, transient: bool = False) -> list[int]:
