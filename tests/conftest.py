@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from vtpc.tools.procs import Proc, free_port, script
+from vtpc.tools.launch.procs import Proc, free_port, script
 
 
 @pytest.fixture

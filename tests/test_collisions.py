@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from vtpc.tools import inproc
-from vtpc.tools.plot import collision_points
-from vtpc.tools.procs import script
-from vtpc.tools.run import finish_text, table
+from vtpc.tools.launch import inproc
+from vtpc.tools.launch.procs import script
+from vtpc.tools.launch.run import finish_text, table
+from vtpc.tools.viz.plot import collision_points
 from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from vtpc.world.scenario import loads
 from vtpc.world.sim import COLLIDED, World

@@ -19,8 +19,8 @@ import zenoh
 
 from tests.conftest import Launcher
 from vtpc.protocol import keys
-from vtpc.tools import manifest, router
-from vtpc.tools.procs import Proc, free_port
+from vtpc.tools.launch import manifest, router
+from vtpc.tools.launch.procs import Proc, free_port
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deployments"
 CONFIGS = sorted(DEPLOY.rglob("*.json5"))
@@ -351,7 +351,7 @@ connect = ["{b}"]
         [
             sys.executable,
             "-m",
-            "vtpc.tools.manifest",
+            "vtpc.tools.launch.manifest",
             str(tmp_path / "m.toml"),
             "--host",
             "local",

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import Launcher
-from vtpc.tools.procs import wait_all
+from vtpc.tools.launch.procs import wait_all
 
 
 def _run_fig13(la: Launcher, out: Path) -> dict:

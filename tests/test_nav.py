@@ -210,7 +210,7 @@ def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     the path; without the governor the registry hands out the bare planner."""
     from vtpc.agents import planners
     from vtpc.agents.nav.governor import Governed
-    from vtpc.tools import inproc
+    from vtpc.tools.launch import inproc
     from vtpc.world import families
     from vtpc.world.scenario import loads, task_for
 

@@ -4,7 +4,7 @@ Three hosts, one namespace each: ``W`` runs the world (and its router), ``A`` ru
 ``B`` runs agent 1. A bridge inside ``W`` joins them: W is 10.77.0.1, A 10.77.0.2,
 B 10.77.0.3 (addresses that exist only inside these namespaces; nothing touches the host's
 interfaces and nothing is routed out). Every process is started with
-``ip netns exec NS ...`` through ``tools.procs.Proc`` (stopped by process group) and uses
+``ip netns exec NS ...`` through ``tools.launch.procs.Proc`` (stopped by process group) and uses
 the deployment configs in ``deployments/``.
 
 A cut link is ``ip link set eth0 down`` on the agent host's side, shorter than the Zenoh
@@ -27,8 +27,8 @@ from pathlib import Path
 
 import pytest
 
-from vtpc.tools import router
-from vtpc.tools.procs import Proc, script, wait_all
+from vtpc.tools.launch import router
+from vtpc.tools.launch.procs import Proc, script, wait_all
 
 pytestmark = pytest.mark.netns
 

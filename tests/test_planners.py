@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from vtpc.agents import planners
 from vtpc.agents.nav.dstar_lite import DStarLite
-from vtpc.tools.bench_table4 import replay, seeded_scenario
+from vtpc.tools.bench.table4 import replay, seeded_scenario
 from vtpc.world.scenario import Scenario, load, loads, task_for
 from vtpc.world.sim import COLLIDED, DRIVING, REACHED, World
 
@@ -289,7 +289,7 @@ def test_dstar_lite_repair_matches_dijkstra(changes: list[tuple[list[int], int]]
 
 
 def test_fig13_dwa_through_the_runtime_and_its_exact_replay(tmp_path: Path) -> None:
-    from vtpc.tools.run import run_scenario
+    from vtpc.tools.launch.run import run_scenario
 
     metrics = run_scenario("fig13_crossing", tmp_path, planner="dwa")
     assert [r["planner"] for r in metrics["robots"]] == ["dwa", "dwa"]
@@ -316,7 +316,8 @@ def test_table4_seeds_move_only_the_starts() -> None:
 
 
 def test_table4_runs_every_planner_under_both_sonar_models() -> None:
-    from vtpc.tools import bench, bench_table4
+    from vtpc.tools.bench import table3 as bench
+    from vtpc.tools.bench import table4 as bench_table4
 
     assert {"vtpc", "vtpc-nav"} <= set(bench_table4.PLANNERS)
     args = bench.build_parser().parse_args(["table4", "--out", "x"])

@@ -15,8 +15,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vtpc.tools import bench_scale
-from vtpc.tools.procs import script
+from vtpc.tools.bench import scale as bench_scale
+from vtpc.tools.launch.procs import script
 from vtpc.world import shapes, sonar
 from vtpc.world.scenario import loads
 from vtpc.world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons

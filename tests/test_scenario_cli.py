@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from vtpc.tools.procs import script
+from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main
 from vtpc.world import generate, shapes
 from vtpc.world.scenario import ScenarioFile, builtin_names, load, loads

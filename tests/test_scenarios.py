@@ -14,8 +14,8 @@ from pathlib import Path
 import msgspec
 import pytest
 
-from vtpc.tools import bench
-from vtpc.tools.run import run_scenario
+from vtpc.tools.bench import table3 as bench
+from vtpc.tools.launch.run import run_scenario
 from vtpc.world import generate, movers, shapes
 from vtpc.world.scenario import Scenario, builtin_names, load, loads
 
@@ -178,7 +178,7 @@ def test_bench_registry_refuses_duplicates_and_builds_subparsers() -> None:
     help_text = bench.build_parser().format_help()
     for mod in bench.MODULES:
         if importlib.util.find_spec(mod) is not None:
-            assert mod.rsplit("_", 1)[1] in help_text
+            assert mod.rsplit(".", 1)[1] in help_text
 
 
 def test_table3_runs_both_schedules_and_writes_table_csv_and_figures(tmp_path: Path) -> None:
@@ -213,9 +213,9 @@ def test_table3_runs_both_schedules_and_writes_table_csv_and_figures(tmp_path: P
 
 
 def test_the_sonar_override_changes_what_the_robot_sees_and_where_it_drives() -> None:
-    # in process (tools/inproc.py, the same lockstep arithmetic), about 3 s: Fig. 10 under
+    # in process (tools/launch/inproc.py, the same lockstep arithmetic), about 3 s: Fig. 10 under
     # the figure's exact rays and under 30° cones
-    from vtpc.tools import inproc
+    from vtpc.tools.launch import inproc
     from vtpc.world.scenario import with_robot_fields
     from vtpc.world.sim import World
 

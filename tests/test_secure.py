@@ -29,8 +29,8 @@ import zenoh
 from tests.conftest import Launcher
 from vtpc.protocol import keys
 from vtpc.protocol import messages as m
-from vtpc.tools import router, secure_profile
-from vtpc.tools.procs import Proc, free_port
+from vtpc.tools.launch import router, secure_profile
+from vtpc.tools.launch.procs import Proc, free_port
 from vtpc.world.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from vtpc.tools.procs import Proc, script
+from vtpc.tools.launch.procs import Proc, script
 
 
 def test_short_soak_completes_and_leaves_no_process(tmp_path: Path):

@@ -1,4 +1,4 @@
-"""The scenario families (world/families.py) and ``vtpc-bench suite`` (tools/bench_suite.py)."""
+"""The scenario families (world/families.py) and ``vtpc-bench suite`` (tools/bench/suite.py)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vtpc.tools import bench_suite, inproc
-from vtpc.tools.procs import script
+from vtpc.tools.bench import suite as bench_suite
+from vtpc.tools.launch import inproc
+from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main as scenario_main
 from vtpc.world import families, generate, shapes
 from vtpc.world.layouts import BODY

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from vtpc.agents import traffic, vtpc
 from vtpc.agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
-from vtpc.tools import bench_scale, inproc
+from vtpc.tools.bench import scale as bench_scale
+from vtpc.tools.launch import inproc
 from vtpc.world import generate
 from vtpc.world.scenario import loads, task_for
 
@@ -201,7 +202,7 @@ def test_vortex_adds_a_rightward_share_for_lane_echoes_only() -> None:
 
 def _swap(n: int, traffic_on: bool, paper: bool = False) -> tuple[int, int]:
     """(reached, collided) of the bench's n-robot circle swap, World + planners in one
-    process (tools/inproc.py: the world server's lockstep), to the bench's time limit;
+    process (tools/launch/inproc.py: the world server's lockstep), to the bench's time limit;
     ``paper``: in the paper's model (pure kinematics, exact rays, no safety governor), else
     the P3-DX's."""
     text = bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on)

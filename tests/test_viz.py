@@ -1,4 +1,4 @@
-"""The Rerun bridge (tools/viz.py): exact numbers for its pure helpers, then real processes —
+"""The Rerun bridge (tools/viz/bridge.py): exact numbers for its pure helpers, then real processes —
 a Fig. 13 recording read back with Rerun's own API, 64 hosted robots with no tick lost, and
 a bridge killed mid-run that changes nothing in the run."""
 
@@ -19,8 +19,9 @@ import pytest
 from tests.conftest import Launcher
 from vtpc.protocol import keys
 from vtpc.protocol import messages as m
-from vtpc.tools import viz, viz_paint
-from vtpc.tools.procs import Proc, script, wait_all
+from vtpc.tools.launch.procs import Proc, script, wait_all
+from vtpc.tools.viz import bridge as viz
+from vtpc.tools.viz import paint as viz_paint
 from vtpc.world.scenario import load
 from vtpc.world.sonar import P3DX_SONAR
 
@@ -169,7 +170,7 @@ def _rows(path: Path, entity: str, column: str) -> dict[int, list]:
 def test_fig13_recording_holds_the_run(tmp_path: Path):
     from rerun.chunk import RrdReader
 
-    from vtpc.tools.run import run_scenario
+    from vtpc.tools.launch.run import run_scenario
 
     out, rrd = tmp_path / "run", tmp_path / "run" / "fig13.rrd"
     metrics = run_scenario("fig13_crossing", out, rrd=rrd)

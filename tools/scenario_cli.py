@@ -96,7 +96,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from vtpc.tools.plot import draw, draw_run
+    from vtpc.tools.viz.plot import draw, draw_run
 
     if (args.file is None) == (args.run is None):
         print(

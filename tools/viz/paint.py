@@ -3,7 +3,7 @@
 Pure drawing helpers (arrow scaling, sonar beam segments, colours), the static ``Scene``
 built from the scenario, the ``Painter`` that logs one tick as one batch per entity kind,
 and the default blueprint. The Zenoh side (subscriptions, tick grouping, sinks, the CLI)
-is in ``tools/viz.py``, whose docstring lists the entity paths and the choices made.
+is in ``tools/viz/bridge.py``, whose docstring lists the entity paths and the choices made.
 """
 
 from __future__ import annotations
@@ -98,9 +98,9 @@ def segments_arrow(segs: FloatArray) -> Any:
 
 
 def palette(n: int) -> np.ndarray:
-    """(n, 3) uint8 colours: the first eight as tools/plot.py's paths.png, then golden-ratio
+    """(n, 3) uint8 colours: the first eight as tools/viz/plot.py's paths.png, then golden-ratio
     hues."""
-    from vtpc.tools.plot import ROBOT_COLOURS
+    from vtpc.tools.viz.plot import ROBOT_COLOURS
 
     out = [ROBOT_COLOURS[i] if i < len(ROBOT_COLOURS) else None for i in range(n)]
     for i in range(len(ROBOT_COLOURS), n):

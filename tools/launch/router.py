@@ -11,7 +11,7 @@ per session that opens or closes, with the remote's kind, address and certificat
 name (``cn robot0``). ``-v`` adds Zenoh's own log at ``info``; ``RUST_LOG`` (e.g.
 ``RUST_LOG=debug``) sets it precisely.
 
-*The secure profile* (access control or user/password on; tools/secure_profile.py): it
+*The secure profile* (access control or user/password on; tools/launch/secure_profile.py): it
 refuses to start with a plain ``tcp/`` (``udp/``...) endpoint, and any config with a key or
 credentials file readable by group or others — one line, exit 2. It turns on Zenoh's
 access-control trace and reads it (Zenoh logs to stdout, which becomes a pipe read here):
@@ -42,7 +42,7 @@ from vtpc.protocol.zenoh_cfg import (
     open_session,
     stop_on_signals,
 )
-from vtpc.tools.secure_profile import (
+from vtpc.tools.launch.secure_profile import (
     ACL_TARGET,
     AclTally,
     is_secure,
@@ -55,10 +55,10 @@ log = logging.getLogger("vtpc.router")
 
 def command() -> list[str]:
     """The argv prefix that runs vtpc-router from this interpreter's environment: the
-    console script when it is installed, else ``python -m vtpc.tools.router``."""
+    console script when it is installed, else ``python -m vtpc.tools.launch.router``."""
     exe = Path(sys.executable)
     script = exe.with_name("vtpc-router")
-    return [str(script)] if script.exists() else [str(exe), "-m", "vtpc.tools.router"]
+    return [str(script)] if script.exists() else [str(exe), "-m", "vtpc.tools.launch.router"]
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

@@ -1,7 +1,7 @@
 """``vtpc-bench table4``: Fig. 13 with every planner, beside the paper's Table IV.
 
 Each planner drives both robots of ``fig13_crossing`` through the distributed runtime
-(``tools.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent`` process per robot over
+(``tools.launch.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent`` process per robot over
 Zenoh, lockstep clock), once per seed and sonar model (``--sonar ray,cone``: the figure
 file's exact rays, and the 30° cones, set in a copy of the file; the figure's pure
 kinematics stay). The map is static, so in lockstep a seed alone would
@@ -37,7 +37,7 @@ import msgspec
 import numpy as np
 
 from vtpc.agents import planners
-from vtpc.tools.procs import signals_stop
+from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import generate
 from vtpc.world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
 from vtpc.world.sim import World
@@ -97,7 +97,7 @@ def seeded_scenario(base: Scenario, seed: int) -> str:
         seed=seed,
         robots=robots,
         description=f"{base.name} with seed {seed}: start poses moved by a seeded draw "
-        f"(x, y within ±{PERTURB_XY} m, θ within ±{PERTURB_THETA} rad); see tools/bench_table4.py",
+        f"(x, y within ±{PERTURB_XY} m, θ within ±{PERTURB_THETA} rad); see tools/bench/table4.py",
     )
     return generate.dumps(sf)
 
@@ -389,8 +389,8 @@ def _table4(
     timeout: float | None,
     stop: threading.Event,
 ) -> int:
-    from vtpc.tools.plot import overlay, read_paths
-    from vtpc.tools.run import run_scenario
+    from vtpc.tools.launch.run import run_scenario
+    from vtpc.tools.viz.plot import overlay, read_paths
 
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ from typing import Any
 
 from vtpc.protocol import keys
 from vtpc.protocol.zenoh_cfg import stop_on_signals
-from vtpc.tools.procs import Proc, free_port, script, wait_all
+from vtpc.tools.launch.procs import Proc, free_port, script, wait_all
 from vtpc.world.scenario import ScenarioError, load
 
 
@@ -152,7 +152,7 @@ def _start_viz(
     """Start ``vtpc-viz`` on the world's endpoint and wait for its ready line, which it
     prints once the world has answered its scenario query (so it is connected and
     subscribed). Raises RuntimeError if it exits or is not ready in time."""
-    from vtpc.tools.viz import READY
+    from vtpc.tools.viz.bridge import READY
 
     args = [script("vtpc-viz"), "--world", world, "--connect", ep]
     if rrd is not None:
@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--print", action="store_true", help="with --manifest: only print")
     args = p.parse_args(argv)
     if args.manifest is not None:
-        from vtpc.tools.manifest import main_manifest
+        from vtpc.tools.launch.manifest import main_manifest
 
         return main_manifest(
             args.manifest,
@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, ScenarioError, FileNotFoundError) as e:
         print(f"vtpc-run: {e}", file=sys.stderr)
         return 1
-    from vtpc.tools.plot import draw_run
+    from vtpc.tools.viz.plot import draw_run
 
     png = draw_run(sc, out, out / "paths.png", title=f"{sc.name} ({finish_text(metrics)})")
     print(table(metrics))

@@ -36,9 +36,9 @@ import msgspec
 import numpy as np
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
-from vtpc.tools import inproc
-from vtpc.tools.plot import chart
-from vtpc.tools.procs import Proc, free_port, script, signals_stop
+from vtpc.tools.launch import inproc
+from vtpc.tools.launch.procs import Proc, free_port, script, signals_stop
+from vtpc.tools.viz.plot import chart
 from vtpc.world import generate
 from vtpc.world.kinematics import wrap_angle
 from vtpc.world.scenario import Rect, Scenario, ScenarioFile, load, loads
@@ -240,7 +240,7 @@ def run_distributed(
     """Run the scenario file through ``vtpc-world`` + agent processes in lockstep, sampling
     every process's RSS; returns the row of figures (metrics.json plus what is measured
     here). Every process started is ended on return."""
-    from vtpc.tools.run import agent_groups, read_metrics
+    from vtpc.tools.launch.run import agent_groups, read_metrics
 
     sc = load(str(path))
     out.mkdir(parents=True, exist_ok=True)
@@ -491,7 +491,7 @@ sampled every 0.5 s (agent: median over agent processes, and the largest); succe
 that reached their goal / N; missed = ticks a robot got no command within --step-timeout.
 """
 INPROC_NOTES = """\
-`--in-process`: `world.sim.World` and every robot's planner in one process (tools/inproc.py),
+`--in-process`: `world.sim.World` and every robot's planner in one process (tools/launch/inproc.py),
 the same lockstep as a distributed run (so the same trajectories) without Zenoh or agent
 processes: for success and collisions at N where 2 cores cannot host N agents quickly. Not a
 measure of the runtime (the distributed table is).
@@ -575,7 +575,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--in-process",
         action="store_true",
-        help="world and planners in one process, no Zenoh (tools/inproc.py): success and "
+        help="world and planners in one process, no Zenoh (tools/launch/inproc.py): success and "
         "collisions only, for large N",
     )
     p.add_argument(

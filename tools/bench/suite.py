@@ -3,13 +3,13 @@
     vtpc-bench suite --out DIR [--families a,b] [--seeds 1-6] [--planners a,b] [--jobs N]
                      [--distributed K]
 
-Each (scenario, planner) pair runs whole in one worker of a process pool: tools/inproc.py,
+Each (scenario, planner) pair runs whole in one worker of a process pool: tools/launch/inproc.py,
 the world and every robot's planner in lockstep without Zenoh (the same trajectories as a
 distributed run), --jobs of them at a time. DIR gets ``scenarios/NAME.toml`` (any of them
 runs with ``vtpc-run``), ``suite.md`` and ``suite.csv`` (one row per family x planner and an
 ``all`` row per planner), ``suite_runs.csv`` (one row per scenario x planner x robot) and
 ``suite.png`` (per-family success per planner). ``--distributed K`` then runs K of the pairs,
-evenly spaced over the list, through ``tools.run.run_scenario`` (one ``vtpc-world`` and one
+evenly spaced over the list, through ``tools.launch.run.run_scenario`` (one ``vtpc-world`` and one
 ``vtpc-agent`` process per robot over Zenoh) and checks that every robot's reached, collided,
 time to goal and path length equal the in-process run's.
 
@@ -34,8 +34,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from vtpc.tools.bench_scale import markdown, to_csv
-from vtpc.tools.procs import signals_stop
+from vtpc.tools.bench.scale import markdown, to_csv
+from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import families
 from vtpc.world.scenario import RobotDefaults, loads, task_for
 
@@ -157,7 +157,7 @@ def make_jobs(fams: Sequence[str], seeds: Sequence[int], planner_names: Sequence
 
 def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
     """One in-process run; a planner that raises gives ``{"error": ...}``, never a crash."""
-    from vtpc.tools import inproc
+    from vtpc.tools.launch import inproc
 
     sc = loads(job.text, job.name)
     try:
@@ -404,7 +404,7 @@ def run_distributed(
     stop: threading.Event,
 ) -> tuple[list[str], bool]:
     """Markdown lines about the sample and whether every sampled run matched."""
-    from vtpc.tools.run import run_scenario
+    from vtpc.tools.launch.run import run_scenario
 
     lines: list[str] = []
     ok = True
@@ -497,7 +497,7 @@ def write_report(
     wall_note: str,
     dist_lines: Sequence[str],
 ) -> None:
-    from vtpc.tools.plot import bars
+    from vtpc.tools.viz.plot import bars
 
     seeds = ",".join(map(str, args.seeds))
     scenarios = len({r["scenario"] for r in runs})

@@ -78,7 +78,7 @@ from vtpc.protocol.zenoh_cfg import (
     open_session,
     stop_on_signals,
 )
-from vtpc.tools.viz_paint import Painter, Scene, blueprint, make_scene
+from vtpc.tools.viz.paint import Painter, Scene, blueprint, make_scene
 
 log = logging.getLogger("vtpc.viz")
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
-from vtpc.tools.procs import Proc, free_port, script
+from vtpc.tools.launch.procs import Proc, free_port, script
 from vtpc.world.scenario import load
 
 

@@ -4,7 +4,7 @@
                                     every pulse and on Algorithm 1's schedule, and vtpc-nav,
                                     each under the ray and the cone sonar
 
-Every run goes through ``tools.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent``
+Every run goes through ``tools.launch.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent``
 process per robot over Zenoh, lockstep clock. Subcommands live in ``SUBCOMMANDS`` (name ->
 ``Subcommand``), filled by ``@subcommand(...)``, which refuses duplicate names; to add one
 (``table4``), write its ``configure(parser)`` and ``cmd_NAME(args) -> int`` and decorate the
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vtpc.tools.procs import signals_stop
+from vtpc.tools.launch.procs import signals_stop
 from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -47,10 +47,10 @@ SUBCOMMANDS: dict[str, Subcommand] = {}
 # (``vtpc-bench scale``, ``soak``, ``table4``, ``suite``); a module that is not in this
 # checkout is skipped.
 MODULES = (
-    "vtpc.tools.bench_scale",
-    "vtpc.tools.bench_soak",
-    "vtpc.tools.bench_table4",
-    "vtpc.tools.bench_suite",
+    "vtpc.tools.bench.scale",
+    "vtpc.tools.bench.soak",
+    "vtpc.tools.bench.table4",
+    "vtpc.tools.bench.suite",
 )
 
 
@@ -397,10 +397,10 @@ def _table3_run(
     robot paths (None if it produced none) and where it collided. The variant is a copy of
     the figure file with every robot's planner, replan and sonar_model set
     (OUT/scenarios/NAME-TAG.toml, also the run's own record); VTPC's iterations are counted
-    by replaying the run in-process (tools/bench_table4.py ``replay_agents``)."""
-    from vtpc.tools.bench_table4 import replay_agents
-    from vtpc.tools.plot import collision_points, draw_run, read_paths
-    from vtpc.tools.run import run_scenario
+    by replaying the run in-process (tools/bench/table4.py ``replay_agents``)."""
+    from vtpc.tools.bench.table4 import replay_agents
+    from vtpc.tools.launch.run import run_scenario
+    from vtpc.tools.viz.plot import collision_points, draw_run, read_paths
     from vtpc.world import generate
 
     fields: dict[str, object] = {"planner": v.planner, "sonar_model": v.sonar}
@@ -451,7 +451,7 @@ def _table3_figure(
     figures: Path,
 ) -> Path:
     """FIGURES/NAME-SONAR.png: every variant's paths under one sonar model on the map."""
-    from vtpc.tools.plot import overlay
+    from vtpc.tools.viz.plot import overlay
 
     png = overlay(
         base,

@@ -31,8 +31,8 @@ import msgspec
 
 from vtpc.protocol import keys
 from vtpc.protocol.zenoh_cfg import stop_on_signals
-from vtpc.tools import router
-from vtpc.tools.procs import Proc, script
+from vtpc.tools.launch import router
+from vtpc.tools.launch.procs import Proc, script
 from vtpc.world.scenario import path_first
 
 Mode = Literal["router", "peer", "client"]
@@ -346,8 +346,8 @@ def main_manifest(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m vtpc.tools.manifest FILE [--host H] [--print] [--out DIR]`` (what ``vtpc-run
-    --manifest`` calls)."""
+    """``python -m vtpc.tools.launch.manifest FILE [--host H] [--print] [--out DIR]`` (what
+    ``vtpc-run --manifest`` calls)."""
     p = argparse.ArgumentParser(prog="vtpc-manifest", description=__doc__.split("\n\n")[0])
     p.add_argument("manifest", type=Path)
     p.add_argument("--host", help="the host whose commands to print or run here")
