@@ -267,7 +267,7 @@ def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
     assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
     a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
     assert [r["n"] for r in a + b] == ["2", "8", "2"]
-    columns = [k for k, _, _ in bench_scale.DIST_COLUMNS]
+    columns = [c.key for c in bench_scale.DIST_COLUMNS]
     for r in a + b:
         assert list(r) == columns and all(r[k] != "" for k in columns)
         for k in columns[:-1]:  # every figure is a finite number (finish is a word)

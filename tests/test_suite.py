@@ -262,7 +262,7 @@ def test_bench_suite_writes_the_tables_and_the_distributed_sample_matches(
         ("door", "dstar"),
         ("all", "dstar"),
     ]
-    assert list(table[0]) == [k for k, _, _ in bench_suite.FAMILY_COLUMNS]
+    assert list(table[0]) == [c.key for c in bench_suite.FAMILY_COLUMNS]
     runs = _csv(tmp_path / "suite_runs.csv")
     robots = {f: len(families.scenario(f, 1).robots) for f in ("clutter", "door")}
     # one row per robot: clutter_s1 has 3 robots, door_s1 2, with 1 planner: 3 + 2 = 5 rows

@@ -17,8 +17,6 @@ Radius rule: R = max(4 m, N * 6r / 2pi) with r = 0.25 m, i.e. neighbouring robot
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import math
 import os
 import platform
@@ -36,6 +34,7 @@ import msgspec
 import numpy as np
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
+from vtpc.tools.bench.report import Column, fmt, markdown, to_csv
 from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import Proc, free_port, script, signals_stop
 from vtpc.tools.viz.plot import chart
@@ -401,55 +400,55 @@ def figures(
 
 # (key, markdown title, digits); the CSV uses the keys
 DIST_COLUMNS = (
-    ("n", "N", 0),
-    ("radius_m", "R [m]", 1),
-    ("processes", "agent procs", 0),
-    ("ticks", "ticks", 0),
-    ("ticks_per_s", "ticks/s", 1),
-    ("driving_ticks", "ticks all N drive", 0),
-    ("ticks_per_s_driving", "ticks/s all N drive", 1),
-    ("sim_per_real", "sim/real", 2),
-    ("step_ms_p50", "step p50 [ms]", 3),
-    ("step_ms_p99", "step p99 [ms]", 3),
-    ("latency_ms_p50", "scan->cmd p50 [ms]", 3),
-    ("latency_ms_p99", "scan->cmd p99 [ms]", 3),
-    ("pulse_ms_p50", "pulse p50 [ms]", 4),
-    ("pulse_ms_p99", "pulse p99 [ms]", 4),
-    ("rss_world_mb", "RSS world [MB]", 1),
-    ("rss_agent_mb", "RSS agent [MB]", 1),
-    ("rss_agent_max_mb", "RSS agent max [MB]", 1),
-    ("success", "success", 3),
-    ("collisions", "collisions", 0),
-    ("missed_ticks", "missed", 0),
-    ("finish", "finish", 0),
+    Column("n", "N", 0),
+    Column("radius_m", "R [m]", 1),
+    Column("processes", "agent procs", 0),
+    Column("ticks", "ticks", 0),
+    Column("ticks_per_s", "ticks/s", 1),
+    Column("driving_ticks", "ticks all N drive", 0),
+    Column("ticks_per_s_driving", "ticks/s all N drive", 1),
+    Column("sim_per_real", "sim/real", 2),
+    Column("step_ms_p50", "step p50 [ms]", 3),
+    Column("step_ms_p99", "step p99 [ms]", 3),
+    Column("latency_ms_p50", "scan->cmd p50 [ms]", 3),
+    Column("latency_ms_p99", "scan->cmd p99 [ms]", 3),
+    Column("pulse_ms_p50", "pulse p50 [ms]", 4),
+    Column("pulse_ms_p99", "pulse p99 [ms]", 4),
+    Column("rss_world_mb", "RSS world [MB]", 1),
+    Column("rss_agent_mb", "RSS agent [MB]", 1),
+    Column("rss_agent_max_mb", "RSS agent max [MB]", 1),
+    Column("success", "success", 3),
+    Column("collisions", "collisions", 0),
+    Column("missed_ticks", "missed", 0),
+    Column("finish", "finish", 0, left=True),
 )
 INPROC_COLUMNS = (
-    ("n", "N", 0),
-    ("radius_m", "R [m]", 1),
-    ("ticks", "ticks", 0),
-    ("sim_time_s", "sim time [s]", 1),
-    ("wall_s", "wall [s]", 1),
-    ("path_m_mean", "mean path [m]", 2),
-    ("min_clearance_m", "min clearance [m]", 3),
-    ("success", "success", 3),
-    ("collisions", "collisions", 0),
-    ("finish", "finish", 0),
+    Column("n", "N", 0),
+    Column("radius_m", "R [m]", 1),
+    Column("ticks", "ticks", 0),
+    Column("sim_time_s", "sim time [s]", 1),
+    Column("wall_s", "wall [s]", 1),
+    Column("path_m_mean", "mean path [m]", 2),
+    Column("min_clearance_m", "min clearance [m]", 3),
+    Column("success", "success", 3),
+    Column("collisions", "collisions", 0),
+    Column("finish", "finish", 0, left=True),
 )
 WORLD_COLUMNS = (
-    ("n", "N", 0),
-    ("radius_m", "R [m]", 1),
-    ("segments", "segments", 0),
-    ("ticks", "ticks", 0),
-    ("world_ms_p50", "scans+step p50 [ms]", 3),
-    ("world_ms_p99", "scans+step p99 [ms]", 3),
-    ("world_cpu_ms_p50", "CPU p50 [ms]", 3),
-    ("scans_ms_p50", "scans p50 [ms]", 3),
-    ("scans_ms_p99", "scans p99 [ms]", 3),
-    ("step_ms_p50", "step p50 [ms]", 3),
-    ("step_ms_p99", "step p99 [ms]", 3),
-    ("ticks_per_s", "ticks/s", 1),
-    ("reached", "reached", 0),
-    ("collided", "collided", 0),
+    Column("n", "N", 0),
+    Column("radius_m", "R [m]", 1),
+    Column("segments", "segments", 0),
+    Column("ticks", "ticks", 0),
+    Column("world_ms_p50", "scans+step p50 [ms]", 3),
+    Column("world_ms_p99", "scans+step p99 [ms]", 3),
+    Column("world_cpu_ms_p50", "CPU p50 [ms]", 3),
+    Column("scans_ms_p50", "scans p50 [ms]", 3),
+    Column("scans_ms_p99", "scans p99 [ms]", 3),
+    Column("step_ms_p50", "step p50 [ms]", 3),
+    Column("step_ms_p99", "step p99 [ms]", 3),
+    Column("ticks_per_s", "ticks/s", 1),
+    Column("reached", "reached", 0),
+    Column("collided", "collided", 0),
 )
 # panels of the figure: (title, [(key, legend)])
 DIST_PANELS = (
@@ -512,29 +511,6 @@ MODES: dict[str, tuple[Any, Any, str, str]] = {
     "world": (WORLD_COLUMNS, WORLD_PANELS, WORLD_NOTES, "scale_world"),
     "inproc": (INPROC_COLUMNS, INPROC_PANELS, INPROC_NOTES, "scale_inproc"),
 }
-
-
-def _fmt(v: Any, digits: int) -> str:
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
-def markdown(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, int]]) -> str:
-    head = "| " + " | ".join(t for _, t, _ in columns) + " |"
-    rule = "|" + "|".join("---" if k == "finish" else "---:" for k, _, _ in columns) + "|"
-    body = ["| " + " | ".join(_fmt(r.get(k, ""), d) for k, _, d in columns) + " |" for r in rows]
-    return "\n".join([head, rule, *body]) + "\n"
-
-
-def to_csv(rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, int]]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(
-        buf, fieldnames=[k for k, _, _ in columns], lineterminator="\n", extrasaction="ignore"
-    )
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()
 
 
 # --- command -------------------------------------------------------------------------------
@@ -675,7 +651,7 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
         rows.append(row)
         print(
             f"scale: N={n} ({time.monotonic() - t0:.1f} s): "
-            + ", ".join(f"{t} {_fmt(row.get(key, ''), dg)}" for key, t, dg in columns[1:]),
+            + ", ".join(f"{c.title} {fmt(row.get(c.key), c.digits)}" for c in columns[1:]),
             file=sys.stderr,
             flush=True,
         )

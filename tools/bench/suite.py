@@ -34,7 +34,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from vtpc.tools.bench.scale import markdown, to_csv
+from vtpc.tools.bench.report import Column, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import families
 from vtpc.world.scenario import RobotDefaults, loads, task_for
@@ -229,38 +229,38 @@ def run_all(
 
 # (key, markdown title, digits); the CSV uses the keys
 FAMILY_COLUMNS = (
-    ("family", "family", 0),
-    ("planner", "planner", 0),
-    ("scenarios", "scenarios", 0),
-    ("success", "success", 2),
-    ("reached", "robots reached", 0),
-    ("robots", "robots", 0),
-    ("collisions_at_fault", "collisions at fault", 0),
-    ("collisions_other", "collisions not at fault", 0),
-    ("path_ratio", "path / straight", 3),
-    ("time_to_goal_s", "time to goal [s]", 1),
-    ("errors", "errors", 0),
-    ("wall_s", "wall [s]", 1),
+    Column("family", "family", 0),
+    Column("planner", "planner", 0),
+    Column("scenarios", "scenarios", 0),
+    Column("success", "success", 2),
+    Column("reached", "robots reached", 0),
+    Column("robots", "robots", 0),
+    Column("collisions_at_fault", "collisions at fault", 0),
+    Column("collisions_other", "collisions not at fault", 0),
+    Column("path_ratio", "path / straight", 3),
+    Column("time_to_goal_s", "time to goal [s]", 1),
+    Column("errors", "errors", 0),
+    Column("wall_s", "wall [s]", 1),
 )
 RUN_COLUMNS = (
-    ("family", "family", 0),
-    ("seed", "seed", 0),
-    ("scenario", "scenario", 0),
-    ("planner", "planner", 0),
-    ("robot", "robot", 0),
-    ("reached", "reached", 0),
-    ("time_to_goal_s", "time to goal [s]", 2),
-    ("path_length_m", "path [m]", 3),
-    ("straight_line_m", "straight [m]", 3),
-    ("path_ratio", "path / straight", 3),
-    ("collisions", "collisions", 0),
-    ("collisions_at_fault", "at fault", 0),
-    ("collided_with", "collided with", 0),
-    ("min_clearance_m", "min clearance [m]", 3),
-    ("finish", "finish", 0),
-    ("sim_time_s", "sim time [s]", 1),
-    ("wall_s", "wall [s]", 1),
-    ("error", "error", 0),
+    Column("family", "family", 0),
+    Column("seed", "seed", 0),
+    Column("scenario", "scenario", 0),
+    Column("planner", "planner", 0),
+    Column("robot", "robot", 0),
+    Column("reached", "reached", 0),
+    Column("time_to_goal_s", "time to goal [s]", 2),
+    Column("path_length_m", "path [m]", 3),
+    Column("straight_line_m", "straight [m]", 3),
+    Column("path_ratio", "path / straight", 3),
+    Column("collisions", "collisions", 0),
+    Column("collisions_at_fault", "at fault", 0),
+    Column("collided_with", "collided with", 0),
+    Column("min_clearance_m", "min clearance [m]", 3),
+    Column("finish", "finish", 0, left=True),
+    Column("sim_time_s", "sim time [s]", 1),
+    Column("wall_s", "wall [s]", 1),
+    Column("error", "error", 0),
 )
 
 
@@ -344,10 +344,6 @@ def family_rows(
             if rows:
                 out.append(summarise(fam, pl, rows))
     return out
-
-
-def _dashes(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    return [{k: ("-" if v is None else v) for k, v in r.items()} for r in rows]
 
 
 NOTES = """\
@@ -474,7 +470,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
     ran = sum(r is not None for r in results)
     wall_note = f"{ran} of {len(jobs)} runs in {wall:.1f} s{'' if complete else ' (interrupted)'}"
     write_report(out, args, planner_names, table, runs, wall_note, dist_lines)
-    print(markdown(_dashes(table), FAMILY_COLUMNS), end="")
+    print(markdown(table, FAMILY_COLUMNS), end="")
     for line in dist_lines:
         print(line)
     print(
@@ -513,7 +509,7 @@ def write_report(
     if dist_lines:
         dist = "\n## Distributed sample (real processes over Zenoh)\n\n" + "\n".join(dist_lines)
         dist += "\n"
-    md = head + markdown(_dashes(table), FAMILY_COLUMNS) + "\n" + NOTES + dist
+    md = head + markdown(table, FAMILY_COLUMNS) + "\n" + NOTES + dist
     (out / "suite.md").write_text(md)
     (out / "suite.csv").write_text(to_csv(table, FAMILY_COLUMNS))
     (out / "suite_runs.csv").write_text(to_csv(runs, RUN_COLUMNS))

@@ -15,10 +15,8 @@ listed in ``MODULES`` (``scale``, ``soak``).
 from __future__ import annotations
 
 import argparse
-import csv
 import importlib
 import importlib.util
-import io
 import sys
 import threading
 import time
@@ -27,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
 
@@ -139,23 +138,27 @@ def variants(names: list[str], replans: list[str], sonars: list[str]) -> list[Va
 
 
 TABLE3_COLUMNS = (
-    ("figure", "Fig."),
-    ("scenario", "scenario"),
-    ("planner", "planner"),
-    ("replan", "replan"),
-    ("sonar", "sonar"),
-    ("robot", "robot"),
-    ("path_m", "path [m]"),
-    ("ct_s", "CT [s]"),
-    ("pt_ms", "PT [ms]"),
-    ("plans", "VTPC plans"),
-    ("pulses", "pulses"),
-    ("reached", "reached"),
-    ("collisions", "collisions"),
-    ("min_clearance_m", "min clearance [m]"),
-    ("time_to_goal_s", "time to goal [s]"),
+    Column("figure", "Fig."),
+    Column("scenario", "scenario", left=True),
+    Column("planner", "planner", left=True),
+    Column("replan", "replan", left=True),
+    Column("sonar", "sonar", left=True),
+    Column("robot", "robot"),
+    Column("path_m", "path [m]", 3),
+    Column("ct_s", "CT [s]", 4),
+    Column("pt_ms", "PT [ms]", 3),
+    Column("plans", "VTPC plans"),
+    Column("pulses", "pulses"),
+    Column("reached", "reached", left=True),
+    Column("collisions", "collisions"),
+    Column("min_clearance_m", "min clearance [m]", 3),
+    Column("time_to_goal_s", "time to goal [s]", 2),
 )
-TABLE3_CSV_COLUMNS = (*(k for k, _ in TABLE3_COLUMNS), "replay_exact", "finish_reason")
+TABLE3_CSV_COLUMNS = (
+    *TABLE3_COLUMNS,
+    Column("replay_exact", "replay exact"),
+    Column("finish_reason", "finish", left=True),
+)
 
 TABLE3_NOTES = """\
 Paper rows: Table III of Osmic, Velagic & Tahirovic (MATLAB/Simulink); its "VTPC plans" is
@@ -174,25 +177,6 @@ poses (a count marked ~ comes from a replay whose commands were not all bit-iden
 recorded ones). The paper gives no coordinates: the scenarios (world/scenarios/fig09..fig12)
 are built to what it describes, with the same order of path length.
 """
-
-
-def _fmt(v: Any, nd: int) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "NO"
-    if isinstance(v, float):
-        return f"{v:.{nd}f}"
-    return str(v)
-
-
-_DIGITS = {
-    "path_m": 3,
-    "ct_s": 4,
-    "pt_ms": 3,
-    "min_clearance_m": 3,
-    "time_to_goal_s": 2,
-}
 
 
 def paper_row(name: str) -> dict[str, Any]:
@@ -250,30 +234,21 @@ def table3_rows(
     ]
 
 
-def _cell(row: dict[str, Any], key: str) -> str:
-    v = row.get(key)
-    if key == "plans" and v is not None and row.get("replay_exact") is False:
+def _cell(row: Row, c: Column) -> str:
+    v = row.get(c.key)
+    if c.key == "plans" and v is not None and row.get("replay_exact") is False:
         return f"~{v}"
-    if key == "reached" and row.get("planner") == "paper":
+    if c.key == "reached" and row.get("planner") == "paper":
         return "-"  # the paper reports no per-robot outcome beyond its figures
-    return _fmt(v, _DIGITS.get(key, 3))
+    return fmt(v, c.digits)
 
 
 def table3_markdown(rows: list[dict[str, Any]]) -> str:
-    head = "| " + " | ".join(title for _, title in TABLE3_COLUMNS) + " |"
-    left = ("scenario", "planner", "replan", "sonar", "reached")
-    rule = "|" + "|".join("---" if k in left else "---:" for k, _ in TABLE3_COLUMNS) + "|"
-    body = ["| " + " | ".join(_cell(row, k) for k, _ in TABLE3_COLUMNS) + " |" for row in rows]
-    return "\n".join([head, rule, *body]) + "\n"
+    return markdown(rows, TABLE3_COLUMNS, _cell)
 
 
 def table3_csv(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(TABLE3_CSV_COLUMNS), lineterminator="\n")
-    w.writeheader()
-    for row in rows:
-        w.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in TABLE3_CSV_COLUMNS})
-    return buf.getvalue()
+    return to_csv(rows, TABLE3_CSV_COLUMNS)
 
 
 def _names(text: str, known: tuple[str, ...] | None, what: str) -> list[str]:

@@ -20,8 +20,6 @@ they all agree bit for bit, and the output says how many did.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import itertools
 import json
 import math
@@ -37,6 +35,7 @@ import msgspec
 import numpy as np
 
 from vtpc.agents import planners
+from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import generate
 from vtpc.world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
@@ -165,30 +164,40 @@ def replay_agents(
 
 # --- table ------------------------------------------------------------------------------------
 
+# the summary's cells are formatted by ``summary`` (means ± SD), so no digits here
 COLUMNS = (
-    ("planner", "planner"),
-    ("sonar", "sonar"),
-    ("paper", "paper"),
-    ("paper_path_m", "path [m] paper"),
-    ("path_m", "path [m] ours"),
-    ("paper_ct_s", "CT [s] paper"),
-    ("ct_s", "CT [s] ours"),
-    ("paper_pt_ms", "PT [ms] paper"),
-    ("pt_ms", "PT [ms] ours"),
-    ("success", "success"),
-    ("collisions", "collisions"),
-    ("min_clearance_m", "min clearance [m]"),
-    ("time_to_goal_s", "time to goal [s]"),
-    ("pulses", "planner calls"),
+    Column("planner", "planner", left=True),
+    Column("sonar", "sonar", left=True),
+    Column("paper", "paper", left=True),
+    Column("paper_path_m", "path [m] paper"),
+    Column("path_m", "path [m] ours"),
+    Column("paper_ct_s", "CT [s] paper"),
+    Column("ct_s", "CT [s] ours"),
+    Column("paper_pt_ms", "PT [ms] paper"),
+    Column("pt_ms", "PT [ms] ours"),
+    Column("success", "success"),
+    Column("collisions", "collisions"),
+    Column("min_clearance_m", "min clearance [m]"),
+    Column("time_to_goal_s", "time to goal [s]"),
+    Column("pulses", "planner calls"),
 )
+# one row per robot and run: the CSV, and the markdown's "Every run" table (titles = keys)
 RUN_COLUMNS = (
-    "planner", "sonar", "seed", "robot", "reached", "collisions", "path_m", "ct_s", "pt_ms",
-    "pt_p99_ms", "min_clearance_m", "time_to_goal_s", "pulses", "finish_reason",
-)  # fmt: skip
-_DIGITS = {
-    "paper_path_m": 4, "path_m": 3, "paper_ct_s": 4, "ct_s": 4, "paper_pt_ms": 4, "pt_ms": 4,
-    "min_clearance_m": 3, "time_to_goal_s": 2, "pulses": 0, "pt_p99_ms": 4,
-}  # fmt: skip
+    Column("planner", "planner", left=True),
+    Column("sonar", "sonar", left=True),
+    Column("seed", "seed"),
+    Column("robot", "robot"),
+    Column("reached", "reached"),
+    Column("collisions", "collisions"),
+    Column("path_m", "path_m", 3),
+    Column("ct_s", "ct_s", 4),
+    Column("pt_ms", "pt_ms", 4),
+    Column("pt_p99_ms", "pt_p99_ms", 4),
+    Column("min_clearance_m", "min_clearance_m", 3),
+    Column("time_to_goal_s", "time_to_goal_s", 2),
+    Column("pulses", "pulses", 0),
+    Column("finish_reason", "finish_reason"),
+)
 
 
 def run_rows(
@@ -252,31 +261,17 @@ def summary(planner: str, runs: list[dict[str, Any]], sonar: str = "ray") -> dic
     }
 
 
-def markdown(rows: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]) -> str:
-    head = "| " + " | ".join(title for _, title in columns) + " |"
-    left = ("planner", "sonar", "paper")
-    rule = "|" + "|".join("---" if k in left else "---:" for k, _ in columns) + "|"
-    body = ["| " + " | ".join(str(r.get(k, "-")) for k, _ in columns) + " |" for r in rows]
-    return "\n".join([head, rule, *body]) + "\n"
+def _run_cell(row: Row, c: Column) -> str:
+    """A per-run cell: empty where nothing was measured, "yes" / "no" for reached."""
+    return fmt(row.get(c.key), c.digits, none="", no="no")
 
 
-def _fmt(v: Any, nd: int) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{nd}f}"
-    return str(v)
+def runs_markdown(rows: list[dict[str, Any]]) -> str:
+    return markdown(rows, RUN_COLUMNS, _run_cell)
 
 
 def runs_csv(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(RUN_COLUMNS)
-    for r in rows:
-        w.writerow([_fmt(r.get(k), _DIGITS.get(k, 3)) for k in RUN_COLUMNS])
-    return buf.getvalue()
+    return to_csv(rows, RUN_COLUMNS, _run_cell)
 
 
 NOTES = """\
@@ -454,10 +449,7 @@ def _table4(
     ]  # fmt: skip
     (out / "table4.md").write_text(
         "# Table IV, paper vs vtpc\n\n" + md + "\n" + obstacle + "\n" + NOTES
-        + "\n## Every run\n\n" + markdown(
-            [{k: _fmt(r.get(k), _DIGITS.get(k, 3)) for k in RUN_COLUMNS} for r in all_rows],
-            tuple((k, k) for k in RUN_COLUMNS),
-        )
+        + "\n## Every run\n\n" + runs_markdown(all_rows)
     )  # fmt: skip
     (out / "table4.csv").write_text(runs_csv(all_rows))
     print(md, end="")
