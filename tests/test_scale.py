@@ -15,9 +15,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vtpc.tools.bench import scale as bench_scale
+from vtpc.tools.bench.scale_tables import DIST_COLUMNS
+from vtpc.tools.bench.standin import standin_commands
 from vtpc.tools.launch.procs import script
-from vtpc.world import shapes, sonar
+from vtpc.world import shapes, sonar, swaps
 from vtpc.world.scenario import loads
 from vtpc.world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
 from vtpc.world.sim import World
@@ -169,10 +170,10 @@ def test_culled_cast_equals_brute_force_on_raw_shapes(
 def _stepped_world_agrees_with_brute_force(n: int, steps: int) -> None:
     """The n-robot cluttered circle ``steps`` ticks into the swap: the World's scans (30 deg
     cones, the default) and clearances equal the brute-force ones bit for bit."""
-    w = World(loads(bench_scale.scale_scenario(n, cluttered=True, max_time=5.0)))
+    w = World(loads(swaps.text(n, cluttered=True, max_time=5.0)))
     for _ in range(steps):
         ranges = w.scans()
-        w.step(*bench_scale.standin_commands(w, ranges))
+        w.step(*standin_commands(w, ranges))
     brute = scan(
         w.poses,
         w.radii,
@@ -213,29 +214,28 @@ def test_world_uses_the_culled_path_and_agrees(monkeypatch: pytest.MonkeyPatch) 
 
 
 def test_radius_rule() -> None:
-    assert bench_scale.circle_radius(2) == 4.0  # the 4 m floor
-    assert bench_scale.circle_radius(256) == pytest.approx(256 * 1.5 / (2 * math.pi), abs=1e-3)
+    assert swaps.circle_radius(2) == 4.0  # the 4 m floor
+    assert swaps.circle_radius(256) == pytest.approx(256 * 1.5 / (2 * math.pi), abs=1e-3)
     for n in (2, 8, 32, 256):
-        sc = loads(bench_scale.scale_scenario(n, cluttered=True, max_time=10.0))
+        sc = loads(swaps.text(n, cluttered=True, max_time=10.0))
         c = sc.bounds[2] / 2
         radius = math.dist(sc.robots[0].start[:2], (c, c))
-        assert radius == pytest.approx(bench_scale.circle_radius(n), abs=1e-5)
+        assert radius == pytest.approx(swaps.circle_radius(n), abs=1e-5)
         assert 2 * math.pi * radius / n >= 1.5 - 1e-3  # centres >= 1.5 m apart along the arc
         # every goal lies on the circle, 0.05 rad past the antipode
         for r in sc.robots:
             a_start = math.atan2(r.start[1] - c, r.start[0] - c)
             a_goal = math.atan2(r.goal[1] - c, r.goal[0] - c)
             turn = math.remainder(a_goal - a_start - math.pi, math.tau)
-            assert turn == pytest.approx(bench_scale.GOAL_TURN, abs=1e-5)
+            assert turn == pytest.approx(swaps.GOAL_TURN, abs=1e-5)
 
 
 def test_scale_scenarios_take_the_default_models_or_the_sonar_asked_for() -> None:
     (default,) = {
-        r.sonar_model
-        for r in loads(bench_scale.scale_scenario(8, cluttered=False, max_time=10.0)).robots
+        r.sonar_model for r in loads(swaps.text(8, cluttered=False, max_time=10.0)).robots
     }
     assert default == "cone"
-    text = bench_scale.scale_scenario(8, cluttered=True, max_time=10.0, sonar_model="ray")
+    text = swaps.text(8, cluttered=True, max_time=10.0, sonar_model="ray")
     robots = loads(text).robots
     assert {(r.sonar_model, r.dynamics) for r in robots} == {("ray", "p3dx")}
 
@@ -267,7 +267,7 @@ def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
     assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
     a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
     assert [r["n"] for r in a + b] == ["2", "8", "2"]
-    columns = [c.key for c in bench_scale.DIST_COLUMNS]
+    columns = [c.key for c in DIST_COLUMNS]
     for r in a + b:
         assert list(r) == columns and all(r[k] != "" for k in columns)
         for k in columns[:-1]:  # every figure is a finite number (finish is a word)

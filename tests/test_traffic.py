@@ -13,9 +13,8 @@ from hypothesis import strategies as st
 
 from vtpc.agents import traffic, vtpc
 from vtpc.agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
-from vtpc.tools.bench import scale as bench_scale
 from vtpc.tools.launch import inproc
-from vtpc.world import generate
+from vtpc.world import generate, swaps
 from vtpc.world.scenario import loads, task_for
 
 R = 0.25  # [m] robot radius in these tests
@@ -205,7 +204,7 @@ def _swap(n: int, traffic_on: bool, paper: bool = False) -> tuple[int, int]:
     process (tools/launch/inproc.py: the world server's lockstep), to the bench's time limit;
     ``paper``: in the paper's model (pure kinematics, exact rays, no safety governor), else
     the P3-DX's."""
-    text = bench_scale.scale_scenario(n, cluttered=False, max_time=None, traffic=traffic_on)
+    text = swaps.text(n, cluttered=False, max_time=None, traffic=traffic_on)
     text = text.replace('planner = "vtpc-nav"', 'planner = "vtpc"')  # the rule on the paper's
     if paper:
         text = text.replace('dynamics = "p3dx"', 'dynamics = "kinematic"')

@@ -1,17 +1,16 @@
 """``vtpc-bench scale``: how the runtime grows with N robots (issue 8).
 
-Antipodal circle swaps (``world.generate.circle``, as ``vtpc-scenario circle``) at each N,
-optionally with static clutter inside the circle. Per N, through the distributed runtime in
-lockstep (one ``vtpc-world``, agent processes over Zenoh on loopback): ticks/s and
-sim-time/real-time, world step time, loop latency scan -> cmd, planner pulse time, RSS of
-the world and of each agent process, success rate and collisions. ``--world-only`` times the
-pure ``world.sim.World`` instead (``scans()`` + ``step()``) with stand-in commands and no
-Zenoh: the simulator's own cost. Writes the scenarios, one run folder per N, ``scale.md``,
-``scale.csv`` and ``scale.png`` (one panel per figure against N); ``--world-only`` writes
-``scale_world.*`` so both can share a folder.
-
-Radius rule: R = max(4 m, N * 6r / 2pi) with r = 0.25 m, i.e. neighbouring robots' centres
-1.5 m apart along the circle: one robot diameter plus two diameters of free arc.
+Antipodal circle swaps (``world.swaps``: the radius rule, goals turned off the antipodes,
+optional clutter) at each N. Per N, through the distributed runtime in lockstep (one
+``vtpc-world``, agent processes over Zenoh on loopback, ``launch.run.run_scenario``):
+ticks/s and sim-time/real-time (``tick_clock``), world step time, loop latency scan -> cmd,
+planner pulse time, RSS of the world and of each agent process (``rss``), success rate and
+collisions. ``--world-only`` times the pure ``world.sim.World`` instead (``world_only``)
+with stand-in commands and no Zenoh: the simulator's own cost; ``--in-process`` runs world
+and planners in one process (``launch.inproc``). Writes the scenarios, one run folder per N,
+and the mode's table (``scale_tables``): ``scale.md``, ``scale.csv`` and ``scale.png`` (one
+panel per figure against N), ``scale_world.*`` or ``scale_inproc.*``, so all three can share
+a folder.
 """
 
 from __future__ import annotations
@@ -30,188 +29,29 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-import msgspec
 import numpy as np
-import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
-from vtpc.tools.bench.report import Column, fmt, markdown, to_csv
+from vtpc.tools.bench.report import fmt, markdown, to_csv
+from vtpc.tools.bench.rss import RssSampler
+from vtpc.tools.bench.scale_tables import MODES
+from vtpc.tools.bench.tick_clock import TickClock
+from vtpc.tools.bench.world_only import world_only
 from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import Proc, free_port, script, signals_stop
 from vtpc.tools.viz.plot import chart
-from vtpc.world import generate
-from vtpc.world.kinematics import wrap_angle
-from vtpc.world.scenario import Rect, Scenario, ScenarioFile, load, loads
-from vtpc.world.sim import DRIVING, REACHED, World
+from vtpc.world import swaps
+from vtpc.world.scenario import Scenario, load, loads
+from vtpc.world.swaps import circle_radius
 
-BODY = 0.25  # [m] robot radius the radius rule is written for (scenario default)
-ARC_SPACING = 6 * BODY  # [m] centre to centre along the circle: 1 diameter + 2 of free arc
-MIN_RADIUS = 4.0  # [m] smallest circle
-SPEED = 0.5  # [m/s] max wheel speed of the generated swaps (as the paper's scenarios)
-# Each goal is the antipode turned this far counter-clockwise about the centre: it breaks the
-# mirror symmetry of the exact swap, in which a purely reactive pair met head-on has no side
-# to choose and collides (every planner here does, at N = 2).
-GOAL_TURN = 0.05  # [rad]
 DEFAULT_N = (2, 8, 32, 64, 128, 256)
 WORLD_ONLY_N = (100, 1000)  # added to the default list by --world-only
 WORLD_ONLY_TIME = 30.0  # [s] sim time of a --world-only run unless --max-time
-# clutter: rectangles on a jittered lattice; any two are >= ~1.5 m apart (3 diameters)
-CLUTTER_PITCH = 4.5  # [m] lattice pitch
-CLUTTER_JITTER = 0.8  # [m] +- per axis
-CLUTTER_SIDE = (0.4, 1.0)  # [m] rectangle sides
-CLUTTER_KEEP = 2.0  # [m] no rectangle centre within this of the circle (starts and goals)
 MAX_PROCESSES = 64  # default: one process per robot up to this many robots ...
 HOSTED_PROCESSES = 8  # ... beyond it the robots are shared out over this many processes
 RSS_EVERY = 0.5  # [s] RSS sampling period
-STANDIN_STOP = 0.6  # [m] stand-in controller: stop when a front sonar reads less
-STANDIN_GAIN = 2.0  # [1/s] stand-in controller: turn rate per radian of heading error
-FRONT_SONARS = (2, 3, 4, 5)  # P3-DX front ring, +-30 and +-10 degrees
+TICK_POLL = 0.01  # [s] how often the run is polled: the tick stamps' resolution
 
 HELP = "ticks/s, latency, step time, RSS and success of circle swaps against N robots"
-
-
-# --- scenarios -----------------------------------------------------------------------------
-
-
-def circle_radius(n: int) -> float:
-    """[m] The radius rule: neighbours ``ARC_SPACING`` apart along the arc, at least 4 m."""
-    return round(max(MIN_RADIUS, n * ARC_SPACING / (2 * math.pi)), 3)
-
-
-def default_max_time(n: int) -> float:
-    """[s] Four times the time to cross the diameter at full speed, plus 60 s: the crowd
-    in the middle waits and backs off (agents/traffic.py) before it gets through."""
-    return round(4 * 2 * circle_radius(n) / SPEED + 60.0, 1)
-
-
-def clutter_rects(center: float, radius: float, seed: int) -> list[Rect]:
-    """Rectangles on a jittered ``CLUTTER_PITCH`` lattice inside the circle (centres at least
-    ``CLUTTER_KEEP`` in from it), sides in ``CLUTTER_SIDE``, any angle."""
-    rng = np.random.default_rng(seed)
-    k = int(radius / CLUTTER_PITCH) + 1
-    g = np.arange(-k, k + 1) * CLUTTER_PITCH
-    gx, gy = np.meshgrid(g, g)
-    pts = np.column_stack([gx.ravel(), gy.ravel()])
-    pts = pts + rng.uniform(-CLUTTER_JITTER, CLUTTER_JITTER, pts.shape)
-    pts = pts[np.hypot(pts[:, 0], pts[:, 1]) < radius - CLUTTER_KEEP]
-    sides = rng.uniform(*CLUTTER_SIDE, (pts.shape[0], 2))
-    angles = rng.uniform(0.0, math.pi, pts.shape[0])
-    return [
-        Rect(
-            center=(round(center + float(x), 6), round(center + float(y), 6)),
-            size=(round(float(w), 6), round(float(h), 6)),
-            angle=round(float(a), 6),
-        )
-        for (x, y), (w, h), a in zip(pts, sides, angles, strict=True)
-    ]
-
-
-def scale_scenario(
-    n: int,
-    *,
-    cluttered: bool,
-    max_time: float | None,
-    seed: int = 1,
-    traffic: bool = True,
-    sonar_model: str | None = None,
-) -> str:
-    """TOML text of the N-robot circle swap (with clutter inside the circle if asked);
-    ``traffic``: the robots run the fleet traffic rule (agents/traffic.py); ``sonar_model``:
-    "cone" or "ray" (None: the scenario default, the cone)."""
-    radius = circle_radius(n)
-    name = f"scale{n}" + ("_clutter" if cluttered else "")
-    sf: ScenarioFile = generate.circle(
-        n,
-        radius,
-        name=name,
-        max_wheel_speed=SPEED,
-        seed=seed,
-        max_time=max_time if max_time is not None else default_max_time(n),
-        traffic=traffic,
-    )
-    if sonar_model is not None:
-        robot = msgspec.structs.replace(sf.robot, sonar_model=sonar_model)
-        sf = msgspec.structs.replace(sf, robot=robot)
-    center = sf.bounds[2] / 2
-    turned = []
-    for r in sf.robots:
-        gx, gy = r.goal[0] - center, r.goal[1] - center
-        c, s = math.cos(GOAL_TURN), math.sin(GOAL_TURN)
-        goal = (round(center + c * gx - s * gy, 6), round(center + s * gx + c * gy, 6))
-        turned.append(msgspec.structs.replace(r, goal=goal))
-    sf = msgspec.structs.replace(
-        sf,
-        robots=turned,
-        description=sf.description + f"; goals turned {GOAL_TURN} rad from the antipodes",
-    )
-    if cluttered:
-        sf = msgspec.structs.replace(
-            sf,
-            rects=clutter_rects(center, radius, seed),
-            description=sf.description + f"; clutter: rectangles every {CLUTTER_PITCH} m",
-        )
-    return generate.dumps(sf)
-
-
-# --- world only ----------------------------------------------------------------------------
-
-
-def standin_commands(w: World, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Wheel speeds (N,) [m/s] that drive each robot straight at its goal at full speed,
-    turning on the spot while it faces away, and zero when a front sonar reads less than
-    ``STANDIN_STOP``. Not a planner: it only gives the world something to integrate."""
-    to_goal = w.goals - w.poses[:, :2]
-    err = wrap_angle(np.arctan2(to_goal[:, 1], to_goal[:, 0]) - w.poses[:, 2])
-    v = w.vmax * np.clip(np.cos(err), 0.0, 1.0)
-    omega = np.clip(STANDIN_GAIN * err, -2 * w.vmax / w.wheel_base, 2 * w.vmax / w.wheel_base)
-    blocked = ranges[:, list(FRONT_SONARS)].min(axis=1) < STANDIN_STOP
-    vr = np.where(blocked, 0.0, v + 0.5 * omega * w.wheel_base)
-    vl = np.where(blocked, 0.0, v - 0.5 * omega * w.wheel_base)
-    return vr, vl
-
-
-def world_only(sc: Scenario, sim_time: float) -> dict[str, Any]:
-    """Time ``World.scans()`` and ``World.step()`` for ``sim_time`` [s] of stand-in driving."""
-    t0 = time.perf_counter()
-    w = World(sc)
-    build_s = time.perf_counter() - t0
-    ticks = round(sim_time / sc.dt)
-    scan_s: list[float] = []
-    step_s: list[float] = []
-    cpu_s: list[float] = []  # this process's CPU time: what a loaded machine does not inflate
-    for _ in range(ticks):
-        if w.done():
-            break
-        a, a_cpu = time.perf_counter(), time.process_time()
-        ranges = w.scans()
-        b, b_cpu = time.perf_counter(), time.process_time()
-        vr, vl = standin_commands(w, ranges)
-        c, c_cpu = time.perf_counter(), time.process_time()
-        w.step(vr, vl)
-        scan_s.append(b - a)
-        step_s.append(time.perf_counter() - c)
-        cpu_s.append((b_cpu - a_cpu) + (time.process_time() - c_cpu))
-    total = np.add(scan_s, step_s)
-    return {
-        "n": w.n,
-        "radius_m": circle_radius(w.n),
-        "segments": int(w.map.segments.shape[0]),
-        "ticks": len(total),
-        "world_ms_p50": _ms(total, 50),
-        "world_ms_p99": _ms(total, 99),
-        "world_cpu_ms_p50": _ms(cpu_s, 50),
-        "scans_ms_p50": _ms(scan_s, 50),
-        "scans_ms_p99": _ms(scan_s, 99),
-        "step_ms_p50": _ms(step_s, 50),
-        "step_ms_p99": _ms(step_s, 99),
-        "ticks_per_s": round(len(total) / float(np.sum(total)), 1) if len(total) else 0.0,
-        "build_s": round(build_s, 2),
-        "reached": int(np.sum(w.status == REACHED)),
-        "collided": int(np.sum((w.status != REACHED) & (w.status != DRIVING))),
-    }
-
-
-def _ms(xs: Sequence[float] | np.ndarray, q: float) -> float:
-    return round(1e3 * float(np.percentile(xs, q)), 3) if len(xs) else 0.0
 
 
 # --- distributed ---------------------------------------------------------------------------
@@ -222,13 +62,6 @@ def default_hosts(n: int) -> int:
     return 1 if n <= MAX_PROCESSES else math.ceil(n / HOSTED_PROCESSES)
 
 
-def _rss_mb(p: psutil.Process) -> float:
-    try:
-        return float(p.memory_info().rss) / 2**20
-    except psutil.Error:
-        return 0.0
-
-
 def run_distributed(
     path: Path,
     out: Path,
@@ -237,8 +70,8 @@ def run_distributed(
     planner: str | None = None,
 ) -> dict[str, Any]:
     """Run the scenario file through ``vtpc-world`` + agent processes in lockstep, sampling
-    every process's RSS; returns the row of figures (metrics.json plus what is measured
-    here). Every process started is ended on return."""
+    every process's RSS and stamping the ticks; returns the row of figures (metrics.json plus
+    what is measured here). Every process started is ended on return."""
     from vtpc.tools.launch.run import agent_groups, read_metrics
 
     sc = load(str(path))
@@ -252,8 +85,8 @@ def run_distributed(
     agent_timeout = 60.0 + 3.0 * len(groups)
     planner_args = ["--planner", planner] if planner else []
     procs: list[Proc] = []
-    peak: dict[int, float] = {}
-    clock = _TickClock(out / "trajectory.jsonl")
+    rss = RssSampler(every=RSS_EVERY)
+    clock = TickClock(out / "trajectory.jsonl")
     try:
         world = Proc(
             "world",
@@ -280,10 +113,8 @@ def run_distributed(
                     logs / f"{name}.log",
                 )
             )
-        handles = {pr.pid: psutil.Process(pr.pid) for pr in procs}
         limit = agent_timeout + sc.max_time * 20 + 60
         t0 = time.monotonic()
-        next_rss = t0
         while world.poll() is None:
             now = time.monotonic()
             if stop.is_set():
@@ -292,70 +123,27 @@ def run_distributed(
             if now - t0 > limit:
                 raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
             clock.poll()
-            if now >= next_rss:
-                for pid, h in handles.items():
-                    peak[pid] = max(peak.get(pid, 0.0), _rss_mb(h))
-                next_rss = now + RSS_EVERY
-            time.sleep(0.01)
+            rss.sample(procs)
+            time.sleep(TICK_POLL)
         code = world.wait(30)
         clock.poll()
     finally:
         clock.close()
         for pr in reversed(procs):
             pr.stop()
-    return figures(sc, read_metrics(out, sc.name, code, logs), peak, procs, clock)
-
-
-class _TickClock:
-    """Wall-clock stamps of the ticks as ``trajectory.jsonl`` grows (one line per tick,
-    flushed as it goes; line 0 is tick 0, written once every agent is up)."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._f: Any = None
-        self.stamps: list[float] = []  # [s] time.monotonic() when line k was first seen
-
-    def poll(self) -> None:
-        if self._f is None:
-            if not self.path.exists():
-                return
-            self._f = self.path.open("rb")
-        new = self._f.read().count(b"\n")
-        self.stamps += [time.monotonic()] * new
-
-    def close(self) -> None:
-        if self._f is not None:
-            self._f.close()
-
-    def first_stop(self) -> int | None:
-        """The first tick at which some robot no longer drives (reached, collided, lost)."""
-        if not self.path.exists():
-            return None
-        with self.path.open("rb") as f:
-            for k, line in enumerate(f):
-                if any(s in line for s in _STOPPED):
-                    return k
-        return None
-
-
-_STOPPED = (b'"status": "reached"', b'"status": "collided"', b'"status": "lost"')
-
-
-def _rate(stamps: Sequence[float], ticks: int) -> float:
-    """[1/s] ticks per second of wall time from tick 0 to tick ``ticks``."""
-    if ticks < 1 or len(stamps) <= ticks:
-        return 0.0
-    return round(ticks / max(stamps[ticks] - stamps[0], 1e-9), 1)
+    agents = [name for name, _ in groups]
+    return figures(sc, read_metrics(out, sc.name, code, logs), rss, agents, clock)
 
 
 def figures(
     sc: Scenario,
     metrics: dict[str, Any],
-    peak: dict[int, float],
-    procs: Sequence[Proc],
-    clock: _TickClock,
+    rss: RssSampler,
+    agent_names: Sequence[str],
+    clock: TickClock,
 ) -> dict[str, Any]:
-    """One table row from a run's metrics.json and what the launcher measured."""
+    """One table row from a run's metrics.json and what was measured beside it (the RSS of
+    the world and of the agent processes ``agent_names``, the tick stamps)."""
     robots = metrics["robots"]
     ticks = int(metrics["ticks"])
     # lockstep wall time: from tick 0 (all agents up) to the last tick written
@@ -364,20 +152,20 @@ def figures(
     wall = max(wall, 1e-9)
     stop = clock.first_stop()
     driving = ticks if stop is None else min(stop, ticks)
-    agents = [peak.get(pr.pid, 0.0) for pr in procs[1:]]
+    agents = [rss.peak(name) for name in agent_names]
     p50s = [r["pulse_time_p50_ms"] for r in robots if r["planner_calls"]]
     p99s = [r["pulse_time_p99_ms"] for r in robots if r["planner_calls"]]
     reached = sum(bool(r["reached"]) for r in robots)
     return {
         "n": len(robots),
         "radius_m": circle_radius(len(robots)),
-        "processes": len(procs) - 1,
+        "processes": len(agent_names),
         "ticks": ticks,
         "sim_s": round(ticks * sc.dt, 2),
         "lockstep_wall_s": round(wall, 2),
         "ticks_per_s": round(ticks / wall, 1),
         "driving_ticks": driving,
-        "ticks_per_s_driving": _rate(stamps, driving),
+        "ticks_per_s_driving": clock.rate(driving),
         "sim_per_real": round(ticks * sc.dt / wall, 2),
         "step_ms_p50": metrics["world_step_ms"]["p50"],
         "step_ms_p99": metrics["world_step_ms"]["p99"],
@@ -385,7 +173,7 @@ def figures(
         "latency_ms_p99": metrics["loop_latency_ms"]["p99"],
         "pulse_ms_p50": round(statistics.median(p50s), 4) if p50s else 0.0,
         "pulse_ms_p99": round(max(p99s), 4) if p99s else 0.0,
-        "rss_world_mb": round(peak.get(procs[0].pid, 0.0), 1),
+        "rss_world_mb": round(rss.peak("world"), 1),
         "rss_agent_mb": round(statistics.median(agents), 1) if agents else 0.0,
         "rss_agent_max_mb": round(max(agents), 1) if agents else 0.0,
         "reached": reached,
@@ -394,123 +182,6 @@ def figures(
         "missed_ticks": sum(int(r["missed_ticks"]) for r in robots),
         "finish": metrics["finish_reason"],
     }
-
-
-# --- tables --------------------------------------------------------------------------------
-
-# (key, markdown title, digits); the CSV uses the keys
-DIST_COLUMNS = (
-    Column("n", "N", 0),
-    Column("radius_m", "R [m]", 1),
-    Column("processes", "agent procs", 0),
-    Column("ticks", "ticks", 0),
-    Column("ticks_per_s", "ticks/s", 1),
-    Column("driving_ticks", "ticks all N drive", 0),
-    Column("ticks_per_s_driving", "ticks/s all N drive", 1),
-    Column("sim_per_real", "sim/real", 2),
-    Column("step_ms_p50", "step p50 [ms]", 3),
-    Column("step_ms_p99", "step p99 [ms]", 3),
-    Column("latency_ms_p50", "scan->cmd p50 [ms]", 3),
-    Column("latency_ms_p99", "scan->cmd p99 [ms]", 3),
-    Column("pulse_ms_p50", "pulse p50 [ms]", 4),
-    Column("pulse_ms_p99", "pulse p99 [ms]", 4),
-    Column("rss_world_mb", "RSS world [MB]", 1),
-    Column("rss_agent_mb", "RSS agent [MB]", 1),
-    Column("rss_agent_max_mb", "RSS agent max [MB]", 1),
-    Column("success", "success", 3),
-    Column("collisions", "collisions", 0),
-    Column("missed_ticks", "missed", 0),
-    Column("finish", "finish", 0, left=True),
-)
-INPROC_COLUMNS = (
-    Column("n", "N", 0),
-    Column("radius_m", "R [m]", 1),
-    Column("ticks", "ticks", 0),
-    Column("sim_time_s", "sim time [s]", 1),
-    Column("wall_s", "wall [s]", 1),
-    Column("path_m_mean", "mean path [m]", 2),
-    Column("min_clearance_m", "min clearance [m]", 3),
-    Column("success", "success", 3),
-    Column("collisions", "collisions", 0),
-    Column("finish", "finish", 0, left=True),
-)
-WORLD_COLUMNS = (
-    Column("n", "N", 0),
-    Column("radius_m", "R [m]", 1),
-    Column("segments", "segments", 0),
-    Column("ticks", "ticks", 0),
-    Column("world_ms_p50", "scans+step p50 [ms]", 3),
-    Column("world_ms_p99", "scans+step p99 [ms]", 3),
-    Column("world_cpu_ms_p50", "CPU p50 [ms]", 3),
-    Column("scans_ms_p50", "scans p50 [ms]", 3),
-    Column("scans_ms_p99", "scans p99 [ms]", 3),
-    Column("step_ms_p50", "step p50 [ms]", 3),
-    Column("step_ms_p99", "step p99 [ms]", 3),
-    Column("ticks_per_s", "ticks/s", 1),
-    Column("reached", "reached", 0),
-    Column("collided", "collided", 0),
-)
-# panels of the figure: (title, [(key, legend)])
-DIST_PANELS = (
-    ("ticks/s (lockstep)", [("ticks_per_s", "whole run"), ("ticks_per_s_driving", "all N drive")]),
-    ("sim time / real time", [("sim_per_real", "ratio")]),
-    ("world step [ms]", [("step_ms_p50", "p50"), ("step_ms_p99", "p99")]),
-    ("loop latency scan->cmd [ms]", [("latency_ms_p50", "p50"), ("latency_ms_p99", "p99")]),
-    ("pulse time [ms]", [("pulse_ms_p50", "p50"), ("pulse_ms_p99", "p99 worst robot")]),
-    ("RSS [MB]", [("rss_world_mb", "world"), ("rss_agent_mb", "agent (median)")]),
-    ("success rate", [("success", "reached / N")]),
-    ("collisions", [("collisions", "robots")]),
-)
-INPROC_PANELS = (
-    ("success rate", [("success", "reached / N")]),
-    ("collisions", [("collisions", "robots")]),
-    ("sim time to the end [s]", [("sim_time_s", "sim time")]),
-    ("mean path [m]", [("path_m_mean", "mean path")]),
-)
-WORLD_PANELS = (
-    (
-        "scans + step [ms]",
-        [("world_ms_p50", "p50"), ("world_ms_p99", "p99"), ("world_cpu_ms_p50", "CPU time p50")],
-    ),
-    ("scans [ms]", [("scans_ms_p50", "p50"), ("scans_ms_p99", "p99")]),
-    ("step [ms]", [("step_ms_p50", "p50"), ("step_ms_p99", "p99")]),
-    ("ticks/s", [("ticks_per_s", "ticks/s")]),
-)
-
-DIST_NOTES = """\
-Columns: ticks/s and sim/real over the lockstep part of the run (tick 0, when every agent is
-up, to the last tick); "all N drive": ticks/s from tick 0 to the first tick at which a robot
-stopped (reached, collided or lost: from then on the world publishes fewer scans), over that
-many ticks (stamped from trajectory.jsonl as it grows, 10 ms resolution); step = the world's
-`World.step` (kinematics + clearance + movers, from metrics.json; the sonar cast happens
-before the scans are published and is timed by `--world-only`); scan->cmd = scan published to
-its command received by the world; pulse = the agent's planner + controller time per pulse
-(median over robots of each robot's p50; p99 of the worst robot); RSS = peak resident set
-sampled every 0.5 s (agent: median over agent processes, and the largest); success = robots
-that reached their goal / N; missed = ticks a robot got no command within --step-timeout.
-"""
-INPROC_NOTES = """\
-`--in-process`: `world.sim.World` and every robot's planner in one process (tools/launch/inproc.py),
-the same lockstep as a distributed run (so the same trajectories) without Zenoh or agent
-processes: for success and collisions at N where 2 cores cannot host N agents quickly. Not a
-measure of the runtime (the distributed table is).
-"""
-WORLD_NOTES = """\
-The pure `world.sim.World`, no Zenoh: each tick `scans()` (16 sonars per robot against walls,
-rectangles, circles and the other robots) then `step()` (kinematics, clearance and collision
-check) with stand-in commands (drive straight at the goal at full speed, zero when a front
-sonar reads < 0.6 m). Times per tick over the first --max-time seconds of the swap: wall
-clock, and the CPU time of the benchmark process (what other load on the machine does not
-inflate).
-"""
-
-
-# mode -> (columns, figure panels, notes, file stem)
-MODES: dict[str, tuple[Any, Any, str, str]] = {
-    "distributed": (DIST_COLUMNS, DIST_PANELS, DIST_NOTES, "scale"),
-    "world": (WORLD_COLUMNS, WORLD_PANELS, WORLD_NOTES, "scale_world"),
-    "inproc": (INPROC_COLUMNS, INPROC_PANELS, INPROC_NOTES, "scale_inproc"),
-}
 
 
 # --- command -------------------------------------------------------------------------------
@@ -557,7 +228,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--cluttered",
         action="store_true",
-        help=f"rectangles every {CLUTTER_PITCH} m inside the circle",
+        help=f"rectangles every {swaps.CLUTTER_PITCH} m inside the circle",
     )
     p.add_argument(
         "--hosts-per-process",
@@ -614,7 +285,8 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
     )
     rows: list[dict[str, Any]] = []
     mode = "world" if world_only_mode else ("inproc" if args.in_process else "distributed")
-    columns = MODES[mode][0]
+    table = MODES[mode]
+    columns = table.columns
     max_time = (
         args.max_time
         if args.max_time is not None
@@ -625,7 +297,7 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
         if stop.is_set():
             print("vtpc-bench scale: interrupted", file=sys.stderr)
             return 130
-        text = scale_scenario(
+        text = swaps.text(
             n,
             cluttered=args.cluttered,
             max_time=max_time,
@@ -655,8 +327,8 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
             file=sys.stderr,
             flush=True,
         )
-    stem = MODES[mode][3]
-    write_report(out, stem, rows, args, mode)
+    stem = table.stem
+    write_report(out, rows, args, mode)
     print(markdown(rows, columns), end="")
     print(
         f"wrote {out / (stem + '.md')}, {out / (stem + '.csv')}, {out / (stem + '.png')}",
@@ -675,16 +347,15 @@ def load_text(text: str, folder: Path) -> tuple[Scenario, Path]:
 
 def write_report(
     out: Path,
-    stem: str,
     rows: Sequence[dict[str, Any]],
     args: argparse.Namespace,
     mode: str,
 ) -> None:
-    columns, panels, notes, _ = MODES[mode]
+    """OUT/STEM.md (the command, the machine, the table and its notes), STEM.csv, STEM.png."""
+    table = MODES[mode]
     cmd = "vtpc-bench scale " + " ".join(_argv(args))
     variant = "cluttered" if args.cluttered else "open"
-    label = {"world": "world only", "inproc": "in process"}.get(mode, mode)
-    title = f"vtpc-bench scale ({label}, {variant})"
+    title = f"vtpc-bench scale ({table.label}, {variant})"
     head = (
         f"# {title}\n\n`{cmd}`\n\n"
         f"{datetime.now():%Y-%m-%d %H:%M}, {platform.node()}: {os.cpu_count()} CPUs, "
@@ -692,11 +363,12 @@ def write_report(
         f"Python {platform.python_version()}, numpy {np.__version__}.\n\n"
         "Antipodal circle swaps; radius rule R = max(4 m, N * 1.5 m / 2pi): neighbours' centres "
         "1.5 m apart along the circle (one robot diameter plus two diameters of free arc); "
-        f"max wheel speed {SPEED} m/s, dt 0.05 s.\n\n"
+        f"max wheel speed {swaps.SPEED} m/s, dt 0.05 s.\n\n"
     )
-    (out / f"{stem}.md").write_text(head + markdown(rows, columns) + "\n" + notes)
-    (out / f"{stem}.csv").write_text(to_csv(rows, columns))
-    chart(rows, panels, out / f"{stem}.png", title)
+    stem = out / table.stem
+    stem.with_suffix(".md").write_text(head + markdown(rows, table.columns) + "\n" + table.notes)
+    stem.with_suffix(".csv").write_text(to_csv(rows, table.columns))
+    chart(rows, table.panels, stem.with_suffix(".png"), title)
 
 
 def _argv(args: argparse.Namespace) -> list[str]:

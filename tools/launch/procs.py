@@ -1,5 +1,6 @@
 """Child processes in their own session, stopped by process group (zenoh-python's
-examples_check.py pattern). Used by ``vtpc-run``, the benchmarks and the tests."""
+examples_check.py pattern). ``fleet.Fleet`` starts and stops them for ``vtpc-run``, the
+benchmarks and the tests."""
 
 from __future__ import annotations
 
@@ -31,13 +32,27 @@ def script(name: str) -> str:
     raise FileNotFoundError(f"{name} is not installed next to {sys.executable}")
 
 
+def program(name: str) -> list[str]:
+    """The argv prefix that runs ``name`` in this environment: ``vtpc-router`` through
+    ``router.command()`` (which falls back to ``python -m``), any other bare name as the
+    console script beside this interpreter (``script``), a path as it is."""
+    if name == "vtpc-router":
+        from vtpc.tools.launch import router  # imports zenoh: only when a router is started
+
+        return router.command()
+    return [name] if "/" in name else [script(name)]
+
+
 class Proc:
     """A started command; ``stop`` sends SIGTERM to its group, then SIGKILL after ``grace``."""
 
     def __init__(self, name: str, argv: Sequence[str], log: Path | None = None) -> None:
         self.name = name
         self.argv = list(argv)
+        self.log = log  # its stdout and stderr, or None: discarded
         self._log: IO[bytes] | None = log.open("wb") if log is not None else None
+        self._stopped: int | None = None  # the exit code once ``stop`` has ended it
+        self.started = time.monotonic()  # [s]
         self.p = subprocess.Popen(
             self.argv,
             start_new_session=True,
@@ -62,15 +77,21 @@ class Proc:
                 os.killpg(self.p.pid, sig)
 
     def stop(self, grace: float = 3.0) -> int:
-        """End the process group (SIGTERM, then SIGKILL after ``grace``); the exit code."""
+        """End the process group (SIGTERM, then SIGKILL after ``grace``); the exit code.
+        Once only: a second call returns the code and signals nothing (by then the group's
+        id may belong to someone else)."""
+        if self._stopped is not None:
+            return self._stopped
         try:
             if self.p.poll() is None:
                 self.signal(signal.SIGTERM)
                 try:
-                    return self.p.wait(grace)
+                    self._stopped = self.p.wait(grace)
+                    return self._stopped
                 except subprocess.TimeoutExpired:
                     self.signal(signal.SIGKILL)
-            return self.p.wait(5)
+            self._stopped = self.p.wait(5)
+            return self._stopped
         finally:
             # the group may hold children of ours even after the leader exited
             with contextlib.suppress(ProcessLookupError, PermissionError):
