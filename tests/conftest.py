@@ -1,4 +1,5 @@
-"""Shared fixtures: real processes in their own sessions, always stopped by group."""
+"""Shared fixtures: real processes in their own sessions (the launcher's ``Fleet``), always
+stopped by group."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from vtpc.tools.launch.procs import Proc, free_port, script
+from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
+from vtpc.tools.launch.procs import Proc, free_port
 
 
 @pytest.fixture
@@ -21,16 +23,28 @@ def seed() -> int:
 
 
 class Launcher:
+    """The processes a test starts, in a ``Fleet`` (logs in the test's folder; the fixture
+    stops them all, the last started first), and the argv of a world and its agents on a
+    free loopback port."""
+
     def __init__(self, tmp: Path) -> None:
         self.tmp = tmp
-        self.procs: list[Proc] = []
+        self.fleet = Fleet(FleetSpec(tmp))
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
 
+    @property
+    def procs(self) -> list[Proc]:
+        """Every process started (tests add their own, or keep only some)."""
+        return self.fleet.procs
+
+    @procs.setter
+    def procs(self, procs: list[Proc]) -> None:
+        self.fleet.procs[:] = procs
+
     def start(self, name: str, *argv: str) -> Proc:
-        pr = Proc(name, [script(argv[0]), *argv[1:]], self.tmp / f"{name}.log")
-        self.procs.append(pr)
-        return pr
+        """Start console script ``argv[0]`` with its arguments; its log is TMP/NAME.log."""
+        return self.fleet.launch(Member(name, argv))
 
     def world(self, scenario: str, *extra: str, record: Path | None = None) -> Proc:
         args = ["vtpc-world", "--scenario", scenario, "--listen", self.endpoint, *extra]
@@ -47,8 +61,7 @@ class Launcher:
         return (self.tmp / f"{name}.log").read_text(errors="replace")
 
     def stop_all(self) -> None:
-        for pr in reversed(self.procs):
-            pr.stop()
+        self.fleet.stop()
 
 
 @pytest.fixture

@@ -27,8 +27,7 @@ from pathlib import Path
 
 import pytest
 
-from vtpc.tools.launch import router
-from vtpc.tools.launch.procs import Proc, script, wait_all
+from vtpc.tools.launch.procs import Proc, program, wait_all
 
 pytestmark = pytest.mark.netns
 
@@ -91,7 +90,7 @@ class Net:
 
     def start(self, host: str, name: str, *argv: str) -> Proc:
         """Run console script ``argv[0]`` (from this venv) inside host ``host``'s namespace."""
-        exe = router.command() if argv[0] == "vtpc-router" else [script(argv[0])]
+        exe = program(argv[0])
         pr = Proc(
             name, ["ip", "netns", "exec", self.ns[host], *exe, *argv[1:]], self.tmp / f"{name}.log"
         )

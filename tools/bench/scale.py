@@ -19,7 +19,6 @@ import argparse
 import math
 import os
 import platform
-import signal
 import statistics
 import sys
 import threading
@@ -37,7 +36,9 @@ from vtpc.tools.bench.scale_tables import MODES
 from vtpc.tools.bench.tick_clock import TickClock
 from vtpc.tools.bench.world_only import world_only
 from vtpc.tools.launch import inproc
-from vtpc.tools.launch.procs import Proc, free_port, script, signals_stop
+from vtpc.tools.launch.fleet import Fleet, agent_name
+from vtpc.tools.launch.procs import signals_stop
+from vtpc.tools.launch.run import agent_groups, run_scenario
 from vtpc.tools.viz.plot import chart
 from vtpc.world import swaps
 from vtpc.world.scenario import Scenario, load, loads
@@ -72,67 +73,33 @@ def run_distributed(
     """Run the scenario file through ``vtpc-world`` + agent processes in lockstep, sampling
     every process's RSS and stamping the ticks; returns the row of figures (metrics.json plus
     what is measured here). Every process started is ended on return."""
-    from vtpc.tools.launch.run import agent_groups, read_metrics
-
     sc = load(str(path))
-    out.mkdir(parents=True, exist_ok=True)
-    logs = out / "logs"
-    logs.mkdir(exist_ok=True)
-    ep = f"tcp/127.0.0.1:{free_port()}"
-    groups = agent_groups([r.id for r in sc.robots], hosts_per_process)
+    agents = [agent_name(g) for g in agent_groups([r.id for r in sc.robots], hosts_per_process)]
     # every agent process imports numpy, scipy and zenoh before its token is up: on a small
     # machine N of them take a while
-    agent_timeout = 60.0 + 3.0 * len(groups)
-    planner_args = ["--planner", planner] if planner else []
-    procs: list[Proc] = []
+    agent_timeout = 60.0 + 3.0 * len(agents)
     rss = RssSampler(every=RSS_EVERY)
     clock = TickClock(out / "trajectory.jsonl")
-    try:
-        world = Proc(
-            "world",
-            [
-                script("vtpc-world"),
-                "--scenario",
-                str(path.resolve()),
-                "--listen",
-                ep,
-                "--record",
-                str(out.resolve()),
-                "--agent-timeout",
-                str(agent_timeout),
-                *planner_args,
-            ],
-            logs / "world.log",
-        )
-        procs.append(world)
-        for name, g in groups:
-            procs.append(
-                Proc(
-                    name,
-                    [script("vtpc-agent"), "--id", ",".join(map(str, g)), "--connect", ep],
-                    logs / f"{name}.log",
-                )
-            )
-        limit = agent_timeout + sc.max_time * 20 + 60
-        t0 = time.monotonic()
-        while world.poll() is None:
-            now = time.monotonic()
-            if stop.is_set():
-                world.signal(signal.SIGTERM)
-                break
-            if now - t0 > limit:
-                raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
-            clock.poll()
-            rss.sample(procs)
-            time.sleep(TICK_POLL)
-        code = world.wait(30)
+
+    def sample(fleet: Fleet) -> None:
         clock.poll()
+        rss.sample(fleet.procs)
+
+    try:
+        metrics = run_scenario(
+            str(path.resolve()),
+            out,
+            planner=planner,
+            hosts_per_process=hosts_per_process,
+            timeout=agent_timeout + sc.max_time * 20 + 60,
+            stop=stop,
+            agent_timeout=agent_timeout,
+            on_poll=sample,
+            every=TICK_POLL,
+        )
     finally:
         clock.close()
-        for pr in reversed(procs):
-            pr.stop()
-    agents = [name for name, _ in groups]
-    return figures(sc, read_metrics(out, sc.name, code, logs), rss, agents, clock)
+    return figures(sc, metrics, rss, agents, clock)
 
 
 def figures(

@@ -10,7 +10,6 @@ show as end >> start), and processes left behind after each run (must be zero).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import random
 import signal
@@ -20,94 +19,71 @@ from typing import Any
 
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
-from vtpc.tools.launch.procs import Proc, free_port, script
+from vtpc.tools.bench.rss import RssSampler
+from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member, agent_name
+from vtpc.tools.launch.manifest import members
+from vtpc.tools.launch.procs import free_port
+from vtpc.tools.launch.run import HOST, one_host
 from vtpc.world.scenario import load
 
-
-def _rss_mb(pid: int) -> float:
-    try:
-        return float(psutil.Process(pid).memory_info().rss) / 2**20
-    except psutil.Error:
-        return 0.0
+KILL_AFTER = (0.5, 1.5)  # the gap to the next kill: this times --kill-every, uniform
+RESTART_AFTER = (0.05, 0.3)  # [s] a killed agent's successor starts this long after, uniform
+RUN_LIMIT = 300.0  # [s] wall time of one run at most
+SETTLE = 1.5  # [s] a process's RSS is sampled once its imports and session are done
 
 
 def soak_run(scenario: str, out: Path, rng: random.Random, kill_every: float) -> dict[str, Any]:
+    """One run of ``scenario`` (a one-host launch, logs and record in ``out``) while a random
+    agent is SIGKILLed every ``kill_every`` [s] or so and a new one started for its robot."""
     sc = load(scenario)
     out.mkdir(parents=True, exist_ok=True)
-    ep = f"tcp/127.0.0.1:{free_port()}"
-    procs: list[Proc] = []
-    rss: dict[str, list[float]] = {}
-    restarts = 0
-
-    def agent(rid: int, n: int) -> Proc:
-        pr = Proc(
-            f"agent-{rid}-{n}",
-            [script("vtpc-agent"), "--id", str(rid), "--connect", ep, "--world-timeout", "15"],
-            out / f"agent-{rid}-{n}.log",
-        )
-        procs.append(pr)
-        return pr
-
-    world = Proc(
-        "world",
-        [
-            script("vtpc-world"),
-            "--scenario",
-            scenario,
-            "--listen",
-            ep,
-            "--record",
-            str(out),
-            "--agent-timeout",
-            "30",
-        ],
-        out / "world.log",
+    man = one_host(
+        scenario,
+        out,
+        [r.id for r in sc.robots],
+        f"tcp/127.0.0.1:{free_port()}",
+        agent_timeout=30.0,
+        agent_args=["--world-timeout", "15"],
     )
-    procs.append(world)
-    agents = {r.id: agent(r.id, 0) for r in sc.robots}
-    t_start = time.monotonic()
-    next_kill = t_start + rng.uniform(0.5, 1.5) * kill_every
-    born: dict[str, float] = {}
-    try:
-        while world.poll() is None and time.monotonic() - t_start < 300:
+    cast = members(man, HOST)
+    agent_argv = {int(m.argv[m.argv.index("--id") + 1]): m.argv for m in cast[1:]}
+    rss = RssSampler(settle=SETTLE)
+    restarts = 0
+    with Fleet(FleetSpec(out, tuple(cast))) as fleet:
+        fleet.start()
+        agents = {rid: fleet[agent_name([rid])] for rid in agent_argv}
+        next_kill = time.monotonic() + rng.uniform(*KILL_AFTER) * kill_every
+
+        def faults() -> None:
+            nonlocal next_kill, restarts
             now = time.monotonic()
             if now >= next_kill and (out / "trajectory.jsonl").exists():  # once under way
                 rid = rng.choice(list(agents))
                 agents[rid].signal(signal.SIGKILL)
                 agents[rid].wait(5)
-                time.sleep(rng.uniform(0.05, 0.3))
+                time.sleep(rng.uniform(*RESTART_AFTER))  # the fault's schedule, not a sync
                 restarts += 1
-                agents[rid] = agent(rid, restarts)
-                next_kill = now + rng.uniform(0.5, 1.5) * kill_every
-            for pr in procs:
-                born.setdefault(pr.name, now)
-                # sampled once imports and the session are done (1.5 s after start)
-                if pr.poll() is None and now - born[pr.name] > 1.5:
-                    r = _rss_mb(pr.pid)
-                    if r:
-                        rss.setdefault(pr.name, []).append(r)
-            time.sleep(0.05)
+                agents[rid] = fleet.launch(Member(f"agent-{rid}-{restarts}", agent_argv[rid]))
+                next_kill = now + rng.uniform(*KILL_AFTER) * kill_every
+            rss.sample(fleet.procs)
+
+        fleet.wait(RUN_LIMIT, on_poll=faults)
+        world = fleet["world"]
         world.wait(30)
-        for pr in agents.values():
-            with contextlib.suppress(Exception):
-                pr.wait(10)
-    finally:
-        pids = [pr.pid for pr in procs]
-        for pr in procs:
-            pr.stop()
+        fleet.drain("agent", 10.0)
+    pids = [pr.pid for pr in fleet.procs]
     left = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != "zombie"]
     m = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
+    agent_series = [k for k in rss.series if k.startswith("agent")]
     return {
         "completed": world.poll() == 0 and bool(m),
         "reached": sum(1 for r in m.get("robots", []) if r["reached"]),
         "robots": len(sc.robots),
         "restarts": restarts,
         # (first sample, last sample) [MB]: growth within a process shows as last >> first
-        "rss_world_mb": (rss.get("world", [0.0])[0], rss.get("world", [0.0])[-1]),
-        "rss_agent_mb": max((v[0] for k, v in rss.items() if k.startswith("agent")), default=0.0),
-        "rss_agent_peak_mb": max(
-            (v[-1] for k, v in rss.items() if k.startswith("agent")), default=0.0
-        ),
+        "rss_world_mb": (rss.first("world"), rss.last("world")),
+        "rss_agent_mb": max((rss.first(k) for k in agent_series), default=0.0),
+        "rss_agent_peak_mb": max((rss.last(k) for k in agent_series), default=0.0),
         "left_behind": left,
     }
 

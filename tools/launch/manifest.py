@@ -2,8 +2,10 @@
 
 A manifest (TOML, ``deployments/fleet.toml`` is the example) is decoded into the Structs
 below with ``forbid_unknown_fields`` — a typo fails loudly, naming the field. ``commands``
-turns it into the exact argv every host runs; ``main_manifest`` prints them (``--print``)
-or runs one host's share on this machine (``--host NAME``) and waits for it::
+turns it into the exact argv every host runs, ``members`` into a host's ``fleet.Member``s;
+``main_manifest`` prints them (``--print``) or runs one host's share on this machine
+(``--host NAME``, through ``fleet.Fleet``) and waits for it. ``vtpc-run SCENARIO`` builds a
+one-host manifest in memory (``run.one_host``) and runs it through the same ``members``::
 
     vtpc-run --manifest deployments/fleet.toml                  # every host's commands
     vtpc-run --manifest deployments/fleet.toml --host robot-a   # run robot-a's share here
@@ -18,10 +20,8 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import subprocess
 import sys
 import threading
-import time
 import tomllib
 from datetime import datetime
 from pathlib import Path
@@ -32,7 +32,8 @@ import msgspec
 from vtpc.protocol import keys
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools.launch import router
-from vtpc.tools.launch.procs import Proc, script
+from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member, NotReady, agent_name
+from vtpc.tools.launch.procs import Proc
 from vtpc.world.scenario import path_first
 
 Mode = Literal["router", "peer", "client"]
@@ -45,7 +46,9 @@ class ManifestError(ValueError):
 class WorldSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     host: str
     scenario: str  # built-in name or a TOML path on the world host
-    mode: Mode = "router"  # the world host's Zenoh mode (router: agents connect to it)
+    # the world host's Zenoh mode (router: agents connect to it); None (only in a manifest
+    # built in memory: TOML has no null) writes no --mode, so vtpc-world's own default holds
+    mode: Mode | None = "router"
     config: str | None = None  # --zenoh-config on the world host
     listen: list[str] = []
     connect: list[str] = []
@@ -69,7 +72,7 @@ class RouterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class AgentSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     host: str
     ids: str  # "3", "0-3", "0,3,5": one process hosting these robots
-    mode: Mode = "client"
+    mode: Mode | None = "client"  # None: no --mode (see WorldSpec.mode)
     config: str | None = None
     connect: list[str] = []
     planner: str | None = None
@@ -185,9 +188,9 @@ def commands(man: Manifest) -> dict[str, list[list[str]]]:
             *_opt("--watchdog", w.watchdog),
             *_opt("--step-timeout", w.step_timeout),
             *_opt("--agent-timeout", w.agent_timeout),
-            # --mode is always written: a config file's mode does not override the flag default
-            "--mode",
-            w.mode,
+            # --mode is written whenever a manifest file gives one (it always does, by its
+            # default): a config file's mode does not override the flag default
+            *_opt("--mode", w.mode),
             *_opt("--zenoh-config", w.config),
             *_flags("--listen", w.listen),
             *_flags("--connect", w.connect),
@@ -202,8 +205,7 @@ def commands(man: Manifest) -> dict[str, list[list[str]]]:
                 "--id",
                 a.ids,
                 *name,
-                "--mode",
-                a.mode,
+                *_opt("--mode", a.mode),
                 *_opt("--zenoh-config", a.config),
                 *_flags("--connect", a.connect),
                 *_opt("--planner", a.planner),
@@ -242,19 +244,23 @@ def _ids(ids: set[int]) -> str:
     return ",".join(map(str, sorted(ids)))
 
 
-def _argv(cmd: list[str]) -> list[str]:
-    """``cmd`` with its program resolved in this environment (the venv's console scripts)."""
-    exe = router.command() if cmd[0] == "vtpc-router" else [script(cmd[0])]
-    return [*exe, *cmd[1:]]
+def members(man: Manifest, host: str) -> list[Member]:
+    """``host``'s commands as fleet members, in the order to start them: routers named
+    ``router``, ``router-2``, ... (each waited for until it logs that it is up), ``world``,
+    and each agent process named for its robots (``fleet.agent_name``)."""
+    from vtpc.agents.cli import parse_ids
 
-
-def _wait_log(path: Path, needle: str, proc: Proc, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and proc.poll() is None:
-        if path.exists() and needle in path.read_text(errors="replace"):
-            return True
-        time.sleep(0.05)
-    return False
+    out: list[Member] = []
+    counts: dict[str, int] = {}
+    for cmd in commands(man)[host]:
+        role = cmd[0].removeprefix("vtpc-")
+        n = counts[role] = counts.get(role, 0) + 1
+        name = role if n == 1 else f"{role}-{n}"
+        if role == "agent":
+            name = agent_name(parse_ids(cmd[cmd.index("--id") + 1]))
+        ready = router.READY if role == "router" else None
+        out.append(Member(name, tuple(cmd), ready=ready))
+    return out
 
 
 def run_host(man: Manifest, host: str, out: Path, stop: threading.Event) -> int:
@@ -263,44 +269,24 @@ def run_host(man: Manifest, host: str, out: Path, stop: threading.Event) -> int:
     A host with the world waits for the world to finish (then gives its agents 10 s to
     exit); a host of agents waits for every agent; a host of routers only runs until
     SIGINT/SIGTERM. Every process started is stopped on return."""
-    cmds = commands(man)[host]
-    out.mkdir(parents=True, exist_ok=True)
-    procs: list[Proc] = []
-    counts: dict[str, int] = {}
-    try:
-        for cmd in cmds:
-            role = cmd[0].removeprefix("vtpc-")
-            n = counts[role] = counts.get(role, 0) + 1
-            name = role if n == 1 else f"{role}-{n}"
-            if role == "agent":
-                name = f"agent-{cmd[cmd.index('--id') + 1]}"
-            log = out / f"{name}.log"
-            pr = Proc(name, _argv(cmd), log)
-            procs.append(pr)
-            print(
-                f"vtpc-run: {host}: {name} (pid {pr.pid}, log {log}): {shlex.join(cmd)}", flush=True
-            )
-            if role == "router" and not _wait_log(log, "up: zid", pr, 60.0):
-                print(f"vtpc-run: {host}: {name} did not come up; see {log}", file=sys.stderr)
-                return 1
-        main = [p for p in procs if p.name == "world"] or [
-            p for p in procs if p.name.startswith("agent")
-        ]
-        while not stop.is_set() and (not main or any(p.poll() is None for p in main)):
-            time.sleep(0.1)
-        if stop.is_set():
-            return 130 if main else 0  # a routers-only host's normal end is a signal
-        for p in procs:
-            if p.name.startswith("agent"):
-                try:
-                    p.wait(10.0)
-                except subprocess.TimeoutExpired:
-                    print(f"vtpc-run: {host}: {p.name} still running; stopping it", file=sys.stderr)
-        codes = [p.wait(0) for p in main]
-        return max(codes) if codes else 0
-    finally:
-        for p in reversed(procs):
-            p.stop()
+
+    def echo(m: Member, pr: Proc) -> None:
+        print(
+            f"vtpc-run: {host}: {m.name} (pid {pr.pid}, log {pr.log}): {shlex.join(m.argv)}",
+            flush=True,
+        )
+
+    with Fleet(FleetSpec(out, tuple(members(man, host))), on_start=echo) as fleet:
+        try:
+            fleet.start()
+        except NotReady as e:
+            print(f"vtpc-run: {host}: {e}", file=sys.stderr)
+            return 1
+        if fleet.wait(stop=stop, every=0.1) == "stopped":
+            return 130 if fleet.leads() else 0  # a routers-only host's normal end is a signal
+        for p in fleet.drain("agent", 10.0):
+            print(f"vtpc-run: {host}: {p.name} still running; stopping it", file=sys.stderr)
+        return fleet.end(0.0)
 
 
 def main_manifest(

@@ -51,6 +51,7 @@ from vtpc.tools.launch.secure_profile import (
 )
 
 log = logging.getLogger("vtpc.router")
+READY = "up: zid"  # how the line starts that says the router is up (launchers wait for it)
 
 
 def command() -> list[str]:
@@ -163,7 +164,7 @@ def _serve(
     listen = json.loads(conf.get_json("listen/endpoints"))
     connect = json.loads(conf.get_json("connect/endpoints"))
     log.info(
-        "up: zid %s, listening on %s, connecting to %s",
+        f"{READY} %s, listening on %s, connecting to %s",
         session.info.zid(),
         _endpoints(listen),
         _endpoints(connect),

@@ -4,25 +4,78 @@ Starts ``vtpc-world`` listening on a free loopback port and a ``vtpc-agent`` pro
 robot connected to it, waits for the world to finish, prints the per-robot table (the
 paper's Table IV columns plus reached, time to goal, clearance, collisions) and writes
 ``paths.png`` in the run folder. Exits non-zero if any robot did not reach its goal.
+
+The run is a one-host launch manifest built in memory (``one_host``), started by
+``fleet.Fleet`` from the same ``manifest.members`` as one host's share of a manifest file
+(``vtpc-run --manifest FILE --host H``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import textwrap
 import threading
-import time
+from collections.abc import Callable, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 from vtpc.protocol import keys
 from vtpc.protocol.zenoh_cfg import stop_on_signals
-from vtpc.tools.launch.procs import Proc, free_port, script, wait_all
+from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
+from vtpc.tools.launch.manifest import AgentSpec, Manifest, WorldSpec, members
+from vtpc.tools.launch.procs import free_port
 from vtpc.world.scenario import ScenarioError, load
+
+HOST = "local"  # the one host of a one-host manifest
+
+
+def one_host(
+    scenario: str,
+    out: Path,
+    robot_ids: Sequence[int],
+    endpoint: str,
+    *,
+    planner: str | None = None,
+    world: str = "default",
+    hosts_per_process: int = 1,
+    fleet_key_file: Path | None = None,
+    agent_timeout: float | None = None,
+    world_args: Sequence[str] = (),
+    agent_args: Sequence[str] = (),
+) -> Manifest:
+    """A one-host run as a launch manifest: ``vtpc-world`` listening on ``endpoint`` and
+    recording to ``out``, and one ``vtpc-agent`` process per ``hosts_per_process`` robots
+    connected to it. No ``--mode``: every process keeps its own default (peer).
+    ``fleet_key_file`` goes to the world and every agent (``--fleet-key-file``);
+    ``world_args`` and ``agent_args`` are further flags, verbatim."""
+    fleet_args = ["--fleet-key-file", str(fleet_key_file.resolve())] if fleet_key_file else []
+    planner_args = ["--planner", planner] if planner else []
+    return Manifest(
+        world=WorldSpec(
+            host=HOST,
+            scenario=scenario,
+            mode=None,
+            listen=[endpoint],
+            agent_timeout=agent_timeout,
+            record=str(out.resolve()),
+            args=[*planner_args, *fleet_args, *world_args],
+        ),
+        agents=[
+            AgentSpec(
+                host=HOST,
+                ids=",".join(map(str, g)),
+                mode=None,
+                connect=[endpoint],
+                planner=planner,
+                args=[*fleet_args, *agent_args],
+            )
+            for g in agent_groups(robot_ids, hosts_per_process)
+        ],
+        world_name=world,
+    )
 
 
 def run_scenario(
@@ -34,80 +87,60 @@ def run_scenario(
     timeout: float | None = None,
     hosts_per_process: int = 1,
     stop: threading.Event | None = None,
-    extra_world_args: list[str] | None = None,
+    extra_world_args: Sequence[str] = (),
     rrd: Path | None = None,
     viz: bool = False,
     fleet_key_file: Path | None = None,
+    agent_timeout: float | None = None,
+    on_poll: Callable[[Fleet], None] | None = None,
+    every: float = 0.05,
 ) -> dict[str, Any]:
-    """Run one scenario through the distributed runtime; returns metrics.json as a dict.
-    Raises RuntimeError if the world failed. Every process started is ended on return.
+    """Run one scenario through the distributed runtime on this host (``one_host``, through
+    ``fleet.Fleet``); returns metrics.json as a dict. Raises RuntimeError if the world failed
+    or did not finish within ``timeout`` [s] (default: 20 times the scenario's ``max_time``
+    plus a minute). Every process started is ended on return.
 
     ``rrd`` (save a Rerun recording) and ``viz`` (spawn a viewer) add a ``vtpc-viz`` bridge,
     started after the world and before the agents: it is subscribed before tick 0 because
-    tick 0 waits for the agents, and the world never waits for it. ``fleet_key_file`` goes to
-    the world and every agent (``--fleet-key-file``)."""
+    tick 0 waits for the agents, and the world never waits for it. ``on_poll(fleet)`` is
+    called every ``every`` [s] while the run goes and once when the world has ended, before
+    anything else is waited for (a benchmark's sampling)."""
     sc = load(scenario)
     out.mkdir(parents=True, exist_ok=True)
-    port = free_port()
-    ep = f"tcp/127.0.0.1:{port}"
+    ep = f"tcp/127.0.0.1:{free_port()}"
     logs = (out / "logs").resolve()
-    logs.mkdir(exist_ok=True)
     scen_arg = scenario if not Path(scenario).exists() else str(Path(scenario).resolve())
-    wargs = [
-        script("vtpc-world"),
-        "--scenario",
+    man = one_host(
         scen_arg,
-        "--world",
-        world,
-        "--listen",
+        out,
+        [r.id for r in sc.robots],
         ep,
-        "--record",
-        str(out.resolve()),
-    ]
-    if planner:
-        wargs += ["--planner", planner]
-    fleet_args = ["--fleet-key-file", str(fleet_key_file.resolve())] if fleet_key_file else []
-    wargs += fleet_args
-    wargs += extra_world_args or []
-    procs: list[Proc] = []
-    try:
-        world_p = Proc("world", wargs, logs / "world.log")
-        procs.append(world_p)
-        viz_p = _start_viz(world, ep, logs, rrd, viz, world_p) if (rrd or viz) else None
-        if viz_p is not None:
-            procs.append(viz_p)
-        for name, g in agent_groups([r.id for r in sc.robots], hosts_per_process):
-            aargs = [
-                script("vtpc-agent"),
-                "--id",
-                ",".join(map(str, g)),
-                "--world",
-                world,
-                "--connect",
-                ep,
-            ]
-            if planner:
-                aargs += ["--planner", planner]
-            aargs += fleet_args
-            procs.append(Proc(name, aargs, logs / f"{name}.log"))
-        limit = timeout if timeout is not None else sc.max_time * 20 + 60
-        t0 = time.monotonic()
-        while world_p.poll() is None:
-            if stop is not None and stop.is_set():
-                world_p.signal(signal.SIGTERM)
-                break
-            if time.monotonic() - t0 > limit:
-                raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
-            time.sleep(0.05)
-        code = world_p.wait(10)
-        agents = [pr for pr in procs[1:] if pr is not viz_p]
-        if not wait_all(agents, 5.0):
+        planner=planner,
+        world=world,
+        hosts_per_process=hosts_per_process,
+        fleet_key_file=fleet_key_file,
+        agent_timeout=agent_timeout,
+        world_args=extra_world_args,
+    )
+    cast = members(man, HOST)
+    if rrd is not None or viz:
+        cast.insert(1, _viz_member(world, ep, rrd, viz))  # after the world, before the agents
+    limit = timeout if timeout is not None else sc.max_time * 20 + 60
+    with Fleet(FleetSpec(logs, tuple(cast))) as fleet:
+        fleet.start()
+        poll = (lambda: on_poll(fleet)) if on_poll is not None else None
+        if fleet.wait(limit, stop, poll, every) == "limit":
+            raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
+        code = fleet.end(10.0)
+        if on_poll is not None:
+            on_poll(fleet)
+        if fleet.drain("agent", 5.0):
             print(
                 "vtpc-run: some agents did not exit after the world finished; stopping them",
                 file=sys.stderr,
             )
         drain = 2.0 if stop is not None and stop.is_set() else VIZ_DRAIN_S
-        if viz_p is not None and not wait_all([viz_p], drain):
+        if fleet.drain("viz", drain):
             print(
                 f"vtpc-run: vtpc-viz still draining after {drain:.0f} s; stopping it "
                 f"(the recording keeps what it logged; see {logs}/viz.log)",
@@ -115,19 +148,15 @@ def run_scenario(
             )
         metrics = read_metrics(out, sc.name, code, logs)
         metrics["_world_exit"] = code
-        if viz_p is not None:
-            metrics["_viz_exit"] = viz_p.stop()
+        if fleet.role("viz"):
+            metrics["_viz_exit"] = fleet["viz"].stop()
         return metrics
-    finally:
-        for pr in reversed(procs):
-            pr.stop()
 
 
-def agent_groups(ids: list[int], hosts_per_process: int) -> list[tuple[str, list[int]]]:
-    """The robot ids shared out ``hosts_per_process`` at a time, each group with the name of
-    its agent process (``agent-ID`` or ``agent-FIRST-LAST``, also its log file's stem)."""
-    groups = [ids[i : i + hosts_per_process] for i in range(0, len(ids), hosts_per_process)]
-    return [(f"agent-{g[0]}" if len(g) == 1 else f"agent-{g[0]}-{g[-1]}", g) for g in groups]
+def agent_groups(ids: Sequence[int], hosts_per_process: int) -> list[list[int]]:
+    """The robot ids shared out ``hosts_per_process`` at a time, one group per agent
+    process."""
+    return [list(ids[i : i + hosts_per_process]) for i in range(0, len(ids), hosts_per_process)]
 
 
 def read_metrics(out: Path, name: str, code: int, logs: Path) -> dict[str, Any]:
@@ -146,28 +175,18 @@ VIZ_READY_S = 30.0  # [s] longest wait for the bridge's ready line (a spawned vi
 VIZ_DRAIN_S = 30.0  # [s] after the world exits, the bridge may drain its queue this long
 
 
-def _start_viz(
-    world: str, ep: str, logs: Path, rrd: Path | None, spawn: bool, world_p: Proc
-) -> Proc:
-    """Start ``vtpc-viz`` on the world's endpoint and wait for its ready line, which it
+def _viz_member(world: str, ep: str, rrd: Path | None, spawn: bool) -> Member:
+    """``vtpc-viz`` on the world's endpoint; ``start`` waits for its ready line, which it
     prints once the world has answered its scenario query (so it is connected and
-    subscribed). Raises RuntimeError if it exits or is not ready in time."""
+    subscribed), and fails if it or the world exits first."""
     from vtpc.tools.viz.bridge import READY
 
-    args = [script("vtpc-viz"), "--world", world, "--connect", ep]
+    args = ["vtpc-viz", "--world", world, "--connect", ep]
     if rrd is not None:
         args += ["--save", str(rrd.resolve())]
     if spawn:
         args += ["--spawn"]
-    log = logs / "viz.log"
-    pr = Proc("viz", args, log)
-    deadline = time.monotonic() + VIZ_READY_S
-    while READY not in log.read_text(errors="replace"):
-        if pr.poll() is not None or world_p.poll() is not None or time.monotonic() > deadline:
-            pr.stop()
-            raise RuntimeError(f"vtpc-viz did not get ready; see {log}")
-        time.sleep(0.05)
-    return pr
+    return Member("viz", tuple(args), ready=READY, ready_s=VIZ_READY_S)
 
 
 def finish_text(metrics: dict[str, Any]) -> str:
