@@ -4,7 +4,7 @@ Three hosts, one namespace each: ``W`` runs the world (and its router), ``A`` ru
 ``B`` runs agent 1. A bridge inside ``W`` joins them: W is 10.77.0.1, A 10.77.0.2,
 B 10.77.0.3 (addresses that exist only inside these namespaces; nothing touches the host's
 interfaces and nothing is routed out). Every process is started with
-``ip netns exec NS ...`` through ``tools.launch.procs.Proc`` (stopped by process group) and uses
+``ip netns exec NS ...`` through the launcher's ``Fleet`` (stopped by process group) and uses
 the deployment configs in ``deployments/``.
 
 A cut link is ``ip link set eth0 down`` on the agent host's side, shorter than the Zenoh
@@ -27,6 +27,7 @@ from pathlib import Path
 
 import pytest
 
+from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.procs import Proc, program, wait_all
 
 pytestmark = pytest.mark.netns
@@ -49,7 +50,7 @@ class Net:
         self.prefix = f"vtpc-{os.getpid()}-{next(_serial)}"
         self.ns = {h: f"{self.prefix}-{h}" for h in ("w", *HOSTS)}
         self.tmp = tmp
-        self.procs: list[Proc] = []
+        self.fleet = Fleet(FleetSpec(tmp))  # its processes, logs in TMP/NAME.log
         self.made: list[str] = []
 
     def create(self) -> None:
@@ -90,12 +91,9 @@ class Net:
 
     def start(self, host: str, name: str, *argv: str) -> Proc:
         """Run console script ``argv[0]`` (from this venv) inside host ``host``'s namespace."""
-        exe = program(argv[0])
-        pr = Proc(
-            name, ["ip", "netns", "exec", self.ns[host], *exe, *argv[1:]], self.tmp / f"{name}.log"
-        )
-        self.procs.append(pr)
-        return pr
+        inside = (shutil.which("ip") or "ip", "netns", "exec", self.ns[host])
+        role = argv[0].removeprefix("vtpc-")
+        return self.fleet.launch(Member(name, (*inside, *program(argv[0]), *argv[1:]), role=role))
 
     def link(self, host: str, up: bool) -> None:
         _ip("-n", self.ns[host], "link", "set", "eth0", "up" if up else "down")
@@ -104,9 +102,8 @@ class Net:
         return (self.tmp / f"{name}.log").read_text(errors="replace")
 
     def stop_all(self) -> None:
-        for pr in reversed(self.procs):
-            pr.stop()
-        self.procs.clear()
+        self.fleet.stop()
+        self.fleet.procs.clear()
 
     # --- the fleet ----------------------------------------------------------------------
 

@@ -85,7 +85,6 @@ class Fleet:
     def start(self) -> Fleet:
         """Start every member in order; raises ``NotReady`` if one with a ready line exits,
         sees a lead exit, or is not ready within its ``ready_s`` (``stop`` ends them all)."""
-        self.spec.logs.mkdir(parents=True, exist_ok=True)
         for m in self.spec.members:
             pr = self.launch(m)
             if m.ready is not None:
@@ -94,6 +93,7 @@ class Fleet:
 
     def launch(self, m: Member) -> Proc:
         """Start one process now (a member of the spec, a restart, a test's extra)."""
+        self.spec.logs.mkdir(parents=True, exist_ok=True)
         pr = Proc(m.name, [*program(m.argv[0]), *m.argv[1:]], self.spec.logs / f"{m.name}.log")
         self.procs.append(pr)
         self._roles[pr] = m.role
