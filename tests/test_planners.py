@@ -316,11 +316,11 @@ def test_table4_seeds_move_only_the_starts() -> None:
 
 
 def test_table4_runs_every_planner_under_both_sonar_models() -> None:
-    from vtpc.tools.bench import table3 as bench
+    from vtpc.tools.bench import cli
     from vtpc.tools.bench import table4 as bench_table4
 
     assert {"vtpc", "vtpc-nav"} <= set(bench_table4.PLANNERS)
-    args = bench.build_parser().parse_args(["table4", "--out", "x"])
+    args = cli.build_parser().parse_args(["table4", "--out", "x"])
     assert (args.sonar, args.planners.split(",")) == ("ray,cone", list(bench_table4.PLANNERS))
     rows = bench_table4.run_rows("vtpc-nav", 13, None, "cone")
     assert rows == [

@@ -4,7 +4,6 @@ match their generated counterparts, and reach every goal through the real proces
 from __future__ import annotations
 
 import csv
-import importlib.util
 import itertools
 import json
 import math
@@ -14,6 +13,7 @@ from pathlib import Path
 import msgspec
 import pytest
 
+from vtpc.tools.bench import cli
 from vtpc.tools.bench import table3 as bench
 from vtpc.tools.launch.run import run_scenario
 from vtpc.world import generate, movers, shapes
@@ -160,31 +160,27 @@ def test_table3_variants_run_every_schedule_only_where_a_planner_reads_it() -> N
         "vtpc-pulse-ray", "vtpc-pulse-cone", "vtpc-waypoint-ray", "vtpc-waypoint-cone",
         "vtpc-nav-ray", "vtpc-nav-cone",
     ]  # fmt: skip
-    args = bench.build_parser().parse_args(["table3", "--out", "x", "--sonar", "cone"])
+    args = cli.build_parser().parse_args(["table3", "--out", "x", "--sonar", "cone"])
     assert (args.planners, args.replan, args.sonar) == ("vtpc,vtpc-nav", ["pulse", "waypoint"],
                                                         ["cone"])  # fmt: skip
     with pytest.raises(SystemExit):
-        bench.build_parser().parse_args(["table3", "--out", "x", "--sonar", "laser"])
+        cli.build_parser().parse_args(["table3", "--out", "x", "--sonar", "laser"])
 
 
 def test_bench_registry_refuses_duplicates_and_builds_subparsers() -> None:
-    assert "table3" in bench.SUBCOMMANDS
-    assert bench.SUBCOMMANDS["table3"].run is bench.cmd_table3
-    with pytest.raises(ValueError, match="already registered"):
-        bench.subcommand("table3", "again", lambda p: None)(lambda a: 0)
-    args = bench.build_parser().parse_args(["table3", "--out", "x"])
+    assert [c.name for c in cli.COMMANDS] == ["table3", "scale", "soak", "table4", "suite"]
+    with pytest.raises(ValueError, match="subcommand table3 is listed twice"):
+        cli.build_parser([*cli.COMMANDS, cli.COMMANDS[0]])
+    args = cli.build_parser().parse_args(["table3", "--out", "x"])
     assert args.func is bench.cmd_table3 and args.scenarios == list(bench.PAPER_TABLE3)
-    # subcommands kept in their own modules join the same parser
-    help_text = bench.build_parser().format_help()
-    for mod in bench.MODULES:
-        if importlib.util.find_spec(mod) is not None:
-            assert mod.rsplit(".", 1)[1] in help_text
+    help_text = cli.build_parser().format_help()
+    assert all(c.name in help_text and c.help[:20] in help_text for c in cli.COMMANDS)
 
 
 def test_table3_runs_both_schedules_and_writes_table_csv_and_figures(tmp_path: Path) -> None:
     # Fig. 12 (one robot, three movers), vtpc under exact rays, both schedules: two runs of
     # real processes, about 5 s
-    code = bench.main(
+    code = cli.main(
         ["table3", "--out", str(tmp_path), "--scenarios", "fig12_dynamic3", "--planners",
          "vtpc", "--sonar", "ray", "--replan", "pulse,waypoint"]
     )  # fmt: skip

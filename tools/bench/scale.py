@@ -220,13 +220,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
 
 
-def register(subparsers: Any) -> None:
-    """Add ``scale`` to an argparse subparsers object."""
-    p = subparsers.add_parser("scale", help=HELP, description=HELP)
-    configure(p)
-    p.set_defaults(func=cmd_scale)
-
-
 def cmd_scale(args: argparse.Namespace) -> int:
     if args.hosts_per_process is not None and args.hosts_per_process < 1:
         print("vtpc-bench scale: --hosts-per-process must be >= 1", file=sys.stderr)

@@ -26,6 +26,7 @@ from vtpc.tools.launch.procs import free_port
 from vtpc.tools.launch.run import HOST, one_host
 from vtpc.world.scenario import load
 
+HELP = "repeated runs while killing and restarting agents"
 KILL_AFTER = (0.5, 1.5)  # the gap to the next kill: this times --kill-every, uniform
 RESTART_AFTER = (0.05, 0.3)  # [s] a killed agent's successor starts this long after, uniform
 RUN_LIMIT = 300.0  # [s] wall time of one run at most
@@ -127,8 +128,8 @@ def cmd_soak(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("soak", help="repeated runs while killing and restarting agents")
+def configure(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``vtpc-bench soak``."""
     p.add_argument("--minutes", type=float, default=5.0)
     p.add_argument("--scenario", default="fig13_crossing")
     p.add_argument("--seed", type=int, default=1)
@@ -140,4 +141,3 @@ def register(subparsers: Any) -> None:
         help="mean seconds between agent kills (default 1.5)",
     )
     p.add_argument("--out", type=Path, default=Path("runs/soak"))
-    p.set_defaults(func=cmd_soak)

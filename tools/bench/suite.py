@@ -133,13 +133,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
 
 
-def register(subparsers: Any) -> None:
-    """Add ``suite`` to an argparse subparsers object."""
-    p = subparsers.add_parser("suite", help=HELP, description=HELP)
-    configure(p)
-    p.set_defaults(func=cmd_suite)
-
-
 # --- running -------------------------------------------------------------------------------
 
 

@@ -1,26 +1,17 @@
-"""``vtpc-bench``: reproduce the paper's tables through the distributed runtime.
+"""``vtpc-bench table3 --out DIR``: Figs. 9-12 beside the paper's Table III: vtpc re-planned
+every pulse and on Algorithm 1's schedule, and vtpc-nav, each under the ray and the cone
+sonar.
 
-    vtpc-bench table3 --out DIR     Figs. 9-12 beside the paper's Table III: vtpc re-planned
-                                    every pulse and on Algorithm 1's schedule, and vtpc-nav,
-                                    each under the ray and the cone sonar
-
-Every run goes through ``tools.launch.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent``
-process per robot over Zenoh, lockstep clock. Subcommands live in ``SUBCOMMANDS`` (name ->
-``Subcommand``), filled by ``@subcommand(...)``, which refuses duplicate names; to add one
-(``table4``), write its ``configure(parser)`` and ``cmd_NAME(args) -> int`` and decorate the
-latter. Larger ones live in their own module with a ``register(subparsers)`` function,
-listed in ``MODULES`` (``scale``, ``soak``).
+Every run goes through ``tools.launch.run.run_scenario``: one ``vtpc-world`` and one
+``vtpc-agent`` process per robot over Zenoh, lockstep clock.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import sys
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,43 +20,8 @@ from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
 
+HELP = "Figs. 9-12 through the distributed runtime vs the paper's Table III"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-@dataclass(frozen=True)
-class Subcommand:
-    name: str
-    help: str
-    configure: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[argparse.Namespace], int]
-
-
-SUBCOMMANDS: dict[str, Subcommand] = {}
-
-# Subcommands kept in their own modules, each with a ``register(subparsers)`` function
-# (``vtpc-bench scale``, ``soak``, ``table4``, ``suite``); a module that is not in this
-# checkout is skipped.
-MODULES = (
-    "vtpc.tools.bench.scale",
-    "vtpc.tools.bench.soak",
-    "vtpc.tools.bench.table4",
-    "vtpc.tools.bench.suite",
-)
-
-
-def subcommand(
-    name: str, help: str, configure: Callable[[argparse.ArgumentParser], None]
-) -> Callable[[Callable[[argparse.Namespace], int]], Callable[[argparse.Namespace], int]]:
-    """Register ``cmd(args) -> exit code`` as ``vtpc-bench NAME``; ``configure`` adds its
-    arguments to its subparser."""
-
-    def deco(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-        if name in SUBCOMMANDS:
-            raise ValueError(f"vtpc-bench subcommand {name!r} is already registered")
-        SUBCOMMANDS[name] = Subcommand(name, help, configure, run)
-        return run
-
-    return deco
 
 
 # --- table3 --------------------------------------------------------------------------------
@@ -262,7 +218,8 @@ def _names(text: str, known: tuple[str, ...] | None, what: str) -> list[str]:
     return names
 
 
-def _table3_args(p: argparse.ArgumentParser) -> None:
+def configure(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``vtpc-bench table3``."""
     p.add_argument(
         "--out",
         type=Path,
@@ -308,9 +265,6 @@ def _table3_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
 
 
-@subcommand(
-    "table3", "Figs. 9-12 through the distributed runtime vs the paper's Table III", _table3_args
-)
 def cmd_table3(args: argparse.Namespace) -> int:
     from vtpc.agents import planners
 
@@ -437,29 +391,3 @@ def _table3_figure(
     )
     print(f"table3: {png}", file=sys.stderr, flush=True)
     return png
-
-
-# --- main ----------------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vtpc-bench", description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for sc in SUBCOMMANDS.values():
-        sp = sub.add_parser(sc.name, help=sc.help, description=sc.help)
-        sc.configure(sp)
-        sp.set_defaults(func=sc.run)
-    for name in MODULES:
-        if importlib.util.find_spec(name) is not None:
-            importlib.import_module(name).register(sub)
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    code: int = args.func(args)
-    return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -338,13 +338,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
 
 
-def register(subparsers: Any) -> None:
-    """Add ``table4`` to an argparse subparsers object."""
-    p = subparsers.add_parser("table4", help=HELP, description=HELP)
-    configure(p)
-    p.set_defaults(func=cmd_table4)
-
-
 def cmd_table4(args: argparse.Namespace) -> int:
     try:
         seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
