@@ -24,7 +24,8 @@ from hypothesis import strategies as st
 
 from vtpc.agents import planners
 from vtpc.agents.nav.dstar_lite import DStarLite
-from vtpc.tools.bench.table4 import replay, seeded_scenario
+from vtpc.tools.bench.replay import replay
+from vtpc.tools.bench.table4 import seeded_scenario
 from vtpc.world.scenario import Scenario, load, loads, task_for
 from vtpc.world.sim import COLLIDED, DRIVING, REACHED, World
 

@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 
 from vtpc.tools.bench import suite as bench_suite
+from vtpc.tools.bench import suite_tables
 from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main as scenario_main
@@ -212,7 +213,7 @@ def test_summarise_exact_numbers() -> None:
         _row("b", False, 3.0, 0.0, 1, 1),  # scenario b: one collided at fault
         _row("c", False, 2.0, 0.0, 1, 0),  # scenario c: hit while standing
     ]
-    s = bench_suite.summarise("f", "p", rows)
+    s = suite_tables.summarise("f", "p", rows)
     assert s["scenarios"] == 3 and s["success"] == round(1 / 3, 4)  # only a
     assert (s["reached"], s["robots"]) == (3, 5)
     assert (s["collisions_at_fault"], s["collisions_other"]) == (1, 1)
@@ -262,7 +263,7 @@ def test_bench_suite_writes_the_tables_and_the_distributed_sample_matches(
         ("door", "dstar"),
         ("all", "dstar"),
     ]
-    assert list(table[0]) == [c.key for c in bench_suite.FAMILY_COLUMNS]
+    assert list(table[0]) == [c.key for c in suite_tables.FAMILY_COLUMNS]
     runs = _csv(tmp_path / "suite_runs.csv")
     robots = {f: len(families.scenario(f, 1).robots) for f in ("clutter", "door")}
     # one row per robot: clutter_s1 has 3 robots, door_s1 2, with 1 planner: 3 + 2 = 5 rows

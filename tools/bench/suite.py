@@ -3,15 +3,16 @@
     vtpc-bench suite --out DIR [--families a,b] [--seeds 1-6] [--planners a,b] [--jobs N]
                      [--distributed K]
 
-Each (scenario, planner) pair runs whole in one worker of a process pool: tools/launch/inproc.py,
-the world and every robot's planner in lockstep without Zenoh (the same trajectories as a
-distributed run), --jobs of them at a time. DIR gets ``scenarios/NAME.toml`` (any of them
-runs with ``vtpc-run``), ``suite.md`` and ``suite.csv`` (one row per family x planner and an
-``all`` row per planner), ``suite_runs.csv`` (one row per scenario x planner x robot) and
-``suite.png`` (per-family success per planner). ``--distributed K`` then runs K of the pairs,
-evenly spaced over the list, through ``tools.launch.run.run_scenario`` (one ``vtpc-world`` and one
-``vtpc-agent`` process per robot over Zenoh) and checks that every robot's reached, collided,
-time to goal and path length equal the in-process run's.
+Each (scenario, planner) pair runs whole in one worker of a process pool (``suite_jobs``:
+tools/launch/inproc.py, the world and every robot's planner in lockstep without Zenoh, the
+same trajectories as a distributed run), --jobs of them at a time. DIR gets
+``scenarios/NAME.toml`` (any of them runs with ``vtpc-run``), ``suite.md`` and ``suite.csv``
+(one row per family x planner and an ``all`` row per planner), ``suite_runs.csv`` (one row
+per scenario x planner x robot; the tables: ``suite_tables``) and ``suite.png`` (per-family
+success per planner). ``--distributed K`` then runs K of the pairs, evenly spaced over the
+list, through ``tools.launch.run.run_scenario`` (one ``vtpc-world`` and one ``vtpc-agent``
+process per robot over Zenoh) and checks that every robot's reached, collided, time to goal
+and path length equal the in-process run's.
 
 Exit 0 when every run finished and the distributed sample matched; 1 otherwise (a planner's
 failures are results, not errors); 130 when interrupted.
@@ -20,21 +21,20 @@ failures are results, not errors); 130 when interrupted.
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import os
 import platform
 import re
-import signal
 import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from vtpc.tools.bench.report import Column, markdown, to_csv
+from vtpc.tools.bench.report import markdown, to_csv
+from vtpc.tools.bench.suite_jobs import Job, make_jobs, run_all
+from vtpc.tools.bench.suite_tables import FAMILY_COLUMNS, NOTES, RUN_COLUMNS, family_rows, run_rows
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import families
 from vtpc.world.scenario import RobotDefaults, loads, task_for
@@ -49,16 +49,6 @@ PATH_TOL = 2e-6  # [m] both sides round path lengths to 1e-6 m
 def default_planners() -> list[str]:
     """The loader's default planner (the one a scenario naming none runs), then the baselines."""
     return list(dict.fromkeys([RobotDefaults().planner, *BASELINES]))
-
-
-@dataclass(frozen=True)
-class Job:
-    family: str
-    seed: int
-    name: str
-    planner: str
-    text: str  # the scenario's TOML
-    cost: float  # robots x max_time: longest first keeps the pool busy to the end
 
 
 # --- argument parsing ----------------------------------------------------------------------
@@ -131,224 +121,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="K",
         help="also run K sampled (scenario, planner) pairs as real processes and compare",
     )
-
-
-# --- running -------------------------------------------------------------------------------
-
-
-def make_jobs(fams: Sequence[str], seeds: Sequence[int], planner_names: Sequence[str]) -> list[Job]:
-    """Every (family, seed, planner), in that order."""
-    jobs = []
-    for fam in fams:
-        for seed in seeds:
-            text = families.text(fam, seed)
-            sc = loads(text, f"{fam} seed {seed}")
-            for pl in planner_names:
-                jobs.append(Job(fam, seed, sc.name, pl, text, len(sc.robots) * sc.max_time))
-    return jobs
-
-
-def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
-    """One in-process run; a planner that raises gives ``{"error": ...}``, never a crash."""
-    from vtpc.tools.launch import inproc
-
-    sc = loads(job.text, job.name)
-    try:
-        return inproc.run(sc, job.planner, stop)
-    except Exception as e:  # a planner's bug is this run's result, not the suite's end
-        return {"error": f"{type(e).__name__}: {e}", "robots": [], "n": len(sc.robots)}
-
-
-def _work(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:
-    return item[0], run_job(item[1])
-
-
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent, which ends the pool."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def run_all(
-    jobs: Sequence[Job], n_workers: int, stop: threading.Event
-) -> tuple[list[dict[str, Any] | None], bool]:
-    """Every job's result (None where it never ran) and whether all of them ran; progress
-    (done/total) on stderr."""
-    results: list[dict[str, Any] | None] = [None] * len(jobs)
-    order = sorted(range(len(jobs)), key=lambda i: -jobs[i].cost)
-    t0 = time.monotonic()
-
-    def report(i: int, res: dict[str, Any], done: int) -> None:
-        results[i] = res
-        j = jobs[i]
-        robots = res["robots"]
-        what = (
-            f"ERROR {res['error']}"
-            if "error" in res
-            else f"{sum(r['reached'] for r in robots)}/{len(robots)} reached, "
-            f"{sum(r['collisions'] for r in robots)} collided "
-            f"({sum(r['collisions_at_fault'] for r in robots)} at fault), {res['wall_s']:.1f} s"
-        )
-        print(
-            f"suite: {done}/{len(jobs)} {j.name} {j.planner}: {what} "
-            f"[{time.monotonic() - t0:.0f} s]",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    if n_workers <= 1:
-        for done, i in enumerate(order, 1):
-            if stop.is_set():
-                return results, False
-            report(i, run_job(jobs[i], stop), done)
-        return results, not stop.is_set()
-    ctx = multiprocessing.get_context("spawn")  # nothing inherited from this process's state
-    with ctx.Pool(min(n_workers, len(jobs)), initializer=_ignore_sigint) as pool:
-        it = pool.imap_unordered(_work, [(i, jobs[i]) for i in order])
-        done = 0
-        while done < len(jobs):
-            try:
-                i, res = it.next(timeout=0.5)
-            except multiprocessing.TimeoutError:
-                if stop.is_set():
-                    pool.terminate()
-                    return results, False
-                continue
-            done += 1
-            report(i, res, done)
-    return results, True
-
-
-# --- tables --------------------------------------------------------------------------------
-
-# (key, markdown title, digits); the CSV uses the keys
-FAMILY_COLUMNS = (
-    Column("family", "family", 0),
-    Column("planner", "planner", 0),
-    Column("scenarios", "scenarios", 0),
-    Column("success", "success", 2),
-    Column("reached", "robots reached", 0),
-    Column("robots", "robots", 0),
-    Column("collisions_at_fault", "collisions at fault", 0),
-    Column("collisions_other", "collisions not at fault", 0),
-    Column("path_ratio", "path / straight", 3),
-    Column("time_to_goal_s", "time to goal [s]", 1),
-    Column("errors", "errors", 0),
-    Column("wall_s", "wall [s]", 1),
-)
-RUN_COLUMNS = (
-    Column("family", "family", 0),
-    Column("seed", "seed", 0),
-    Column("scenario", "scenario", 0),
-    Column("planner", "planner", 0),
-    Column("robot", "robot", 0),
-    Column("reached", "reached", 0),
-    Column("time_to_goal_s", "time to goal [s]", 2),
-    Column("path_length_m", "path [m]", 3),
-    Column("straight_line_m", "straight [m]", 3),
-    Column("path_ratio", "path / straight", 3),
-    Column("collisions", "collisions", 0),
-    Column("collisions_at_fault", "at fault", 0),
-    Column("collided_with", "collided with", 0),
-    Column("min_clearance_m", "min clearance [m]", 3),
-    Column("finish", "finish", 0, left=True),
-    Column("sim_time_s", "sim time [s]", 1),
-    Column("wall_s", "wall [s]", 1),
-    Column("error", "error", 0),
-)
-
-
-def run_rows(jobs: Sequence[Job], results: Sequence[dict[str, Any] | None]) -> list[dict[str, Any]]:
-    """One row per (scenario, planner, robot) that ran."""
-    rows = []
-    for job, res in zip(jobs, results, strict=True):
-        if res is None:
-            continue
-        base = {
-            "family": job.family,
-            "seed": job.seed,
-            "scenario": job.name,
-            "planner": job.planner,
-        }
-        if "error" in res:
-            sc = loads(job.text, job.name)
-            rows += [
-                {**base, "robot": r.id, "reached": False, "error": res["error"]} for r in sc.robots
-            ]
-            continue
-        for r in res["robots"]:
-            ratio = r["path_length_m"] / r["straight_line_m"] if r["straight_line_m"] > 0 else None
-            rows.append(
-                {
-                    **base,
-                    "robot": r["id"],
-                    **{k: r[k] for k in ("reached", "time_to_goal_s", "path_length_m")},
-                    **{k: r[k] for k in ("straight_line_m", "collisions", "collisions_at_fault")},
-                    "path_ratio": round(ratio, 4) if ratio is not None else None,
-                    "collided_with": ";".join(r["collided_with"]),
-                    "min_clearance_m": r["min_clearance_m"],
-                    "finish": res["finish"],
-                    "sim_time_s": res["sim_time_s"],
-                    "wall_s": res["wall_s"],
-                }
-            )
-    return rows
-
-
-def summarise(family: str, planner: str, rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """A family x planner row from its per-robot rows."""
-    by_run: dict[str, list[dict[str, Any]]] = {}
-    for r in rows:
-        by_run.setdefault(r["scenario"], []).append(r)
-    arrived = [r for r in rows if r["reached"]]
-
-    def mean(key: str) -> float | None:
-        vals = [r[key] for r in arrived if r.get(key) is not None]
-        return round(sum(vals) / len(vals), 4) if vals else None
-
-    fault = sum(int(r.get("collisions_at_fault") or 0) for r in rows)
-    return {
-        "family": family,
-        "planner": planner,
-        "scenarios": len(by_run),
-        "success": round(
-            sum(all(r["reached"] for r in rs) for rs in by_run.values()) / len(by_run), 4
-        )
-        if by_run
-        else 0.0,
-        "reached": len(arrived),
-        "robots": len(rows),
-        "collisions_at_fault": fault,
-        "collisions_other": sum(int(r.get("collisions") or 0) for r in rows) - fault,
-        "path_ratio": mean("path_ratio"),
-        "time_to_goal_s": mean("time_to_goal_s"),
-        "errors": len({r["scenario"] for r in rows if r.get("error")}),
-        "wall_s": round(sum({r["scenario"]: r.get("wall_s") or 0.0 for r in rows}.values()), 1),
-    }
-
-
-def family_rows(
-    fams: Sequence[str], planner_names: Sequence[str], runs: Sequence[dict[str, Any]]
-) -> list[dict[str, Any]]:
-    """Per family and planner (planners side by side), then an ``all`` row per planner."""
-    out = []
-    for fam in [*fams, "all"]:
-        for pl in planner_names:
-            rows = [r for r in runs if r["planner"] == pl and fam in ("all", r["family"])]
-            if rows:
-                out.append(summarise(fam, pl, rows))
-    return out
-
-
-NOTES = """\
-success: the fraction of scenarios in which every robot reached its goal. robots reached:
-robots that reached, of all robots run. Collisions are the world's (world/sim.py): a robot's
-disc overlapping anything ends its run; "at fault" when its own velocity had a component
-toward the contact, "not at fault" when it was hit standing or turning. path / straight and
-time to goal: means over the robots that reached. wall: the in-process runs' wall time, summed.
-Every scenario names no planner and keeps the loader's robot defaults (`world.scenario`); the
-planner column is the one every robot ran. The scenarios are in `scenarios/` (run one with
-`vtpc-run scenarios/NAME.toml --planner P`); `suite_runs.csv` has one row per robot.
-"""
 
 
 # --- distributed sample --------------------------------------------------------------------

@@ -326,8 +326,8 @@ def _table3_run(
     robot paths (None if it produced none) and where it collided. The variant is a copy of
     the figure file with every robot's planner, replan and sonar_model set
     (OUT/scenarios/NAME-TAG.toml, also the run's own record); VTPC's iterations are counted
-    by replaying the run in-process (tools/bench/table4.py ``replay_agents``)."""
-    from vtpc.tools.bench.table4 import replay_agents
+    by replaying the run in-process (``replay.replay_agents``)."""
+    from vtpc.tools.bench.replay import replay_agents
     from vtpc.tools.launch.run import run_scenario
     from vtpc.tools.viz.plot import collision_points, draw_run, read_paths
     from vtpc.world import generate

@@ -10,24 +10,20 @@ both start poses by a seeded draw, x and y uniform in ±0.2 m and θ in ±0.1 ra
 (``numpy.random.default_rng(seed)``), so the seeds sample the neighbourhood of Fig. 13.
 
 Obstacle points per pulse (the paper's central claim) are counted offline, for ``vtpc`` and
-``apf``: the recorded poses of each run are replayed in-process — ``world.sim.World``
-regenerates every scan at the recorded poses, a fresh planner per robot plans on it, and its
-``PlanResult.relevant`` is counted (VTPC: the echoes inside both circles; APF: every echo in
-range). Each replayed command is compared with the recorded one: the count is exact when
-they all agree bit for bit, and the output says how many did.
+``apf``: the recorded poses of each run are replayed in-process (``replay.py``) and each
+replanned pulse's ``PlanResult.relevant`` counted (VTPC: the echoes inside both circles;
+APF: every echo in range). Each replayed command is compared with the recorded one: the
+count is exact when they all agree bit for bit, and the output says how many did.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
-import json
-import math
 import statistics
 import sys
 import threading
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,11 +31,11 @@ import msgspec
 import numpy as np
 
 from vtpc.agents import planners
+from vtpc.tools.bench.replay import Replay, obstacle_lines, replay
 from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import generate
-from vtpc.world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
-from vtpc.world.sim import World
+from vtpc.world.scenario import Scenario, ScenarioError, load, loads, with_robot_fields
 
 HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"
 SCENARIO = "fig13_crossing"
@@ -99,67 +95,6 @@ def seeded_scenario(base: Scenario, seed: int) -> str:
         f"(x, y within ±{PERTURB_XY} m, θ within ±{PERTURB_THETA} rad); see tools/bench/table4.py",
     )
     return generate.dumps(sf)
-
-
-# --- offline replay: obstacle points per pulse ----------------------------------------------
-
-
-@dataclass
-class Replay:
-    pulses: int = 0
-    considered: int = 0  # Σ relevant points over pulses
-    echoes: int = 0  # Σ echo points over pulses
-    compared: int = 0  # commands compared with the record
-    identical: int = 0  # ... that matched bit for bit
-
-    def __iadd__(self, other: Replay) -> Replay:
-        for f in fields(self):
-            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
-        return self
-
-
-def replay(sc: Scenario, run_dir: Path, planner: str, ticks: int | None = None) -> Replay:
-    """Re-plan every pulse of a recorded run in-process (see the module docstring), or only
-    those of its first `ticks` ticks (a prefix replays exactly too: a pulse depends only on
-    the ones before it)."""
-    return replay_agents(sc, run_dir, planner, ticks)[0]
-
-
-def replay_agents(
-    sc: Scenario, run_dir: Path, planner: str | None, ticks: int | None = None
-) -> tuple[Replay, list[planners.Planner]]:
-    """``replay``, and the replayed planners as they stand after the last pulse (one per
-    robot, in scenario order: their counters, e.g. ``plans``, are the run's). ``planner``
-    None: each robot's own, from the scenario."""
-    lines = [
-        json.loads(s) for s in (run_dir / "trajectory.jsonl").read_text().splitlines() if s.strip()
-    ]
-    if ticks is not None:
-        lines = lines[: ticks + 1]
-    w = World(sc)
-    agents = [
-        planners.make(planner or r.planner, task_for(sc, i, planner))
-        for i, r in enumerate(sc.robots)
-    ]
-    out = Replay()
-    # scans go out at every recorded tick but the last (the world stops after recording it)
-    for rec, nxt in itertools.pairwise(lines):
-        w.poses = np.array([r["pose"] for r in rec["robots"]], dtype=float).reshape(-1, 3)
-        if len(w.movers):
-            w.movers.positions[:, :2] = np.array(rec["movers"], dtype=float).reshape(-1, 2)
-        ranges = w.scans()
-        for i, r in enumerate(rec["robots"]):
-            if r["status"] != "driving":
-                continue
-            vr, vl, res = agents[i].step(w.poses[i].copy(), ranges[i].copy())
-            out.pulses += 1
-            out.considered += int(res.relevant.sum())
-            out.echoes += int(res.points.shape[0])
-            cmd = nxt["robots"][i]["cmd"]
-            if cmd is not None:
-                out.compared += 1
-                out.identical += int(cmd == [float(vr), float(vl)])
-    return out, agents
 
 
 # --- table ------------------------------------------------------------------------------------
@@ -430,7 +365,7 @@ def _table4(
 
     table = [summary(n, runs[(n, sonar)], sonar) for n, sonar in keys]
     md = markdown(table, COLUMNS)
-    obstacle = _obstacle_lines(counts)
+    obstacle = obstacle_lines(counts)
     all_rows = [r for k in keys for r in runs[k]]
     pngs = [
         overlay(
@@ -460,20 +395,3 @@ def _table4(
         if r.get("planner") == "vtpc" and r.get("sonar") == "ray"
     )
     return EXIT_OK if ok else EXIT_FAILED
-
-
-def _obstacle_lines(counts: dict[str, Replay]) -> str:
-    if not counts:
-        return ""
-    lines = [
-        "Obstacle points considered per pulse (replayed offline from each run's recorded "
-        "poses: scans regenerated by world.sim.World, counted from PlanResult.relevant):"
-    ]
-    for name, rp in counts.items():
-        per = rp.considered / rp.pulses if rp.pulses else math.nan
-        of = rp.echoes / rp.pulses if rp.pulses else math.nan
-        lines.append(
-            f"- {name}: {per:.2f} of {of:.2f} echoes per pulse over {rp.pulses} pulses; "
-            f"replayed commands identical to the recorded ones: {rp.identical}/{rp.compared}"
-        )
-    return "\n".join(lines) + "\n"

@@ -4,6 +4,8 @@ Pure drawing helpers (arrow scaling, sonar beam segments, colours), the static `
 built from the scenario, the ``Painter`` that logs one tick as one batch per entity kind,
 and the default blueprint. The Zenoh side (subscriptions, tick grouping, sinks, the CLI)
 is in ``tools/viz/bridge.py``, whose docstring lists the entity paths and the choices made.
+Over 400 lines because each entity kind's look (colours, radii, arrow scale) and the
+blueprint that shows it stay together: split apart, a change to one would need the other.
 """
 
 from __future__ import annotations
