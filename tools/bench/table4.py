@@ -1,7 +1,7 @@
 """``vtpc-bench table4``: Fig. 13 with every planner, beside the paper's Table IV.
 
 Each planner drives both robots of ``fig13_crossing`` through the distributed runtime
-(``tools.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent`` process per robot over
+(``tools.launch.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent`` process per robot over
 Zenoh, lockstep clock), once per seed and sonar model (``--sonar ray,cone``: the figure
 file's exact rays, and the 30° cones, set in a copy of the file; the figure's pure
 kinematics stay). The map is static, so in lockstep a seed alone would
@@ -10,26 +10,20 @@ both start poses by a seeded draw, x and y uniform in ±0.2 m and θ in ±0.1 ra
 (``numpy.random.default_rng(seed)``), so the seeds sample the neighbourhood of Fig. 13.
 
 Obstacle points per pulse (the paper's central claim) are counted offline, for ``vtpc`` and
-``apf``: the recorded poses of each run are replayed in-process — ``world.sim.World``
-regenerates every scan at the recorded poses, a fresh planner per robot plans on it, and its
-``PlanResult.relevant`` is counted (VTPC: the echoes inside both circles; APF: every echo in
-range). Each replayed command is compared with the recorded one: the count is exact when
-they all agree bit for bit, and the output says how many did.
+``apf``: the recorded poses of each run are replayed in-process (``replay.py``) and each
+replanned pulse's ``PlanResult.relevant`` counted (VTPC: the echoes inside both circles;
+APF: every echo in range). Each replayed command is compared with the recorded one: the
+count is exact when they all agree bit for bit, and the output says how many did.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import itertools
-import json
-import math
 import statistics
 import sys
 import threading
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,10 +31,11 @@ import msgspec
 import numpy as np
 
 from vtpc.agents import planners
-from vtpc.tools.procs import signals_stop
+from vtpc.tools.bench.replay import Replay, obstacle_lines, replay
+from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
+from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import generate
-from vtpc.world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
-from vtpc.world.sim import World
+from vtpc.world.scenario import Scenario, ScenarioError, load, loads, with_robot_fields
 
 HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"
 SCENARIO = "fig13_crossing"
@@ -97,98 +92,47 @@ def seeded_scenario(base: Scenario, seed: int) -> str:
         seed=seed,
         robots=robots,
         description=f"{base.name} with seed {seed}: start poses moved by a seeded draw "
-        f"(x, y within ±{PERTURB_XY} m, θ within ±{PERTURB_THETA} rad); see tools/bench_table4.py",
+        f"(x, y within ±{PERTURB_XY} m, θ within ±{PERTURB_THETA} rad); see tools/bench/table4.py",
     )
     return generate.dumps(sf)
 
 
-# --- offline replay: obstacle points per pulse ----------------------------------------------
-
-
-@dataclass
-class Replay:
-    pulses: int = 0
-    considered: int = 0  # Σ relevant points over pulses
-    echoes: int = 0  # Σ echo points over pulses
-    compared: int = 0  # commands compared with the record
-    identical: int = 0  # ... that matched bit for bit
-
-    def __iadd__(self, other: Replay) -> Replay:
-        for f in fields(self):
-            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
-        return self
-
-
-def replay(sc: Scenario, run_dir: Path, planner: str, ticks: int | None = None) -> Replay:
-    """Re-plan every pulse of a recorded run in-process (see the module docstring), or only
-    those of its first `ticks` ticks (a prefix replays exactly too: a pulse depends only on
-    the ones before it)."""
-    return replay_agents(sc, run_dir, planner, ticks)[0]
-
-
-def replay_agents(
-    sc: Scenario, run_dir: Path, planner: str | None, ticks: int | None = None
-) -> tuple[Replay, list[planners.Planner]]:
-    """``replay``, and the replayed planners as they stand after the last pulse (one per
-    robot, in scenario order: their counters, e.g. ``plans``, are the run's). ``planner``
-    None: each robot's own, from the scenario."""
-    lines = [
-        json.loads(s) for s in (run_dir / "trajectory.jsonl").read_text().splitlines() if s.strip()
-    ]
-    if ticks is not None:
-        lines = lines[: ticks + 1]
-    w = World(sc)
-    agents = [
-        planners.make(planner or r.planner, task_for(sc, i, planner))
-        for i, r in enumerate(sc.robots)
-    ]
-    out = Replay()
-    # scans go out at every recorded tick but the last (the world stops after recording it)
-    for rec, nxt in itertools.pairwise(lines):
-        w.poses = np.array([r["pose"] for r in rec["robots"]], dtype=float).reshape(-1, 3)
-        if len(w.movers):
-            w.movers.positions[:, :2] = np.array(rec["movers"], dtype=float).reshape(-1, 2)
-        ranges = w.scans()
-        for i, r in enumerate(rec["robots"]):
-            if r["status"] != "driving":
-                continue
-            vr, vl, res = agents[i].step(w.poses[i].copy(), ranges[i].copy())
-            out.pulses += 1
-            out.considered += int(res.relevant.sum())
-            out.echoes += int(res.points.shape[0])
-            cmd = nxt["robots"][i]["cmd"]
-            if cmd is not None:
-                out.compared += 1
-                out.identical += int(cmd == [float(vr), float(vl)])
-    return out, agents
-
-
 # --- table ------------------------------------------------------------------------------------
 
+# the summary's cells are formatted by ``summary`` (means ± SD), so no digits here
 COLUMNS = (
-    ("planner", "planner"),
-    ("sonar", "sonar"),
-    ("paper", "paper"),
-    ("paper_path_m", "path [m] paper"),
-    ("path_m", "path [m] ours"),
-    ("paper_ct_s", "CT [s] paper"),
-    ("ct_s", "CT [s] ours"),
-    ("paper_pt_ms", "PT [ms] paper"),
-    ("pt_ms", "PT [ms] ours"),
-    ("success", "success"),
-    ("collisions", "collisions"),
-    ("min_clearance_m", "min clearance [m]"),
-    ("time_to_goal_s", "time to goal [s]"),
-    ("pulses", "planner calls"),
+    Column("planner", "planner", left=True),
+    Column("sonar", "sonar", left=True),
+    Column("paper", "paper", left=True),
+    Column("paper_path_m", "path [m] paper"),
+    Column("path_m", "path [m] ours"),
+    Column("paper_ct_s", "CT [s] paper"),
+    Column("ct_s", "CT [s] ours"),
+    Column("paper_pt_ms", "PT [ms] paper"),
+    Column("pt_ms", "PT [ms] ours"),
+    Column("success", "success"),
+    Column("collisions", "collisions"),
+    Column("min_clearance_m", "min clearance [m]"),
+    Column("time_to_goal_s", "time to goal [s]"),
+    Column("pulses", "planner calls"),
 )
+# one row per robot and run: the CSV, and the markdown's "Every run" table (titles = keys)
 RUN_COLUMNS = (
-    "planner", "sonar", "seed", "robot", "reached", "collisions", "path_m", "ct_s", "pt_ms",
-    "pt_p99_ms", "min_clearance_m", "time_to_goal_s", "pulses", "finish_reason",
-)  # fmt: skip
-_DIGITS = {
-    "paper_path_m": 4, "path_m": 3, "paper_ct_s": 4, "ct_s": 4, "paper_pt_ms": 4, "pt_ms": 4,
-    "min_clearance_m": 3, "time_to_goal_s": 2, "pulses": 0, "pt_p99_ms": 4,
-}  # fmt: skip
+    Column("planner", "planner", left=True),
+    Column("sonar", "sonar", left=True),
+    Column("seed", "seed"),
+    Column("robot", "robot"),
+    Column("reached", "reached"),
+    Column("collisions", "collisions"),
+    Column("path_m", "path_m", 3),
+    Column("ct_s", "ct_s", 4),
+    Column("pt_ms", "pt_ms", 4),
+    Column("pt_p99_ms", "pt_p99_ms", 4),
+    Column("min_clearance_m", "min_clearance_m", 3),
+    Column("time_to_goal_s", "time_to_goal_s", 2),
+    Column("pulses", "pulses", 0),
+    Column("finish_reason", "finish_reason"),
+)
 
 
 def run_rows(
@@ -252,31 +196,17 @@ def summary(planner: str, runs: list[dict[str, Any]], sonar: str = "ray") -> dic
     }
 
 
-def markdown(rows: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]) -> str:
-    head = "| " + " | ".join(title for _, title in columns) + " |"
-    left = ("planner", "sonar", "paper")
-    rule = "|" + "|".join("---" if k in left else "---:" for k, _ in columns) + "|"
-    body = ["| " + " | ".join(str(r.get(k, "-")) for k, _ in columns) + " |" for r in rows]
-    return "\n".join([head, rule, *body]) + "\n"
+def _run_cell(row: Row, c: Column) -> str:
+    """A per-run cell: empty where nothing was measured, "yes" / "no" for reached."""
+    return fmt(row.get(c.key), c.digits, none="", no="no")
 
 
-def _fmt(v: Any, nd: int) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{nd}f}"
-    return str(v)
+def runs_markdown(rows: list[dict[str, Any]]) -> str:
+    return markdown(rows, RUN_COLUMNS, _run_cell)
 
 
 def runs_csv(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(RUN_COLUMNS)
-    for r in rows:
-        w.writerow([_fmt(r.get(k), _DIGITS.get(k, 3)) for k in RUN_COLUMNS])
-    return buf.getvalue()
+    return to_csv(rows, RUN_COLUMNS, _run_cell)
 
 
 NOTES = """\
@@ -343,13 +273,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
 
 
-def register(subparsers: Any) -> None:
-    """Add ``table4`` to an argparse subparsers object."""
-    p = subparsers.add_parser("table4", help=HELP, description=HELP)
-    configure(p)
-    p.set_defaults(func=cmd_table4)
-
-
 def cmd_table4(args: argparse.Namespace) -> int:
     try:
         seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
@@ -389,8 +312,8 @@ def _table4(
     timeout: float | None,
     stop: threading.Event,
 ) -> int:
-    from vtpc.tools.plot import overlay, read_paths
-    from vtpc.tools.run import run_scenario
+    from vtpc.tools.launch.run import run_scenario
+    from vtpc.tools.viz.plot import overlay, read_paths
 
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
@@ -442,7 +365,7 @@ def _table4(
 
     table = [summary(n, runs[(n, sonar)], sonar) for n, sonar in keys]
     md = markdown(table, COLUMNS)
-    obstacle = _obstacle_lines(counts)
+    obstacle = obstacle_lines(counts)
     all_rows = [r for k in keys for r in runs[k]]
     pngs = [
         overlay(
@@ -454,10 +377,7 @@ def _table4(
     ]  # fmt: skip
     (out / "table4.md").write_text(
         "# Table IV, paper vs vtpc\n\n" + md + "\n" + obstacle + "\n" + NOTES
-        + "\n## Every run\n\n" + markdown(
-            [{k: _fmt(r.get(k), _DIGITS.get(k, 3)) for k in RUN_COLUMNS} for r in all_rows],
-            tuple((k, k) for k in RUN_COLUMNS),
-        )
+        + "\n## Every run\n\n" + runs_markdown(all_rows)
     )  # fmt: skip
     (out / "table4.csv").write_text(runs_csv(all_rows))
     print(md, end="")
@@ -475,20 +395,3 @@ def _table4(
         if r.get("planner") == "vtpc" and r.get("sonar") == "ray"
     )
     return EXIT_OK if ok else EXIT_FAILED
-
-
-def _obstacle_lines(counts: dict[str, Replay]) -> str:
-    if not counts:
-        return ""
-    lines = [
-        "Obstacle points considered per pulse (replayed offline from each run's recorded "
-        "poses: scans regenerated by world.sim.World, counted from PlanResult.relevant):"
-    ]
-    for name, rp in counts.items():
-        per = rp.considered / rp.pulses if rp.pulses else math.nan
-        of = rp.echoes / rp.pulses if rp.pulses else math.nan
-        lines.append(
-            f"- {name}: {per:.2f} of {of:.2f} echoes per pulse over {rp.pulses} pulses; "
-            f"replayed commands identical to the recorded ones: {rp.identical}/{rp.compared}"
-        )
-    return "\n".join(lines) + "\n"

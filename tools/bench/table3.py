@@ -1,72 +1,27 @@
-"""``vtpc-bench``: reproduce the paper's tables through the distributed runtime.
+"""``vtpc-bench table3 --out DIR``: Figs. 9-12 beside the paper's Table III: vtpc re-planned
+every pulse and on Algorithm 1's schedule, and vtpc-nav, each under the ray and the cone
+sonar.
 
-    vtpc-bench table3 --out DIR     Figs. 9-12 beside the paper's Table III: vtpc re-planned
-                                    every pulse and on Algorithm 1's schedule, and vtpc-nav,
-                                    each under the ray and the cone sonar
-
-Every run goes through ``tools.run.run_scenario``: one ``vtpc-world`` and one ``vtpc-agent``
-process per robot over Zenoh, lockstep clock. Subcommands live in ``SUBCOMMANDS`` (name ->
-``Subcommand``), filled by ``@subcommand(...)``, which refuses duplicate names; to add one
-(``table4``), write its ``configure(parser)`` and ``cmd_NAME(args) -> int`` and decorate the
-latter. Larger ones live in their own module with a ``register(subparsers)`` function,
-listed in ``MODULES`` (``scale``, ``soak``).
+Every run goes through ``tools.launch.run.run_scenario``: one ``vtpc-world`` and one
+``vtpc-agent`` process per robot over Zenoh, lockstep clock.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import importlib
-import importlib.util
-import io
 import sys
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vtpc.tools.procs import signals_stop
+from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
+from vtpc.tools.launch.procs import signals_stop
 from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
 
+HELP = "Figs. 9-12 through the distributed runtime vs the paper's Table III"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-@dataclass(frozen=True)
-class Subcommand:
-    name: str
-    help: str
-    configure: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[argparse.Namespace], int]
-
-
-SUBCOMMANDS: dict[str, Subcommand] = {}
-
-# Subcommands kept in their own modules, each with a ``register(subparsers)`` function
-# (``vtpc-bench scale``, ``soak``, ``table4``, ``suite``); a module that is not in this
-# checkout is skipped.
-MODULES = (
-    "vtpc.tools.bench_scale",
-    "vtpc.tools.bench_soak",
-    "vtpc.tools.bench_table4",
-    "vtpc.tools.bench_suite",
-)
-
-
-def subcommand(
-    name: str, help: str, configure: Callable[[argparse.ArgumentParser], None]
-) -> Callable[[Callable[[argparse.Namespace], int]], Callable[[argparse.Namespace], int]]:
-    """Register ``cmd(args) -> exit code`` as ``vtpc-bench NAME``; ``configure`` adds its
-    arguments to its subparser."""
-
-    def deco(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-        if name in SUBCOMMANDS:
-            raise ValueError(f"vtpc-bench subcommand {name!r} is already registered")
-        SUBCOMMANDS[name] = Subcommand(name, help, configure, run)
-        return run
-
-    return deco
 
 
 # --- table3 --------------------------------------------------------------------------------
@@ -139,23 +94,27 @@ def variants(names: list[str], replans: list[str], sonars: list[str]) -> list[Va
 
 
 TABLE3_COLUMNS = (
-    ("figure", "Fig."),
-    ("scenario", "scenario"),
-    ("planner", "planner"),
-    ("replan", "replan"),
-    ("sonar", "sonar"),
-    ("robot", "robot"),
-    ("path_m", "path [m]"),
-    ("ct_s", "CT [s]"),
-    ("pt_ms", "PT [ms]"),
-    ("plans", "VTPC plans"),
-    ("pulses", "pulses"),
-    ("reached", "reached"),
-    ("collisions", "collisions"),
-    ("min_clearance_m", "min clearance [m]"),
-    ("time_to_goal_s", "time to goal [s]"),
+    Column("figure", "Fig."),
+    Column("scenario", "scenario", left=True),
+    Column("planner", "planner", left=True),
+    Column("replan", "replan", left=True),
+    Column("sonar", "sonar", left=True),
+    Column("robot", "robot"),
+    Column("path_m", "path [m]", 3),
+    Column("ct_s", "CT [s]", 4),
+    Column("pt_ms", "PT [ms]", 3),
+    Column("plans", "VTPC plans"),
+    Column("pulses", "pulses"),
+    Column("reached", "reached", left=True),
+    Column("collisions", "collisions"),
+    Column("min_clearance_m", "min clearance [m]", 3),
+    Column("time_to_goal_s", "time to goal [s]", 2),
 )
-TABLE3_CSV_COLUMNS = (*(k for k, _ in TABLE3_COLUMNS), "replay_exact", "finish_reason")
+TABLE3_CSV_COLUMNS = (
+    *TABLE3_COLUMNS,
+    Column("replay_exact", "replay exact"),
+    Column("finish_reason", "finish", left=True),
+)
 
 TABLE3_NOTES = """\
 Paper rows: Table III of Osmic, Velagic & Tahirovic (MATLAB/Simulink); its "VTPC plans" is
@@ -174,25 +133,6 @@ poses (a count marked ~ comes from a replay whose commands were not all bit-iden
 recorded ones). The paper gives no coordinates: the scenarios (world/scenarios/fig09..fig12)
 are built to what it describes, with the same order of path length.
 """
-
-
-def _fmt(v: Any, nd: int) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "NO"
-    if isinstance(v, float):
-        return f"{v:.{nd}f}"
-    return str(v)
-
-
-_DIGITS = {
-    "path_m": 3,
-    "ct_s": 4,
-    "pt_ms": 3,
-    "min_clearance_m": 3,
-    "time_to_goal_s": 2,
-}
 
 
 def paper_row(name: str) -> dict[str, Any]:
@@ -250,30 +190,21 @@ def table3_rows(
     ]
 
 
-def _cell(row: dict[str, Any], key: str) -> str:
-    v = row.get(key)
-    if key == "plans" and v is not None and row.get("replay_exact") is False:
+def _cell(row: Row, c: Column) -> str:
+    v = row.get(c.key)
+    if c.key == "plans" and v is not None and row.get("replay_exact") is False:
         return f"~{v}"
-    if key == "reached" and row.get("planner") == "paper":
+    if c.key == "reached" and row.get("planner") == "paper":
         return "-"  # the paper reports no per-robot outcome beyond its figures
-    return _fmt(v, _DIGITS.get(key, 3))
+    return fmt(v, c.digits)
 
 
 def table3_markdown(rows: list[dict[str, Any]]) -> str:
-    head = "| " + " | ".join(title for _, title in TABLE3_COLUMNS) + " |"
-    left = ("scenario", "planner", "replan", "sonar", "reached")
-    rule = "|" + "|".join("---" if k in left else "---:" for k, _ in TABLE3_COLUMNS) + "|"
-    body = ["| " + " | ".join(_cell(row, k) for k, _ in TABLE3_COLUMNS) + " |" for row in rows]
-    return "\n".join([head, rule, *body]) + "\n"
+    return markdown(rows, TABLE3_COLUMNS, _cell)
 
 
 def table3_csv(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(TABLE3_CSV_COLUMNS), lineterminator="\n")
-    w.writeheader()
-    for row in rows:
-        w.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in TABLE3_CSV_COLUMNS})
-    return buf.getvalue()
+    return to_csv(rows, TABLE3_CSV_COLUMNS)
 
 
 def _names(text: str, known: tuple[str, ...] | None, what: str) -> list[str]:
@@ -287,7 +218,8 @@ def _names(text: str, known: tuple[str, ...] | None, what: str) -> list[str]:
     return names
 
 
-def _table3_args(p: argparse.ArgumentParser) -> None:
+def configure(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``vtpc-bench table3``."""
     p.add_argument(
         "--out",
         type=Path,
@@ -333,9 +265,6 @@ def _table3_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
 
 
-@subcommand(
-    "table3", "Figs. 9-12 through the distributed runtime vs the paper's Table III", _table3_args
-)
 def cmd_table3(args: argparse.Namespace) -> int:
     from vtpc.agents import planners
 
@@ -397,10 +326,10 @@ def _table3_run(
     robot paths (None if it produced none) and where it collided. The variant is a copy of
     the figure file with every robot's planner, replan and sonar_model set
     (OUT/scenarios/NAME-TAG.toml, also the run's own record); VTPC's iterations are counted
-    by replaying the run in-process (tools/bench_table4.py ``replay_agents``)."""
-    from vtpc.tools.bench_table4 import replay_agents
-    from vtpc.tools.plot import collision_points, draw_run, read_paths
-    from vtpc.tools.run import run_scenario
+    by replaying the run in-process (``replay.replay_agents``)."""
+    from vtpc.tools.bench.replay import replay_agents
+    from vtpc.tools.launch.run import run_scenario
+    from vtpc.tools.viz.plot import collision_points, draw_run, read_paths
     from vtpc.world import generate
 
     fields: dict[str, object] = {"planner": v.planner, "sonar_model": v.sonar}
@@ -451,7 +380,7 @@ def _table3_figure(
     figures: Path,
 ) -> Path:
     """FIGURES/NAME-SONAR.png: every variant's paths under one sonar model on the map."""
-    from vtpc.tools.plot import overlay
+    from vtpc.tools.viz.plot import overlay
 
     png = overlay(
         base,
@@ -462,29 +391,3 @@ def _table3_figure(
     )
     print(f"table3: {png}", file=sys.stderr, flush=True)
     return png
-
-
-# --- main ----------------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vtpc-bench", description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for sc in SUBCOMMANDS.values():
-        sp = sub.add_parser(sc.name, help=sc.help, description=sc.help)
-        sc.configure(sp)
-        sp.set_defaults(func=sc.run)
-    for name in MODULES:
-        if importlib.util.find_spec(name) is not None:
-            importlib.import_module(name).register(sub)
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    code: int = args.func(args)
-    return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())
