@@ -113,7 +113,9 @@ class SonarRoute:
         unknown_weight: float = 1.0,  # [-] entering a cell no beam has reached costs this
         forget_young: int = 0,  # [scans] with no way out, forget walls this young (0: never)
         forget_near: float = 1.5,  # [m] ... that lie farther than this from the robot
+        exact: bool = False,  # draw a wall cell's discs round where its echo lay
     ) -> None:
+        self.exact = exact
         self.forget_young, self.forget_near = forget_young, float(forget_near)
         self._forgot = -(1 << 40)
         self.unknown_weight = float(unknown_weight)
@@ -145,6 +147,8 @@ class SonarRoute:
         self.transient = np.zeros((0, 0), dtype=bool)  # occupied where seen empty shortly before
         self.since = np.zeros((0, 0), dtype=np.int64)  # scan at which a transient cell filled
         self.seen = np.zeros((0, 0), dtype=bool)  # some beam has carved or hit the cell
+        self.echo_x = np.zeros((0, 0))  # [m] where the echo lay that made each cell a wall
+        self.echo_y = np.zeros((0, 0))
         self.pulse = 0  # scans integrated so far
         self._kept: list[tuple[float, float]] = []  # the last path's first metres
         self._build(self.start)
@@ -173,6 +177,7 @@ class SonarRoute:
         transient = np.zeros((nx, ny), dtype=bool)
         since = np.zeros((nx, ny), dtype=np.int64)
         seen = np.zeros((nx, ny), dtype=bool)
+        echo_x, echo_y = np.zeros((nx, ny)), np.zeros((nx, ny))
         if self.evidence.size:  # copy the old window's evidence into the new one
             oi, oj = self.i0 - i0, self.j0 - j0
             ev[oi : oi + onx, oj : oj + ony] = self.evidence
@@ -180,10 +185,14 @@ class SonarRoute:
             transient[oi : oi + onx, oj : oj + ony] = self.transient
             since[oi : oi + onx, oj : oj + ony] = self.since
             seen[oi : oi + onx, oj : oj + ony] = self.seen
+            echo_x[oi : oi + onx, oj : oj + ony] = self.echo_x
+            echo_y[oi : oi + onx, oj : oj + ony] = self.echo_y
         self.transient = transient
         self.since = since
         self.seen = seen
         self._seen = self.seen.reshape(-1)
+        self.echo_x, self.echo_y = echo_x, echo_y
+        self._px, self._py = echo_x.reshape(-1), echo_y.reshape(-1)
         self.i0, self.j0, self.nx, self.ny = i0, j0, nx, ny
         self.evidence = ev
         self.carved = carved
@@ -245,11 +254,39 @@ class SonarRoute:
         flips = []
         ny, nx = self.ny, self.nx
         hard = self.hard_t if transient else self.hard
+        if self.exact:
+            return self._cover_point(i, j, delta, hard)
         for disc, cover in ((self._hard, hard), (self._soft, self.soft)):
             for di, dj in disc:
                 a, b = i + di, j + dj
                 if 0 <= a < nx and 0 <= b < ny:
                     c = a * ny + b
+                    before = cover[c]
+                    cover[c] = before + delta
+                    if (before == 0) != (cover[c] == 0):
+                        flips.append(c)
+        return flips
+
+    def _cover_point(self, i: int, j: int, delta: int, hard: list[int]) -> list[int]:
+        """`_cover` with `exact`: the discs are drawn round where the echo lay in cell (i, j),
+        not round the cell's centre; a cell is covered when its centre lies within the
+        robot radius (hard) or radius + inflation (soft) of that point."""
+        c0 = i * self.ny + j
+        px, py = float(self._px[c0]), float(self._py[c0])
+        res, ny, nx = self.res, self.ny, self.nx
+        r_hard, r_soft = self.radius, self.radius + self.inflation
+        reach = math.ceil(r_soft / res) + 1
+        flips = []
+        for a in range(max(i - reach, 0), min(i + reach + 1, nx)):
+            dx = (a + self.i0 + 0.5) * res - px
+            for b in range(max(j - reach, 0), min(j + reach + 1, ny)):
+                dy = (b + self.j0 + 0.5) * res - py
+                d2 = dx * dx + dy * dy
+                if d2 > r_soft * r_soft:
+                    continue
+                c = a * ny + b
+                covers = (hard, self.soft) if d2 <= r_hard * r_hard else (self.soft,)
+                for cover in covers:
                     before = cover[c]
                     cover[c] = before + delta
                     if (before == 0) != (cover[c] == 0):
@@ -291,7 +328,7 @@ class SonarRoute:
         else:
             beam = np.broadcast_to(np.arange(r.size)[None, :, None], ang.shape + t.shape)
             mark[self._free_cells(fx, fy, beam[:, along], ox, oy, heading, r)] = True
-        hit_cells = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
+        hit_cells, where = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
         touched_mask = mark.copy()
         touched_mask[hit_cells] = True
         mark[hit_cells] = False  # a hit wins within one scan
@@ -326,6 +363,8 @@ class SonarRoute:
             if occ[cell]:  # newly occupied: transient if seen empty not long ago
                 tr[cell] = self.transient_scans > 0 and bool(carved[cell] >= recent)
                 since[cell] = self.pulse
+                if self.exact:
+                    self._px[cell], self._py[cell] = where.get(cell, self._centre(cell))
                 flipped.update(self._cover(i, j, +1, bool(tr[cell])))
             else:
                 flipped.update(self._cover(i, j, -1, bool(tr[cell])))
@@ -381,17 +420,28 @@ class SonarRoute:
         oy: npt.NDArray[np.float64],
         heading: npt.NDArray[np.float64],
         r: npt.NDArray[np.float64],
-    ) -> npt.NDArray[np.int64]:
+    ) -> tuple[npt.NDArray[np.int64], dict[int, tuple[float, float]]]:
         """Cells to credit with a hit for echoes at range `r` of beams from (ox, oy) along
         `heading` (module docstring, "Occupancy"): the axis cell of an ideal ray; for a cone,
         the occupied cells of the echo's arc when it has any (the echo is one already on the
         map), else the arc cell nearest the axis that no beam has seen empty in the last
-        `RECENT` pulses (none if every one has: something moving)."""
+        `RECENT` pulses (none if every one has: something moving). Also where in each
+        newly credited cell the echo lies [m] (the point that cell's discs are drawn round)."""
         if self._arc.size == 1:
-            return self._cells(ox + np.cos(heading) * r, oy + np.sin(heading) * r)
+            ex, ey = ox + np.cos(heading) * r, oy + np.sin(heading) * r
+            i = np.floor(ex / self.res).astype(np.int64) - self.i0
+            j = np.floor(ey / self.res).astype(np.int64) - self.j0
+            ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+            flat1: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
+            where = dict(
+                zip(flat1.tolist(), zip(ex[ok].tolist(), ey[ok].tolist(), strict=True), strict=True)
+            )
+            return flat1, where
         ang = heading[:, None] + self._arc[None, :]  # (H, A), arc offsets sorted by |offset|
-        i = np.floor((ox[:, None] + r[:, None] * np.cos(ang)) / self.res).astype(np.int64)
-        j = np.floor((oy[:, None] + r[:, None] * np.sin(ang)) / self.res).astype(np.int64)
+        ax = ox[:, None] + r[:, None] * np.cos(ang)
+        ay = oy[:, None] + r[:, None] * np.sin(ang)
+        i = np.floor(ax / self.res).astype(np.int64)
+        j = np.floor(ay / self.res).astype(np.int64)
         i -= self.i0
         j -= self.j0
         ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
@@ -405,9 +455,13 @@ class SonarRoute:
         first = np.argmax(cand, axis=1)  # the candidate nearest the axis
         some = cand.any(axis=1)
         rows = np.flatnonzero(some)
-        out.append(flat[rows, first[rows]])
+        new = flat[rows, first[rows]]
+        out.append(new)
         cells: npt.NDArray[np.int64] = np.concatenate(out)
-        return cells
+        px, py = ax[rows, first[rows]], ay[rows, first[rows]]
+        return cells, dict(
+            zip(new.tolist(), zip(px.tolist(), py.tolist(), strict=True), strict=True)
+        )
 
     def _cells(
         self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]
