@@ -56,8 +56,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from vtpc.protocol.types import BoolArray, FloatArray
+
 RepulsionMode = Literal["sum", "closest"]
 
 _EPS_FORCE = 1e-12  # [-] |F| below this fraction of |Fa| + |Fr| counts as F = 0

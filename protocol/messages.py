@@ -16,8 +16,7 @@ from typing import Any, Literal
 
 import msgspec
 
-Pose = tuple[float, float, float]  # x [m], y [m], theta [rad]
-Point = tuple[float, float]  # x [m], y [m]
+from vtpc.protocol.types import FinishReason, Point, Pose, RobotStatus
 
 # [bytes] anything larger is dropped unread. The largest legitimate message is the text of a
 # generated 1000-robot cluttered scenario (srv/scenario, 0.87 MB); a 1000-robot WorldState is
@@ -110,7 +109,7 @@ class RobotState(msgspec.Struct, frozen=True, array_like=True):
     pose: Pose
     v: float  # [m/s] linear speed applied this tick
     omega: float  # [rad/s]
-    status: str  # "waiting" | "driving" | "reached" | "collided" | "lost"
+    status: RobotStatus
 
 
 class WorldState(msgspec.Struct, frozen=True):
@@ -180,7 +179,7 @@ class Finished(msgspec.Struct, frozen=True, tag=True):
     tick: int
     t: float
     all_reached: bool
-    reason: str  # "all_done" | "max_time" | "interrupted"
+    reason: FinishReason
     # robot id -> the world's tag under that robot's binding key: an agent ends only on a
     # Finished that carries a valid tag for one of its robots (a forged one ends nobody)
     macs: dict[int, bytes] = {}

@@ -89,7 +89,6 @@ SHUTDOWN_TIMEOUT = 1.3  # [s] bound on flushing and closing them (exit within 2 
 SHUTDOWN_FINISHED = 8.0  # [s] the same after Finished: time for a stuck viewer's 5 s wait
 FINISH_GRACE = 2.0  # [s] after Finished, wait this long past the last message for state N
 HOLD_MAX = 0.5  # [s] longest a state waits for its traces (e.g. agents run --no-trace)
-FloatArray = np.ndarray
 
 
 Ready = tuple[m.WorldState, dict[int, m.PlanTrace]]

@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 
 from vtpc.protocol import messages as m
+from vtpc.protocol.types import FloatArray
 from vtpc.world.scenario import Scenario
 
 ARROW_MAX = 1.5  # [m] longest force arrow
-FloatArray = np.ndarray
 
 
 # --- pure helpers ------------------------------------------------------------------------

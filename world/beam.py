@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from vtpc.protocol.types import FloatArray
 
 _PARALLEL_EPS = 1e-12  # |cross| / |e| below which a segment runs parallel to an edge
 _ON_EDGE_EPS = 1e-9  # [m] a segment parallel to an edge and this close to it is on it

@@ -25,9 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
-
+from vtpc.protocol.types import FloatArray, IntArray
 
 CULL_MIN_WORK = 1 << 14  # queries x shapes below which brute force is faster (measured)
 CULL_MIN_QUERIES = 8  # fewer queries than this: building a grid costs more than it saves

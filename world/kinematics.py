@@ -24,9 +24,9 @@ of mass (eq. (1)): the pose is the axle centre, point A of the paper's Fig. 1.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from vtpc.protocol.types import FloatArray
 
 
 def wrap_angle(theta: ArrayLike) -> FloatArray:

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from vtpc.protocol.types import FinishReason
+
 
 def _pct(xs: list[float], q: float) -> float:
     return float(np.percentile(xs, q)) if xs else 0.0
@@ -90,7 +92,7 @@ class RunMetrics:
         self.rejected[kind] = n + 1
         return n == 0
 
-    def as_dict(self, wall_time_s: float, finish_reason: str) -> dict[str, Any]:
+    def as_dict(self, wall_time_s: float, finish_reason: FinishReason) -> dict[str, Any]:
         lat = self.latency_s
         return {
             "scenario": self.scenario,

@@ -37,12 +37,10 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from vtpc.protocol.types import FloatArray
 from vtpc.world import shapes
 from vtpc.world.scenario import Mover, Vec2
-
-FloatArray = NDArray[np.float64]
 
 MARGIN = 0.02  # [m] smallest gap a mover keeps to the static map
 TURN_TAU = 1.5  # [s] correlation time of the random turn rate

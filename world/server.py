@@ -33,6 +33,7 @@ import zenoh
 
 from vtpc.protocol import auth, keys
 from vtpc.protocol import messages as m
+from vtpc.protocol.types import FinishReason
 from vtpc.world.bindings import LEASE_S, Bindings, Grant, Verdict
 from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from vtpc.world.scenario import Scenario, task_for
@@ -409,7 +410,7 @@ class WorldServer:
             self._drain(min(left, next_send - now), cmds)
         return True
 
-    def _run_clock(self) -> tuple[int, str]:
+    def _run_clock(self) -> tuple[int, FinishReason]:
         w = self.world
         cmds: dict[int, m.Command] = {}  # this tick's commands (tick 0: those from the wait)
         if not self._wait_for_agents(cmds):
@@ -672,7 +673,7 @@ class WorldServer:
         self._traj.write(_JSON.encode(line).decode() + "\n")  # msgspec: ~10x json.dumps
         self._traj.flush()
 
-    def _finish(self, reason: str, wall: float) -> None:
+    def _finish(self, reason: FinishReason, wall: float) -> None:
         w = self.world
         all_reached = bool(np.all(w.status == REACHED))
         try:

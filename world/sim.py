@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from vtpc.protocol.types import RobotStatus
 from vtpc.world import beam, kinematics, shapes, sonar
 from vtpc.world.movers import Movers
 from vtpc.world.scenario import Scenario
 
 DRIVING, REACHED, COLLIDED = 0, 1, 2
-STATUS_NAMES = ("driving", "reached", "collided")
+STATUS_NAMES: tuple[RobotStatus, ...] = ("driving", "reached", "collided")  # by status code
 
 
 AT_FAULT_SPEED = 1e-3  # [m/s] closing speed above which a robot was driving into the contact

@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vtpc.protocol.types import BoolArray, FloatArray
 from vtpc.world import beam
 from vtpc.world.broadphase import (
     DISC_PAD,
@@ -65,8 +66,6 @@ from vtpc.world.shapes import (
     static_blocks,
     use_culling,
 )
-
-FloatArray = NDArray[np.float64]
 
 # ARIA p3dx.p: sonar x [mm], y [mm], heading [deg], front ring 0-7 then rear ring 8-15.
 _P3DX_SONAR_MM_DEG = (
@@ -176,9 +175,6 @@ def cast(
         out = _cast_brute(o, d, segs, circ, float(max_range), r_own, c_own, cone, edge)
     ranges: FloatArray = np.clip(out, 0.0, max_range)
     return ranges
-
-
-BoolArray = NDArray[np.bool_]
 
 
 def _widths(beam_width: ArrayLike, n: int) -> FloatArray:

@@ -28,8 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from vtpc.agents.nav.tracks import Track
-
-FloatArray = npt.NDArray[np.float64]
+from vtpc.protocol.types import FloatArray
 
 
 @dataclass(frozen=True)

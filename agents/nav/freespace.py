@@ -26,8 +26,7 @@ from collections import deque
 import numpy as np
 import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from vtpc.protocol.types import BoolArray, FloatArray
 
 
 class EmptySpace:

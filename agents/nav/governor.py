@@ -38,8 +38,6 @@ from vtpc.agents.vtpc import PlanResult, echo_points
 if TYPE_CHECKING:
     from vtpc.agents.planners import Planner
 
-FloatArray = npt.NDArray[np.float64]
-
 
 @dataclass(frozen=True)
 class GovernorParams:

@@ -46,8 +46,7 @@ import numpy as np
 import numpy.typing as npt
 
 from vtpc.agents.nav.dstar_lite import INF, DStarLite
-
-FloatArray = npt.NDArray[np.float64]
+from vtpc.protocol.types import FloatArray
 
 # Occupancy evidence and inflation (module docstring).
 _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
