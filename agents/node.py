@@ -22,7 +22,7 @@ import numpy as np
 import zenoh
 
 from vtpc.agents import planners
-from vtpc.protocol import auth, keys
+from vtpc.protocol import auth, keys, qos
 from vtpc.protocol import messages as m
 
 log = logging.getLogger("vtpc.agent")
@@ -297,23 +297,8 @@ def run_agents(
     if stop.is_set():
         return EXIT_OK
 
-    cmd_pubs = {
-        rid: session.declare_publisher(
-            keys.cmd(w, rid),
-            congestion_control=zenoh.CongestionControl.DROP,
-            priority=zenoh.Priority.REAL_TIME,
-            express=True,
-        )
-        for rid in ids
-    }
-    trace_pubs = {
-        rid: session.declare_publisher(
-            keys.trace(w, rid),
-            priority=zenoh.Priority.DATA_LOW,
-            congestion_control=zenoh.CongestionControl.DROP,
-        )
-        for rid in ids
-    }
+    cmd_pubs = {rid: session.declare_publisher(keys.cmd(w, rid), **qos.CMD) for rid in ids}
+    trace_pubs = {rid: session.declare_publisher(keys.trace(w, rid), **qos.TRACE) for rid in ids}
     # tokens first: the world learns of our crash from them
     held += [session.liveliness().declare_token(keys.agent_token(w, rid)) for rid in ids]
     held += [session.declare_subscriber(keys.scan(w, rid), on_scan) for rid in ids]

@@ -12,7 +12,7 @@ import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vtpc.protocol import keys
+from vtpc.protocol import keys, qos
 from vtpc.protocol import messages as m
 from vtpc.protocol.zenoh_cfg import add_zenoh_args, config_from_args
 
@@ -168,3 +168,36 @@ def test_zenoh_refuses_messages_above_the_largest_legitimate_one(tmp_path: Path)
     deploy = Path(__file__).resolve().parents[1] / "deployments"
     for f in sorted([*deploy.glob("*.json5"), *deploy.glob("secure/*.json5")]):
         assert zenoh.Config.from_file(str(f)).get_json(key) == str(limit), f.name
+
+
+# DESIGN.md's key table, column QoS: (profile, priority, congestion control, express)
+_QOS_TABLE = [
+    (qos.SCAN, zenoh.Priority.REAL_TIME, zenoh.CongestionControl.DROP, True),
+    (qos.CMD, zenoh.Priority.REAL_TIME, zenoh.CongestionControl.DROP, True),
+    (qos.TRACE, zenoh.Priority.DATA_LOW, zenoh.CongestionControl.DROP, False),
+    (qos.STATE, zenoh.Priority.DATA, zenoh.CongestionControl.DROP, False),
+    (qos.EVENTS, zenoh.Priority.INTERACTIVE_HIGH, zenoh.CongestionControl.BLOCK, False),
+]
+
+
+def test_qos_profiles_are_the_design_table_and_publishers_take_them():
+    conf = zenoh.Config()
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", "[]")
+    with zenoh.open(conf) as s:
+        for profile, priority, congestion, express in _QOS_TABLE:
+            assert profile.get("express", False) is express
+            pub = s.declare_publisher("vtpc/@v1/test/qos", **profile)
+            assert (pub.priority, pub.congestion_control) == (priority, congestion)
+            pub.undeclare()
+    assert qos.EVENTS["reliability"] == zenoh.Reliability.RELIABLE  # Finished must arrive
+
+
+def test_a_status_or_finish_reason_outside_its_literal_is_a_wrong_shape():
+    state = m.WorldState(1, 0.05, [m.RobotState(0, (0.0, 0.0, 0.0), 0.0, 0.0, "driving")])
+    bad = m.encode(state).replace(b"driving", b"parking")
+    with pytest.raises(m.BadMessage, match=r"wrong_shape: Invalid enum value 'parking' - at `\$\.robots\[0\]\[4\]`"):
+        m.decode(bad, m.WorldState)
+    fin = m.encode(m.Finished(9, 0.45, True, "max_time")).replace(b"max_time", b"too_long")
+    with pytest.raises(m.BadMessage, match=r"wrong_shape: Invalid enum value 'too_long' - at `\$\.reason`"):
+        m.decode(fin, m.Event)

@@ -31,7 +31,7 @@ import msgspec
 import numpy as np
 import zenoh
 
-from vtpc.protocol import auth, keys
+from vtpc.protocol import auth, keys, qos
 from vtpc.protocol import messages as m
 from vtpc.protocol.types import FinishReason
 from vtpc.world.bindings import LEASE_S, Bindings, Grant, Verdict
@@ -154,25 +154,10 @@ class WorldServer:
         w = self.cfg.world
         self._session = session
         self.scan_pubs = [
-            session.declare_publisher(
-                keys.scan(w, rid),
-                congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
-            for rid in self.world.ids
+            session.declare_publisher(keys.scan(w, rid), **qos.SCAN) for rid in self.world.ids
         ]
-        self.state_pub = session.declare_publisher(
-            keys.state(w),
-            priority=zenoh.Priority.DATA,
-            congestion_control=zenoh.CongestionControl.DROP,
-        )
-        self.event_pub = session.declare_publisher(
-            keys.events(w),
-            priority=zenoh.Priority.INTERACTIVE_HIGH,
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            reliability=zenoh.Reliability.RELIABLE,
-        )
+        self.state_pub = session.declare_publisher(keys.state(w), **qos.STATE)
+        self.event_pub = session.declare_publisher(keys.events(w), **qos.EVENTS)
         # held for as long as the session lives (a token is undeclared when dropped);
         # closing the session (zenoh_cfg.close_session) undeclares them all
         self._held: list[Any] = [
