@@ -4,6 +4,7 @@ bytes become a counted ``BadMessage`` kind, never an exception of another type."
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 import msgspec
@@ -196,8 +197,14 @@ def test_qos_profiles_are_the_design_table_and_publishers_take_them():
 def test_a_status_or_finish_reason_outside_its_literal_is_a_wrong_shape():
     state = m.WorldState(1, 0.05, [m.RobotState(0, (0.0, 0.0, 0.0), 0.0, 0.0, "driving")])
     bad = m.encode(state).replace(b"driving", b"parking")
-    with pytest.raises(m.BadMessage, match=r"wrong_shape: Invalid enum value 'parking' - at `\$\.robots\[0\]\[4\]`"):
+    where = re.escape("`$.robots[0][4]`")  # robot 0, field 4 (status) of the array-like struct
+    with pytest.raises(
+        m.BadMessage, match=f"wrong_shape: Invalid enum value 'parking' - at {where}"
+    ):
         m.decode(bad, m.WorldState)
     fin = m.encode(m.Finished(9, 0.45, True, "max_time")).replace(b"max_time", b"too_long")
-    with pytest.raises(m.BadMessage, match=r"wrong_shape: Invalid enum value 'too_long' - at `\$\.reason`"):
+    where = re.escape("`$.reason`")
+    with pytest.raises(
+        m.BadMessage, match=f"wrong_shape: Invalid enum value 'too_long' - at {where}"
+    ):
         m.decode(fin, m.Event)
