@@ -9,6 +9,7 @@ import sys
 import time
 
 from vtpc.protocol import auth, keys
+from vtpc.protocol.ids import InvalidIds, parse_ids
 from vtpc.protocol.zenoh_cfg import (
     add_zenoh_args,
     close_session,
@@ -17,29 +18,6 @@ from vtpc.protocol.zenoh_cfg import (
     open_session,
     stop_on_signals,
 )
-
-
-def parse_ids(text: str) -> list[int]:
-    """``"3"`` -> [3]; ``"0-3"`` -> [0,1,2,3]; ``"0,3,5-6"`` -> [0,3,5,6]. Raises ValueError."""
-    out: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        lo, sep, hi = part.partition("-")
-        try:
-            if sep:
-                a, b = int(lo), int(hi)
-                if b < a:
-                    raise ValueError
-                out.extend(range(a, b + 1))
-            else:
-                out.append(int(part))
-        except ValueError:
-            raise ValueError(f"--id {text!r}: expected K, A-B or a comma list of them") from None
-    for i in out:
-        keys.check_robot(i)
-    if len(set(out)) != len(out):
-        raise ValueError(f"--id {text!r}: an id is listed twice")
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,7 +51,10 @@ def main(argv: list[str] | None = None) -> int:
         stream=sys.stderr,
     )
     try:
-        ids = parse_ids(args.ids)
+        try:
+            ids = parse_ids(args.ids)
+        except InvalidIds as e:
+            raise ValueError(f"--id: {e}") from None
         keys.check_world(args.world)
         conf = config_from_args(args)
         if not args.world_timeout > 0:

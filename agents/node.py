@@ -24,6 +24,7 @@ import zenoh
 from vtpc.agents import planners
 from vtpc.protocol import auth, keys, qos
 from vtpc.protocol import messages as m
+from vtpc.protocol.ids import format_ids
 
 log = logging.getLogger("vtpc.agent")
 
@@ -305,7 +306,7 @@ def run_agents(
     held.append(session.declare_subscriber(keys.events(w), on_event))
     log.info(
         "agents %s up in world %r (planner %s)",
-        ",".join(map(str, ids)),
+        format_ids(ids),
         w,
         ",".join(sorted({c.planner.name for c in cores.values()})),
     )

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from vtpc.agents.cli import parse_ids
 from vtpc.agents.node import AgentCore
 from vtpc.protocol import auth
 from vtpc.protocol import messages as m
@@ -115,20 +114,6 @@ def test_an_echo_ahead_pushes_the_waypoint_away():
 def test_unknown_planner_is_a_clear_error():
     with pytest.raises(ValueError, match=r"known planners: .*vtpc"):
         AgentCore(_task(planner="nope"))
-
-
-@pytest.mark.parametrize(
-    ("text", "ids"),
-    [("3", [3]), ("0-3", [0, 1, 2, 3]), ("0,3,5-6", [0, 3, 5, 6])],
-)
-def test_parse_ids(text: str, ids: list[int]):
-    assert parse_ids(text) == ids
-
-
-@pytest.mark.parametrize("bad", ["", "a", "3-1", "1,1", "-2", "*"])
-def test_parse_ids_rejects(bad: str):
-    with pytest.raises(ValueError):
-        parse_ids(bad)
 
 
 def test_world_clamps_wheel_speeds_and_ignores_nan():

@@ -36,6 +36,7 @@ import msgspec
 import numpy as np
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
+from vtpc.protocol.ids import format_ids
 from vtpc.tools import inproc
 from vtpc.tools.plot import chart
 from vtpc.tools.procs import Proc, free_port, script, signals_stop
@@ -277,7 +278,7 @@ def run_distributed(
             procs.append(
                 Proc(
                     name,
-                    [script("vtpc-agent"), "--id", ",".join(map(str, g)), "--connect", ep],
+                    [script("vtpc-agent"), "--id", format_ids(g), "--connect", ep],
                     logs / f"{name}.log",
                 )
             )

@@ -30,6 +30,7 @@ from typing import Literal
 import msgspec
 
 from vtpc.protocol import keys
+from vtpc.protocol.ids import format_ids, parse_ids
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools import router
 from vtpc.tools.procs import Proc, script
@@ -109,14 +110,10 @@ def load(path: str | Path) -> Manifest:
 
 def robot_ids(man: Manifest) -> dict[int, int]:
     """robot id -> index of the ``agents`` entry that hosts it (the manifest is valid)."""
-    from vtpc.agents.cli import parse_ids
-
     return {rid: k for k, a in enumerate(man.agents) for rid in parse_ids(a.ids)}
 
 
 def _check(man: Manifest) -> list[str]:
-    from vtpc.agents.cli import parse_ids
-
     out: list[str] = []
     try:
         keys.check_world(man.world_name)
@@ -229,17 +226,13 @@ def check_scenario(man: Manifest) -> str | None:
     hosted = set(robot_ids(man))
     problems = []
     if have - hosted:
-        problems.append(f"robots {_ids(have - hosted)} of {sc.name} have no agent host")
+        problems.append(f"robots {format_ids(have - hosted)} of {sc.name} have no agent host")
     if hosted - have:
         problems.append(
-            f"agents for robots {_ids(hosted - have)} that {sc.name} does not have "
-            f"(it has {_ids(have)})"
+            f"agents for robots {format_ids(hosted - have)} that {sc.name} does not have "
+            f"(it has {format_ids(have)})"
         )
     return "; ".join(problems) or None
-
-
-def _ids(ids: set[int]) -> str:
-    return ",".join(map(str, sorted(ids)))
 
 
 def _argv(cmd: list[str]) -> list[str]:

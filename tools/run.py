@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from vtpc.protocol import keys
+from vtpc.protocol.ids import format_ids
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools.procs import Proc, free_port, script, wait_all
 from vtpc.world.scenario import ScenarioError, load
@@ -80,7 +81,7 @@ def run_scenario(
             aargs = [
                 script("vtpc-agent"),
                 "--id",
-                ",".join(map(str, g)),
+                format_ids(g),
                 "--world",
                 world,
                 "--connect",

@@ -33,6 +33,7 @@ import zenoh
 
 from vtpc.protocol import auth, keys, qos
 from vtpc.protocol import messages as m
+from vtpc.protocol.ids import format_ids
 from vtpc.protocol.types import FinishReason
 from vtpc.world.bindings import LEASE_S, Bindings, Grant, Verdict
 from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
@@ -176,7 +177,7 @@ class WorldServer:
             w,
             self.sc.name,
             self.world.n,
-            _ids(self.world.ids),
+            format_ids(self.world.ids),
             self.cfg.clock,
         )
         t0 = time.perf_counter()
@@ -315,9 +316,8 @@ class WorldServer:
             i = self.world.index.get(rid) if rid is not None else None
             if i is None or rid is None or key != keys.task(self.cfg.world, rid):
                 self._reject("unknown_robot", key)
-                reason = (
-                    f"no robot {rid} in scenario {self.sc.name}; it has ids {_ids(self.world.ids)}"
-                )
+                have = format_ids(self.world.ids)
+                reason = f"no robot {rid} in scenario {self.sc.name}; it has ids {have}"
                 self._refuse(q, rid, tq, "no_robot", reason)
                 return
             if tq is None:
@@ -385,7 +385,7 @@ class WorldServer:
                 log.error(
                     "agents missing after %.1f s (--agent-timeout): ids %s",
                     self.cfg.agent_timeout,
-                    _ids(missing),
+                    format_ids(missing),
                 )
                 return False
             if now >= next_send:
@@ -454,7 +454,7 @@ class WorldServer:
         command makes it live, and answers this tick)."""
         log.warning(
             "no agent alive for the driving robots %s: holding the clock",
-            _ids([self.world.ids[i] for i in driving]),
+            format_ids(self.world.ids[i] for i in driving),
         )
         deadline = time.monotonic() + self.cfg.agent_timeout
         next_send = time.monotonic() + RESEND_S
@@ -677,19 +677,5 @@ class WorldServer:
             w.t,
             len(md["robots"]) - len(missed),
             len(md["robots"]),
-            f"; NOT reached: {_ids(missed)}" if missed else "",
+            f"; NOT reached: {format_ids(missed)}" if missed else "",
         )
-
-
-def _ids(ids: list[int]) -> str:
-    """Ids with runs of three or more shortened, "0-3,7,9,10": a 256-robot list stays one
-    short line (and reads like ``vtpc-agent --id``)."""
-    runs: list[list[int]] = []
-    for i in sorted(ids):
-        if runs and i == runs[-1][1] + 1:
-            runs[-1][1] = i
-        else:
-            runs.append([i, i])
-    return ",".join(
-        f"{a}-{b}" if b - a >= 2 else ",".join(map(str, range(a, b + 1))) for a, b in runs
-    )
