@@ -51,14 +51,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from vtpc.protocol.types import BoolArray, FloatArray
-
-RepulsionMode = Literal["sum", "closest"]
+from vtpc.protocol.types import BoolArray, FloatArray, RepulsionMode
 
 _EPS_FORCE = 1e-12  # [-] |F| below this fraction of |Fa| + |Fr| counts as F = 0
 

@@ -12,11 +12,20 @@ state beyond msgspec's compiled schema). ``decode`` turns every failure into
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any
 
 import msgspec
 
-from vtpc.protocol.types import FinishReason, Point, Pose, RobotStatus
+from vtpc.protocol.types import (
+    Dynamics,
+    FinishReason,
+    Point,
+    Pose,
+    Replan,
+    RepulsionMode,
+    RobotStatus,
+    SonarModel,
+)
 
 # [bytes] anything larger is dropped unread. The largest legitimate message is the text of a
 # generated 1000-robot cluttered scenario (srv/scenario, 0.87 MB); a 1000-robot WorldState is
@@ -51,12 +60,12 @@ class PlannerParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     perception_radius: float = 4.0  # [m] Rf; defaults to the sonar range
     k_attr: float = 5.0  # eq. (7) gain for Ra < 1 m
     lookahead: float = 0.6  # [m] way-point distance ahead
-    mode: Literal["sum", "closest"] = "sum"  # sum over relevant echoes, or the closest only
+    mode: RepulsionMode = "sum"  # sum over relevant echoes, or the closest only
     traffic: bool = False  # the fleet traffic rule (agents/traffic.py) on top of the planner
     traffic_seed: int = 0  # seeds the rule's random back-off (with the robot id)
     # When VTPC picks a new way-point: every pulse ("pulse", our default), or only once the
     # robot has reached the last one ("waypoint", Algorithm 1 lines 13-17)
-    replan: Literal["pulse", "waypoint"] = "pulse"
+    replan: Replan = "pulse"
     governor: bool = True  # the safety governor after the planner (agents/nav/governor.py)
 
 
@@ -76,11 +85,11 @@ class Task(msgspec.Struct, frozen=True):
     scenario: str
     planner: str = "vtpc"
     params: PlannerParams = PlannerParams()
-    dynamics: str = "p3dx"  # "p3dx": the world limits accelerations; "kinematic": it does not
+    dynamics: Dynamics = "p3dx"  # "p3dx": the world limits accelerations; "kinematic": not
     max_accel: float = 0.3  # [m/s^2] |v| increasing
     max_decel: float = 0.6  # [m/s^2] |v| decreasing (braking)
     max_rot_accel: float = 1.74  # [rad/s^2]
-    sonar_model: str = "cone"  # "cone": nearest echo inside the beam; "ray": one exact ray
+    sonar_model: SonarModel = "cone"  # "cone": nearest echo inside the beam; "ray": one ray
     beam_width: float = 0.5236  # [rad] full cone width
     # fresh per binding, sent only here (XOR-wrapped under the fleet key if there is one);
     # empty in the answer to a holder's proof: "keep the key you have"

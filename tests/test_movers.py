@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from vtpc.world import shapes
 from vtpc.world.movers import MARGIN, GapField, Movers, check, simulate
-from vtpc.world.scenario import Mover
+from vtpc.world.scenario_types import Mover
 
 # A 12 m x 10 m room with a bit of everything: a rotated box, a thick wall reaching the
 # boundary, a thin diagonal wall, a box and a pillar.

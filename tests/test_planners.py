@@ -25,7 +25,8 @@ from hypothesis import strategies as st
 from vtpc.agents import planners
 from vtpc.agents.nav.dstar_lite import DStarLite
 from vtpc.tools.bench_table4 import replay, seeded_scenario
-from vtpc.world.scenario import Scenario, load, loads, task_for
+from vtpc.world.scenario import load, loads, task_for
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import COLLIDED, DRIVING, REACHED, World
 
 PLANNERS = ("vtpc", "apf", "dwa", "dstar", "pso")

@@ -18,7 +18,8 @@ from PIL import Image
 from vtpc.tools.procs import script
 from vtpc.tools.scenario_cli import main
 from vtpc.world import generate, shapes
-from vtpc.world.scenario import ScenarioFile, builtin_names, load, loads
+from vtpc.world.scenario import builtin_names, load, loads
+from vtpc.world.scenario_types import ScenarioFile
 
 BASE = """\
 name = "t"

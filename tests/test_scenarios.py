@@ -17,7 +17,8 @@ import pytest
 from vtpc.tools import bench
 from vtpc.tools.run import run_scenario
 from vtpc.world import generate, movers, shapes
-from vtpc.world.scenario import Scenario, builtin_names, load, loads
+from vtpc.world.scenario import builtin_names, load, loads
+from vtpc.world.scenario_types import Scenario
 
 PAPER = ["fig09_narrow", "fig10_cluttered", "fig11_dynamic2", "fig12_dynamic3", "fig13_crossing"]
 

@@ -18,7 +18,8 @@ from vtpc.tools.procs import script
 from vtpc.tools.scenario_cli import main as scenario_main
 from vtpc.world import families, generate, shapes
 from vtpc.world.layouts import BODY
-from vtpc.world.scenario import RobotDefaults, Scenario, loads
+from vtpc.world.scenario import loads
+from vtpc.world.scenario_types import RobotDefaults, Scenario
 from vtpc.world.sim import Collision
 
 FAMILIES = list(families.FAMILIES)

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from vtpc.tools.procs import signals_stop
-from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
+from vtpc.world.scenario import ScenarioError, load, with_robot_fields
+from vtpc.world.scenario_types import Scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 

@@ -42,7 +42,8 @@ from vtpc.tools.plot import chart
 from vtpc.tools.procs import Proc, free_port, script, signals_stop
 from vtpc.world import generate
 from vtpc.world.kinematics import wrap_angle
-from vtpc.world.scenario import Rect, Scenario, ScenarioFile, load, loads
+from vtpc.world.scenario import load, loads
+from vtpc.world.scenario_types import Rect, Scenario, ScenarioFile
 from vtpc.world.sim import DRIVING, REACHED, World
 
 BODY = 0.25  # [m] robot radius the radius rule is written for (scenario default)

@@ -37,7 +37,8 @@ from typing import Any
 from vtpc.tools.bench_scale import markdown, to_csv
 from vtpc.tools.procs import signals_stop
 from vtpc.world import families
-from vtpc.world.scenario import RobotDefaults, loads, task_for
+from vtpc.world.scenario import loads, task_for
+from vtpc.world.scenario_types import RobotDefaults
 
 HELP = "the generated scenario families x planners, in process and in parallel"
 DEFAULT_SEEDS = "1-6"  # 11 families x 6 seeds = 66 scenarios

@@ -39,7 +39,8 @@ import numpy as np
 from vtpc.agents import planners
 from vtpc.tools.procs import signals_stop
 from vtpc.world import generate
-from vtpc.world.scenario import Scenario, ScenarioError, load, loads, task_for, with_robot_fields
+from vtpc.world.scenario import ScenarioError, load, loads, task_for, with_robot_fields
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import World
 
 HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from vtpc.agents import planners
-from vtpc.world.scenario import Scenario, task_for
+from vtpc.world.scenario import task_for
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import COLLIDED, DRIVING, REACHED, Collision, World
 
 

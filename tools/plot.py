@@ -16,7 +16,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from vtpc.world import shapes
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 
 ROBOT_COLOURS = [
     (0, 160, 0),

@@ -26,7 +26,8 @@ from pathlib import Path
 import msgspec
 
 from vtpc.world import families, generate, shapes
-from vtpc.world.scenario import Scenario, ScenarioError, ScenarioFile, builtin_names, load
+from vtpc.world.scenario import ScenarioError, builtin_names, load
+from vtpc.world.scenario_types import Scenario, ScenarioFile
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from vtpc.protocol import messages as m
 from vtpc.protocol.types import FloatArray
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 
 ARROW_MAX = 1.5  # [m] longest force arrow
 

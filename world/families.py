@@ -30,9 +30,11 @@ import numpy as np
 from msgspec.structs import replace
 from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type stubs
 
+from vtpc.protocol.types import Point
 from vtpc.world import generate, shapes
 from vtpc.world.layouts import FAMILIES, MARGIN, Layout, Retry, r4
-from vtpc.world.scenario import RobotSpec, Scenario, ScenarioError, ScenarioFile, Vec2, loads
+from vtpc.world.scenario import ScenarioError, loads
+from vtpc.world.scenario_types import RobotSpec, Scenario, ScenarioFile
 
 __all__ = ["FAMILIES", "MARGIN", "check", "reachable", "scenario", "static_map", "text"]
 
@@ -176,7 +178,7 @@ def _symmetry(lay: Layout, rng: np.random.Generator) -> Layout:
     fx, fy, tr = (bool(b) for b in rng.integers(0, 2, 3))
     w, h = lay.size
 
-    def p(q: Vec2) -> Vec2:
+    def p(q: Point) -> Point:
         x, y = (w - q[0] if fx else q[0]), (h - q[1] if fy else q[1])
         return (r4(y), r4(x)) if tr else (r4(x), r4(y))
 

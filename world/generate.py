@@ -27,7 +27,7 @@ import numpy as np
 from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type stubs
 
 from vtpc.world import shapes
-from vtpc.world.scenario import (
+from vtpc.world.scenario_types import (
     ROBOT_FIELDS,
     Rect,
     RobotDefaults,

@@ -40,9 +40,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vtpc.protocol.types import Point, Pose
 from vtpc.world import generate, shapes
 from vtpc.world.movers import check as check_movers
-from vtpc.world.scenario import Circle, Mover, Pose, Rect, RobotDefaults, Vec2, Wall
+from vtpc.world.scenario_types import Circle, Mover, Rect, RobotDefaults, Wall
 
 MARGIN = 0.4  # [m] smallest gap of a start/goal disc to anything
 BODY = RobotDefaults().radius  # [m]
@@ -57,8 +58,8 @@ class Retry(Exception):
 class Layout:
     """A family's draw in its own frame: a W x H room from (0, 0), robots as (start, goal)."""
 
-    size: Vec2  # [m] W, H
-    robots: list[tuple[Pose, Vec2]]
+    size: Point  # [m] W, H
+    robots: list[tuple[Pose, Point]]
     note: str  # the drawn parameters, for the description
     rects: list[Rect] = field(default_factory=list)
     walls: list[Wall] = field(default_factory=list)
@@ -103,9 +104,9 @@ def _spaced(rng: np.random.Generator, n: int, lo: float, hi: float, sep: float) 
 
 def _scatter(
     rng: np.random.Generator, n: int, box: tuple[float, float, float, float], sep: float
-) -> list[Vec2]:
+) -> list[Point]:
     """``n`` points in ``box`` (xmin ymin xmax ymax), pairwise at least ``sep`` [m] apart."""
-    pts: list[Vec2] = []
+    pts: list[Point] = []
     for _ in range(200 * n):
         if len(pts) == n:
             break
@@ -117,13 +118,13 @@ def _scatter(
     return pts
 
 
-def _facing(s: Vec2, g: Vec2, rng: np.random.Generator, jitter: float = 0.3) -> Pose:
+def _facing(s: Point, g: Point, rng: np.random.Generator, jitter: float = 0.3) -> Pose:
     return (s[0], s[1], math.atan2(g[1] - s[1], g[0] - s[0]) + _u(rng, -jitter, jitter))
 
 
 def _crossers(
     rng: np.random.Generator, n: int, w: float, h: float, band: float, sep: float = 1.3
-) -> list[tuple[Pose, Vec2]]:
+) -> list[tuple[Pose, Point]]:
     """``n`` robots between a left band (x in [1, 1 + band]) and a right band (x in
     [w - 1 - band, w - 1]), each going one way or the other; y kept ``sep`` apart per band."""
     left = _spaced(rng, n, 1.0, h - 1.0, sep)
@@ -137,7 +138,7 @@ def _crossers(
     return out
 
 
-def _gap_to(pts: list[Vec2], radius: float, rect: Rect | None, circle: Circle | None) -> float:
+def _gap_to(pts: list[Point], radius: float, rect: Rect | None, circle: Circle | None) -> float:
     """Smallest gap [m] from discs of ``radius`` at ``pts`` to one shape alone."""
     alone = shapes.build_static_map(
         _FAR,
@@ -153,7 +154,7 @@ def _clutter(
     w: float,
     h: float,
     density: float,
-    robots: list[tuple[Pose, Vec2]],
+    robots: list[tuple[Pose, Point]],
 ) -> tuple[list[Rect], list[Circle]]:
     """Random rectangles and circles, ``density`` per m²; 70 % of them centred within 1.5 m
     of a robot's straight line (20-80 % of the way along), the rest anywhere in the room;
@@ -195,15 +196,15 @@ def _clutter(
     return rects, circles
 
 
-def _rot(v: Vec2, a: float) -> Vec2:
+def _rot(v: Point, a: float) -> Point:
     c, s = math.cos(a), math.sin(a)
     return (c * v[0] - s * v[1], s * v[0] + c * v[1])
 
 
-def _frame(origin: Vec2, axis: float) -> Callable[[float, float], Vec2]:
+def _frame(origin: Point, axis: float) -> Callable[[float, float], Point]:
     """Local (u, v) -> world point, u along ``axis`` [rad] from ``origin``."""
 
-    def at(u: float, v: float) -> Vec2:
+    def at(u: float, v: float) -> Point:
         du, dv = _rot((u, v), axis)
         return (r4(origin[0] + du), r4(origin[1] + dv))
 
@@ -233,11 +234,11 @@ class _DoorWall:
         self.d = ((self.b[0] - self.a[0]) / self.length, h / self.length)
         self.thickness = thickness
 
-    def at(self, s: float) -> Vec2:
+    def at(self, s: float) -> Point:
         """The point ``s`` [m] along the wall from its lower end."""
         return (r4(self.a[0] + s * self.d[0]), r4(self.a[1] + s * self.d[1]))
 
-    def crossing(self, p: Vec2, q: Vec2) -> float:
+    def crossing(self, p: Point, q: Point) -> float:
         """Where [m along the wall] the line through ``p`` and ``q`` meets the wall's line."""
         ex, ey = q[0] - p[0], q[1] - p[1]
         den = ex * self.d[1] - ey * self.d[0]
@@ -295,7 +296,7 @@ def _door_swap_family(rng: np.random.Generator) -> Layout:
     return Layout((w, h), robots, note, walls=wall.walls(centre, gap))
 
 
-def _trap_room(rng: np.random.Generator) -> tuple[float, float, Vec2, Vec2]:
+def _trap_room(rng: np.random.Generator) -> tuple[float, float, Point, Point]:
     """A room and a start/goal pair 7-14 m apart along +x (the trap goes between them)."""
     w, h = _u(rng, 12.0, 18.0), _u(rng, 9.0, 14.0)
     s = (_u(rng, 1.0, 2.0), h / 2 + _u(rng, -1.0, 1.0))
@@ -448,7 +449,7 @@ def _movers(
     band = (3.0, 0.3, w - 3.0, h - 0.3)
     smap = smap if smap is not None else shapes.build_static_map((0.0, 0.0, w, h))
     out: list[Mover] = []
-    starts: list[Vec2] = []
+    starts: list[Point] = []
     for _ in range(40 * n):
         if len(out) == n:
             break

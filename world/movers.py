@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from vtpc.protocol.types import FloatArray
+from vtpc.protocol.types import FloatArray, Point
 from vtpc.world import shapes
-from vtpc.world.scenario import Mover, Vec2
+from vtpc.world.scenario_types import Mover
 
 MARGIN = 0.02  # [m] smallest gap a mover keeps to the static map
 TURN_TAU = 1.5  # [s] correlation time of the random turn rate
@@ -290,9 +290,9 @@ class Movers:
             self.positions[i, :2] = (x, y)
 
 
-def _legs(m: Mover) -> list[tuple[str, Vec2, Vec2]]:
+def _legs(m: Mover) -> list[tuple[str, Point, Point]]:
     """(field, from, to) of every straight leg a way-point mover drives, in order."""
-    pts: list[Vec2] = [(m.start[0], m.start[1]), *((x, y) for x, y in m.waypoints)]
+    pts: list[Point] = [(m.start[0], m.start[1]), *((x, y) for x, y in m.waypoints)]
     legs = [(f"waypoints[{j}]", pts[j], pts[j + 1]) for j in range(len(m.waypoints))]
     if m.loop and len(m.waypoints) > 1:
         legs.append(("waypoints[0]", pts[-1], pts[1]))
@@ -300,7 +300,7 @@ def _legs(m: Mover) -> list[tuple[str, Vec2, Vec2]]:
 
 
 def _leg_blocked(
-    a: Vec2, b: Vec2, radius: float, static_map: shapes.StaticMap
+    a: Point, b: Point, radius: float, static_map: shapes.StaticMap
 ) -> tuple[float, float] | None:
     """Where a disc of ``radius`` [m] driven from ``a`` to ``b`` [m] comes within ``MARGIN``
     of the static map, or None. Sampled every ``_LEG_STEP`` m and required to clear

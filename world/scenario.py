@@ -1,4 +1,5 @@
-"""Scenario files (DESIGN.md, "Scenario files"): TOML decoded into msgspec Structs.
+"""Scenario files (DESIGN.md, "Scenario files"): TOML decoded into the msgspec Structs of
+``scenario_types.py``, filled in and validated.
 
 Every error names the file, the field path and the problem, e.g.
 ``fig13.toml: $.robots[1].goal: Object missing required field `goal```. Decoding uses
@@ -13,164 +14,28 @@ import math
 import re
 import tomllib
 from pathlib import Path
-from typing import Literal
 
 import msgspec
 import numpy as np
 
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world import shapes
+from vtpc.world.movers import check as check_movers
+from vtpc.world.scenario_types import (
+    ROBOT_FIELDS,
+    Robot,
+    RobotDefaults,
+    Scenario,
+    ScenarioFile,
+)
 from vtpc.world.sonar import P3DX_SONAR
 
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
-Vec2 = tuple[float, float]
-Pose = tuple[float, float, float]
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot run; the message is one line per problem, each naming
     the file and the field path."""
-
-
-Dynamics = Literal["p3dx", "kinematic"]
-SonarModel = Literal["cone", "ray"]
-# When VTPC plans its next way-point: every pulse, or once the last one is reached
-# (Algorithm 1, lines 13-17); read by `vtpc` and `apf` (agents/planners/__init__.py)
-Replan = Literal["pulse", "waypoint"]
-
-
-class RobotDefaults(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    radius: float = 0.25  # [m] Pioneer 3-DX as a disc
-    wheel_base: float = 0.33  # [m] wheel separation L
-    max_wheel_speed: float = 0.5  # [m/s] the paper's
-    sonar_range: float = 4.0  # [m] the paper's 4 m
-    goal_tolerance: float = 0.01  # [m] the paper stops within 0.01 m
-    planner: str = "vtpc-nav"  # the default stack (agents/planners/nav.py); "vtpc" = the paper
-    traffic: bool = False  # fleet traffic rule (agents/traffic.py); the paper has none
-    # the safety governor after the planner (agents/nav/governor.py); false: the ablation
-    governor: bool = True
-    # "p3dx": the world limits accelerations (below); "kinematic": the paper's eq. (2)-(4)
-    dynamics: Dynamics = "p3dx"
-    max_accel: float = 0.3  # [m/s^2] |v| increasing (MobileSim's P3-DX: accel [0.3 0 1.74])
-    max_decel: float = 0.6  # [m/s^2] |v| decreasing (MobileSim: decel [0.6 0 1.74])
-    max_rot_accel: float = 1.74  # [rad/s^2] either way (MobileSim: 1.74 both)
-    # "cone": nearest echo inside the beam (MobileSim's P3-DX sview 30 deg); "ray": one ray
-    sonar_model: SonarModel = "cone"
-    beam_width: float = 0.5236  # [rad] full cone width, 30 deg (ignored by "ray")
-    range_noise: float = 0.0  # [m] std of Gaussian noise on each echo (seeded)
-    miss_prob: float = 0.0  # [-] probability that a reading misses its echo (max range)
-    # "pulse": VTPC plans a way-point every pulse; "waypoint": the paper's schedule
-    replan: Replan = "pulse"
-
-
-# The per-robot settings: RobotSpec's optional overrides, Robot's filled-in values.
-ROBOT_FIELDS: tuple[str, ...] = RobotDefaults.__struct_fields__
-
-
-class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    id: int
-    start: Pose
-    goal: Vec2
-    planner: str | None = None
-    radius: float | None = None
-    wheel_base: float | None = None
-    max_wheel_speed: float | None = None
-    sonar_range: float | None = None
-    goal_tolerance: float | None = None
-    traffic: bool | None = None
-    governor: bool | None = None
-    dynamics: Dynamics | None = None
-    max_accel: float | None = None
-    max_decel: float | None = None
-    max_rot_accel: float | None = None
-    sonar_model: SonarModel | None = None
-    beam_width: float | None = None
-    range_noise: float | None = None
-    miss_prob: float | None = None
-    replan: Replan | None = None
-
-
-class Robot(msgspec.Struct, frozen=True):
-    """A robot with the defaults filled in."""
-
-    id: int
-    start: Pose
-    goal: Vec2
-    planner: str
-    radius: float
-    wheel_base: float
-    max_wheel_speed: float
-    sonar_range: float
-    goal_tolerance: float
-    traffic: bool = False
-    governor: bool = True
-    dynamics: Dynamics = "p3dx"
-    max_accel: float = 0.3  # [m/s^2]
-    max_decel: float = 0.6  # [m/s^2]
-    max_rot_accel: float = 1.74  # [rad/s^2]
-    sonar_model: SonarModel = "cone"
-    beam_width: float = 0.5236  # [rad]
-    range_noise: float = 0.0  # [m]
-    miss_prob: float = 0.0  # [-]
-    replan: Replan = "pulse"
-
-
-class Rect(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    center: Vec2
-    size: Vec2  # [m] width, height
-    angle: float = 0.0  # [rad]
-
-
-class Wall(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    points: list[Vec2]
-    thickness: float = 0.1  # [m]
-
-
-class Circle(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    center: Vec2
-    radius: float
-
-
-class Mover(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    radius: float
-    start: Vec2
-    max_speed: float  # [m/s]; the only thing an agent may be told about movers
-    motion: Literal["random", "waypoints"] = "random"
-    area: tuple[float, float, float, float] | None = None  # xmin ymin xmax ymax
-    waypoints: list[Vec2] = []
-    loop: bool = True
-
-
-class ScenarioFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    name: str
-    robots: list[RobotSpec]
-    bounds: tuple[float, float, float, float]
-    description: str = ""
-    dt: float = 0.05  # [s]
-    max_time: float = 120.0  # [s]
-    seed: int = 0
-    robot: RobotDefaults = RobotDefaults()
-    rects: list[Rect] = []
-    walls: list[Wall] = []
-    circles: list[Circle] = []
-    movers: list[Mover] = []
-
-
-class Scenario(msgspec.Struct, frozen=True):
-    """A validated scenario: what the world runs."""
-
-    name: str
-    description: str
-    dt: float
-    max_time: float
-    seed: int
-    bounds: tuple[float, float, float, float]
-    robots: list[Robot]
-    rects: list[Rect]
-    walls: list[Wall]
-    circles: list[Circle]
-    movers: list[Mover]
-    source: str = ""  # the TOML text it was read from
 
 
 def builtin_dir() -> Path:
@@ -222,13 +87,13 @@ def loads(text: str, filename: str = "<string>") -> Scenario:
     return sc
 
 
-def path_first(msg: str) -> str:
+def path_first(message: str) -> str:
     """A msgspec ValidationError message with its field path first: "Expected `float`, got
     `str` - at `$.robots[0].start[1]`" -> "$.robots[0].start[1]: Expected `float`, ..."."""
-    head, sep, where = msg.rpartition(" - at ")
+    head, sep, where = message.rpartition(" - at ")
     if sep:
         return f"{where.strip('`')}: {head}"
-    return f"$: {msg}"
+    return f"$: {message}"
 
 
 def _fill(spec: ScenarioFile, text: str) -> Scenario:
@@ -357,9 +222,6 @@ def validate(sc: Scenario) -> list[str]:
         if len(w.points) < 2:
             out.append(f"$.walls[{i}].points: a wall needs at least two points")
     if not out:
-        # movers.py imports this module (Mover), so its checks are imported here, late
-        from vtpc.world.movers import check as check_movers
-
         out.extend(check_movers(sc.movers, smap))
     return out
 
@@ -388,12 +250,12 @@ def _check_models(r: Robot, at: str) -> list[str]:
     return out
 
 
-def task_for(sc: Scenario, i: int, planner: str | None = None) -> m.Task:
+def task_for(sc: Scenario, i: int, planner: str | None = None) -> msg.Task:
     """The ``Task`` for robot index ``i``: everything its agent may know (DESIGN.md), the
     world's answer on ``srv/task/K`` (the world adds the binding key). ``planner`` overrides the
     scenario's."""
     r = sc.robots[i]
-    return m.Task(
+    return msg.Task(
         robot=r.id,
         start=r.start,
         goal=r.goal,
@@ -406,7 +268,7 @@ def task_for(sc: Scenario, i: int, planner: str | None = None) -> m.Task:
         goal_tolerance=r.goal_tolerance,
         scenario=sc.name,
         planner=planner or r.planner,
-        params=m.PlannerParams(
+        params=msg.PlannerParams(
             perception_radius=r.sonar_range,
             traffic=r.traffic,
             traffic_seed=sc.seed,

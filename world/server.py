@@ -37,7 +37,8 @@ from vtpc.protocol.ids import format_ids
 from vtpc.protocol.types import FinishReason
 from vtpc.world.bindings import LEASE_S, Bindings, Grant, Verdict
 from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
-from vtpc.world.scenario import Scenario, task_for
+from vtpc.world.scenario import task_for
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import DRIVING, REACHED, STATUS_NAMES, World
 
 log = logging.getLogger("vtpc.world")

@@ -25,7 +25,7 @@ import numpy as np
 from vtpc.protocol.types import RobotStatus
 from vtpc.world import beam, kinematics, shapes, sonar
 from vtpc.world.movers import Movers
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 
 DRIVING, REACHED, COLLIDED = 0, 1, 2
 STATUS_NAMES: tuple[RobotStatus, ...] = ("driving", "reached", "collided")  # by status code
