@@ -23,15 +23,6 @@ from vtpc.world.scenario_types import Scenario
 PAPER = ["fig09_narrow", "fig10_cluttered", "fig11_dynamic2", "fig12_dynamic3", "fig13_crossing"]
 
 
-def _static(sc: Scenario) -> shapes.StaticMap:
-    return shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(w.points, w.thickness) for w in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
-
-
 def _without_source(sc: Scenario) -> Scenario:
     return msgspec.structs.replace(sc, source="")
 
@@ -44,7 +35,7 @@ def test_every_paper_figure_is_a_builtin() -> None:
 def test_builtin_validates_and_says_what_it_models(name: str) -> None:
     sc = load(name)
     assert sc.name == name
-    assert not movers.check(sc.movers, _static(sc))
+    assert not movers.check(sc.movers, shapes.StaticMap.from_scenario(sc))
     fig = re.match(r"fig(\d+)_", name)
     if fig:
         assert f"Fig. {int(fig.group(1))}" in sc.description

@@ -34,7 +34,9 @@ def _text(family: str, seed: int) -> str:
 
 def _gap(sc: Scenario, pts: np.ndarray) -> np.ndarray:
     """Each robot's disc at ``pts`` (N, 2) against the static map [m]."""
-    return shapes.clearance(pts, np.array([r.radius for r in sc.robots]), families.static_map(sc))
+    return shapes.clearance(
+        pts, np.array([r.radius for r in sc.robots]), shapes.StaticMap.from_scenario(sc)
+    )
 
 
 # --- the families ----------------------------------------------------------------------------
@@ -100,7 +102,7 @@ def test_generation_is_a_function_of_the_seed(family: str) -> None:
 def test_the_door_is_off_every_straight_line() -> None:
     for seed in range(1, 21):
         sc = loads(_text("door", seed))
-        smap = families.static_map(sc)
+        smap = shapes.StaticMap.from_scenario(sc)
         for r in sc.robots:  # a point every 5 cm along the line hits the wall somewhere
             s = np.linspace(0, 1, 400)[:, None]
             line = np.array(r.start[:2]) * (1 - s) + np.array(r.goal) * s

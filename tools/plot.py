@@ -110,12 +110,7 @@ def draw(
         if gy % step == 0:
             d.text((margin - 24, px(x0, gy)[1] - 6), str(gy), fill=BLACK, font=font)
     d.rectangle([px(x0, y1), px(x1, y0)], outline=BLACK, width=3)
-    smap = shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(wl.points, wl.thickness) for wl in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
+    smap = shapes.StaticMap.from_scenario(sc)
     for poly in smap.polygons:
         d.polygon([px(float(a), float(b)) for a, b in poly], fill=BLACK, outline=BLACK)
     for sx0, sy0, sx1, sy1 in smap.segments:  # zero-thickness walls live only here

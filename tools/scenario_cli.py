@@ -25,7 +25,7 @@ from pathlib import Path
 
 import msgspec
 
-from vtpc.world import families, generate, shapes
+from vtpc.world import families, generate
 from vtpc.world.scenario import ScenarioError, builtin_names, load
 from vtpc.world.scenario_types import Scenario, ScenarioFile
 
@@ -39,15 +39,6 @@ def _first_sentence(text: str) -> str:
     one = " ".join(text.split())
     parts = _SENTENCE_END.split(one, maxsplit=1)
     return parts[0] + ("." if len(parts) > 1 else "")
-
-
-def _static_map(sc: Scenario) -> shapes.StaticMap:
-    return shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(w.points, w.thickness) for w in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
 
 
 def check_file(name_or_file: str) -> list[str]:

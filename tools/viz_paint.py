@@ -140,12 +140,7 @@ def make_scene(sc: Scenario, world: str, sonar_poses: Any) -> Scene:
     """Scene from the scenario the world serves; ``sonar_poses`` (S, 3) body frame."""
     from vtpc.world import shapes
 
-    smap = shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(w.points, w.thickness) for w in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
+    smap = shapes.StaticMap.from_scenario(sc)
     ids = [r.id for r in sc.robots]
     return Scene(
         name=sc.name,

@@ -36,7 +36,7 @@ from vtpc.world.layouts import FAMILIES, MARGIN, Layout, Retry, r4
 from vtpc.world.scenario import ScenarioError, loads
 from vtpc.world.scenario_types import RobotSpec, Scenario, ScenarioFile
 
-__all__ = ["FAMILIES", "MARGIN", "check", "reachable", "scenario", "static_map", "text"]
+__all__ = ["FAMILIES", "MARGIN", "check", "reachable", "scenario", "text"]
 
 INFLATE = 0.05  # [m] reachability: the map grown by the robot radius + this
 CELL = 0.1  # [m] reachability grid
@@ -104,15 +104,6 @@ def _to_file(family: str, seed: int, lay: Layout) -> ScenarioFile:
 # --- validity ------------------------------------------------------------------------------
 
 
-def static_map(sc: Scenario) -> shapes.StaticMap:
-    return shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(w.points, w.thickness) for w in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
-
-
 def free_grid(sc: Scenario, cell: float = CELL) -> tuple[np.ndarray, np.ndarray]:
     """Cell-centre free mask (nx, ny) of the static map grown by the largest robot radius +
     ``INFLATE`` [m], and its 4-connected component labels (0 = blocked)."""
@@ -123,7 +114,7 @@ def free_grid(sc: Scenario, cell: float = CELL) -> tuple[np.ndarray, np.ndarray]
     )
     centres = np.column_stack([gx.ravel(), gy.ravel()])
     grow = max(r.radius for r in sc.robots) + INFLATE
-    free = (shapes.clearance(centres, grow, static_map(sc)) > 0).reshape(nx, ny)
+    free = (shapes.clearance(centres, grow, shapes.StaticMap.from_scenario(sc)) > 0).reshape(nx, ny)
     labels, _ = ndimage.label(free)
     return free, labels
 
@@ -148,7 +139,7 @@ def reachable(sc: Scenario, cell: float = CELL) -> list[bool]:
 def check(sc: Scenario) -> list[str]:
     """Why ``sc`` is not a fair suite scenario, one line per problem; empty when it is."""
     out: list[str] = []
-    smap = static_map(sc)
+    smap = shapes.StaticMap.from_scenario(sc)
     radii = np.array([r.radius for r in sc.robots])
     movers = np.array([(*m.start, m.radius) for m in sc.movers]).reshape(-1, 3)
     for what, pts in (

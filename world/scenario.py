@@ -163,12 +163,7 @@ def validate(sc: Scenario) -> list[str]:
     if not sc.robots:
         out.append("$.robots: a scenario needs at least one robot")
     seen: dict[int, int] = {}
-    smap = shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(w.points, w.thickness) for w in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
+    smap = shapes.StaticMap.from_scenario(sc)
     for i, r in enumerate(sc.robots):
         at = f"$.robots[{i}]"
         if r.id < 0:

@@ -51,6 +51,7 @@ from vtpc.world.broadphase import (  # re-exported: sonar.py and the tests impor
     slack,
     use_culling,
 )
+from vtpc.world.scenario_types import Scenario
 
 T = TypeVar("T")
 
@@ -69,6 +70,17 @@ class StaticMap:
     bounds: FloatArray  # (4,) xmin ymin xmax ymax [m]
     # broad-phase structures of the static shapes, built on first use (``cached``)
     _cache: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario) -> StaticMap:
+        """The static map of a scenario: its bounds, rectangles, walls and circles (the
+        one constructor from a scenario: the world, validation, figures and viewer agree)."""
+        return build_static_map(
+            sc.bounds,
+            [(r.center, r.size, r.angle) for r in sc.rects],
+            [(w.points, w.thickness) for w in sc.walls],
+            [(c.center, c.radius) for c in sc.circles],
+        )
 
     def cached(self, key: Any, build: Callable[[], T]) -> T:
         """``build()`` once per key for this map (its arrays never change)."""

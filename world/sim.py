@@ -87,12 +87,7 @@ class World:
         self.status = np.full(len(self.ids), DRIVING, dtype=np.int8)
         self.v = np.zeros(len(self.ids))
         self.omega = np.zeros(len(self.ids))
-        self.map = shapes.build_static_map(
-            sc.bounds,
-            [(r.center, r.size, r.angle) for r in sc.rects],
-            [(w.points, w.thickness) for w in sc.walls],
-            [(c.center, c.radius) for c in sc.circles],
-        )
+        self.map = shapes.StaticMap.from_scenario(sc)
         self.movers = Movers(sc.movers, self.map, sc.seed)
         self.tick = 0
         self._owner = np.concatenate(
