@@ -54,16 +54,16 @@ def test_random_movers_stay_in_their_area_and_clear_of_obstacles(
     assume(not check([mover], ROOM))  # a start the file checks would accept
     small = Mover(radius=0.2, start=(3.0, 3.0), max_speed=0.4, area=(2.5, 2.5, 4.5, 4.5))
     track = simulate([mover, small], ROOM, seed, DT, 2000)  # 100 s
-    for k, m in enumerate((mover, small)):
+    for k, spec in enumerate((mover, small)):
         xy = track[:, k]
-        assert np.all(_gaps(xy, m.radius) > 0.0), "a mover touched the static map"
-        assert m.area is not None
-        ax0, ay0, ax1, ay1 = m.area
-        assert np.all((xy[:, 0] - m.radius >= ax0) & (xy[:, 0] + m.radius <= ax1))
-        assert np.all((xy[:, 1] - m.radius >= ay0) & (xy[:, 1] + m.radius <= ay1))
+        assert np.all(_gaps(xy, spec.radius) > 0.0), "a mover touched the static map"
+        assert spec.area is not None
+        ax0, ay0, ax1, ay1 = spec.area
+        assert np.all((xy[:, 0] - spec.radius >= ax0) & (xy[:, 0] + spec.radius <= ax1))
+        assert np.all((xy[:, 1] - spec.radius >= ay0) & (xy[:, 1] + spec.radius <= ay1))
         step = np.hypot(*np.diff(xy, axis=0).T)
-        assert step.max() <= m.max_speed * DT + 1e-12  # never faster than max_speed
-        assert step.sum() > 0.2 * m.max_speed * 100.0 * 0.5  # and it does move
+        assert step.max() <= spec.max_speed * DT + 1e-12  # never faster than max_speed
+        assert step.sum() > 0.2 * spec.max_speed * 100.0 * 0.5  # and it does move
     assert np.all(_gaps(track[:, 0], radius) > MARGIN - 1e-9)  # the gap it promises
 
 
@@ -112,8 +112,8 @@ def test_state_round_trip_continues_identically() -> None:
 
 def test_waypoints_legs_at_max_speed_and_loop() -> None:
     # 0.5 m/s for 0.1 s ticks = 0.05 m a tick: 20 ticks to (1, 8) -> (1, 9), 1 m.
-    m = _walker((1.0, 8.0), [(1.0, 9.0), (3.0, 9.0)], loop=True)
-    tr = simulate([m], ROOM, 0, 0.1, 120)[:, 0]
+    mover = _walker((1.0, 8.0), [(1.0, 9.0), (3.0, 9.0)], loop=True)
+    tr = simulate([mover], ROOM, 0, 0.1, 120)[:, 0]
     assert tr[10] == pytest.approx((1.0, 8.5))
     assert tr[20] == pytest.approx((1.0, 9.0))
     assert tr[60] == pytest.approx((3.0, 9.0))  # +2 m along y = 9
@@ -124,24 +124,24 @@ def test_waypoints_legs_at_max_speed_and_loop() -> None:
 
 
 def test_waypoints_without_loop_stop_at_the_last_point() -> None:
-    m = _walker((1.0, 8.0), [(1.0, 9.0)], loop=False)
-    tr = simulate([m], ROOM, 0, 0.1, 50)[:, 0]
+    mover = _walker((1.0, 8.0), [(1.0, 9.0)], loop=False)
+    tr = simulate([mover], ROOM, 0, 0.1, 50)[:, 0]
     assert tr[20] == pytest.approx((1.0, 9.0))
     assert np.array_equal(tr[20:], np.repeat(tr[20:21], 31, axis=0))
 
 
 def test_single_point_loop_does_not_hang() -> None:
-    m = _walker((1.0, 8.0), [(1.0, 8.0)], loop=True)
-    tr = simulate([m], ROOM, 0, 0.1, 5)[:, 0]
+    mover = _walker((1.0, 8.0), [(1.0, 8.0)], loop=True)
+    tr = simulate([mover], ROOM, 0, 0.1, 5)[:, 0]
     assert np.array_equal(tr, np.full((6, 2), (1.0, 8.0)))
 
 
 def test_a_scripted_leg_through_a_wall_waits_in_front_of_it_and_is_reported() -> None:
     # (1, 3) -> (3, 3) crosses the wall x = 2 (faces at 1.9 and 2.1)
-    m = _walker((1.0, 3.0), [(3.0, 3.0)], loop=False)
-    problems = check([m], ROOM)
+    mover = _walker((1.0, 3.0), [(3.0, 3.0)], loop=False)
+    problems = check([mover], ROOM)
     assert len(problems) == 1 and problems[0].startswith("$.movers[0].waypoints[0]: ")
-    tr = simulate([m], ROOM, 0, DT, 200)[:, 0]
+    tr = simulate([mover], ROOM, 0, DT, 200)[:, 0]
     assert np.all(_gaps(tr, 0.2) > MARGIN)
     assert tr[-1, 0] < 1.9 - 0.2  # stopped on its side of the wall
     # ... in front of it: it walked the leg up to the wall (0.675 m) rather than never moving
@@ -164,8 +164,8 @@ def test_check_reports_bad_starts_and_areas_by_field() -> None:
 
 def test_boxed_in_mover_waits_instead_of_jumping() -> None:
     # an area just larger than the disc: almost no step is free, none may leave it
-    m = Mover(radius=0.3, start=(4.0, 8.0), max_speed=1.0, area=(3.69, 7.69, 4.31, 8.31))
-    tr = simulate([m], ROOM, 1, DT, 300)[:, 0]
+    mover = Mover(radius=0.3, start=(4.0, 8.0), max_speed=1.0, area=(3.69, 7.69, 4.31, 8.31))
+    tr = simulate([mover], ROOM, 1, DT, 300)[:, 0]
     assert np.all(np.abs(tr - (4.0, 8.0)) <= 0.01 + 1e-12)
 
 

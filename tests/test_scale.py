@@ -18,8 +18,9 @@ from hypothesis import strategies as st
 from vtpc.tools import bench_scale
 from vtpc.tools.procs import script
 from vtpc.world import shapes, sonar
+from vtpc.world.broadphase import BoxGrid
 from vtpc.world.scenario import loads
-from vtpc.world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
+from vtpc.world.shapes import StaticMap, build_static_map, clearance, point_in_polygons
 from vtpc.world.sim import World
 from vtpc.world.sonar import P3DX_SONAR, cast, scan
 

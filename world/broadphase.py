@@ -217,10 +217,10 @@ def use_culling(
         queries * shapes < CULL_MIN_WORK or (not cached and queries < CULL_MIN_QUERIES)
     ):
         return False
-    return all(_moderate(a) for a in arrays)
+    return all(moderate(a) for a in arrays)
 
 
-def _moderate(a: ArrayLike) -> bool:
+def moderate(a: ArrayLike) -> bool:
     """Every value finite and of magnitude below _MODERATE (a NaN max fails the test)."""
     x = np.asarray(a, dtype=np.float64)
     return x.size == 0 or bool(np.maximum.reduce(np.abs(x), axis=None) < _MODERATE)
@@ -242,7 +242,7 @@ def slack(*arrays: ArrayLike) -> float:
     return SLACK_ABS + SLACK_REL * scale
 
 
-def _fold(a: FloatArray, op: np.ufunc) -> FloatArray:
+def fold(a: FloatArray, op: np.ufunc) -> FloatArray:
     """``op`` (np.minimum / np.maximum) over axis 1 of a (N, G, 2), as log2(G) elementwise
     calls: numpy's reductions over a short middle axis pay a loop setup per row."""
     while a.shape[1] > 1:

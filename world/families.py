@@ -141,7 +141,7 @@ def check(sc: Scenario) -> list[str]:
     out: list[str] = []
     smap = shapes.StaticMap.from_scenario(sc)
     radii = np.array([r.radius for r in sc.robots])
-    movers = np.array([(*m.start, m.radius) for m in sc.movers]).reshape(-1, 3)
+    movers = np.array([(*mv.start, mv.radius) for mv in sc.movers]).reshape(-1, 3)
     for what, pts in (
         ("start", np.array([r.start[:2] for r in sc.robots])),
         ("goal", np.array([r.goal for r in sc.robots])),
@@ -192,11 +192,11 @@ def _symmetry(lay: Layout, rng: np.random.Generator) -> Layout:
         circles=[replace(c, center=p(c.center)) for c in lay.circles],
         movers=[
             replace(
-                m,
-                start=p(m.start),
-                area=area(m.area) if m.area is not None else None,
-                waypoints=[p(q) for q in m.waypoints],
+                mv,
+                start=p(mv.start),
+                area=area(mv.area) if mv.area is not None else None,
+                waypoints=[p(q) for q in mv.waypoints],
             )
-            for m in lay.movers
+            for mv in lay.movers
         ],
     )

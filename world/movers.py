@@ -138,27 +138,27 @@ class Movers:
         self.done = np.zeros(k, dtype=bool)  # waypoints without loop: arrived at the last
         self.fields: dict[int, GapField] = {}  # random movers: distance field over the area
         bx0, by0, bx1, by1 = static_map.bounds.tolist()
-        for i, m in enumerate(self.specs):
-            if m.motion == "random" and m.area is not None:
+        for i, spec in enumerate(self.specs):
+            if spec.motion == "random" and spec.area is not None:
                 box = (
-                    max(bx0, m.area[0]),
-                    max(by0, m.area[1]),
-                    min(bx1, m.area[2]),
-                    min(by1, m.area[3]),
+                    max(bx0, spec.area[0]),
+                    max(by0, spec.area[1]),
+                    min(bx1, spec.area[2]),
+                    min(by1, spec.area[3]),
                 )
                 self.fields[i] = GapField(static_map, box)
         # way-point movers whose every leg is clear: no per-tick test needed
         self._clear_script = {
             i
-            for i, m in enumerate(self.specs)
-            if m.motion == "waypoints"
-            and all(_leg_blocked(a, b, m.radius, static_map) is None for _, a, b in _legs(m))
+            for i, spec in enumerate(self.specs)
+            if spec.motion == "waypoints"
+            and all(_leg_blocked(a, b, spec.radius, static_map) is None for _, a, b in _legs(spec))
         }
-        for i, m in enumerate(self.specs):
-            self.positions[i] = (m.start[0], m.start[1], m.radius)
-            if m.motion == "random":
+        for i, spec in enumerate(self.specs):
+            self.positions[i] = (spec.start[0], spec.start[1], spec.radius)
+            if spec.motion == "random":
                 self.heading[i] = self.rngs[i].uniform(-math.pi, math.pi)
-                self.speed[i] = SPEED_MEAN * m.max_speed
+                self.speed[i] = SPEED_MEAN * spec.max_speed
 
     def __len__(self) -> int:
         return len(self.specs)
@@ -187,33 +187,33 @@ class Movers:
 
     def step(self, dt: float) -> None:
         """Advance every mover by ``dt`` [s]."""
-        for i, m in enumerate(self.specs):
-            if m.motion == "waypoints":
-                self._step_waypoints(i, m, dt)
+        for i, spec in enumerate(self.specs):
+            if spec.motion == "waypoints":
+                self._step_waypoints(i, spec, dt)
             else:
-                self._step_random(i, m, dt)
+                self._step_random(i, spec, dt)
 
     # --- free space ----------------------------------------------------------------------
 
-    def _gap(self, i: int, m: Mover, x: float, y: float) -> float:
+    def _gap(self, i: int, spec: Mover, x: float, y: float) -> float:
         """Gap [m] of mover ``i``'s disc centred at (x, y) [m] to the static map and, for a
         random mover, to the inside of its area (negative = overlap / outside)."""
-        r = m.radius
+        r = spec.radius
         field = self.fields.get(i)
         if field is None:
             return float(shapes.clearance(np.array([[x, y]]), np.array([r]), self.map)[0])
         gap = field.at(x, y) - r
-        if m.area is not None:
-            ax0, ay0, ax1, ay1 = m.area
+        if spec.area is not None:
+            ax0, ay0, ax1, ay1 = spec.area
             gap = min(gap, x - ax0 - r, ax1 - x - r, y - ay0 - r, ay1 - y - r)
         return gap
 
     # --- random --------------------------------------------------------------------------
 
-    def _step_random(self, i: int, m: Mover, dt: float) -> None:
+    def _step_random(self, i: int, spec: Mover, dt: float) -> None:
         rng = self.rngs[i]
         x, y = float(self.positions[i, 0]), float(self.positions[i, 1])
-        vmax = m.max_speed
+        vmax = spec.max_speed
         # Ornstein-Uhlenbeck turn rate and speed (exact discretisation).
         a_t = math.exp(-dt / TURN_TAU)
         turn = a_t * float(self.turn[i]) + TURN_SIGMA * math.sqrt(1 - a_t * a_t) * rng.normal()
@@ -225,12 +225,12 @@ class Movers:
         h = float(self.heading[i])
         # Look ahead; if blocked, steer hard towards the side whose probes are freer.
         probe = max(PROBE_MIN, v * PROBE_S)
-        if self._gap(i, m, x + probe * math.cos(h), y + probe * math.sin(h)) <= MARGIN:
+        if self._gap(i, spec, x + probe * math.cos(h), y + probe * math.sin(h)) <= MARGIN:
 
             def side_gap(s: float) -> float:
                 return min(
                     self._gap(
-                        i, m, x + probe * math.cos(h + s * a), y + probe * math.sin(h + s * a)
+                        i, spec, x + probe * math.cos(h + s * a), y + probe * math.sin(h + s * a)
                     )
                     for a in PROBE_ANGLES
                 )
@@ -250,7 +250,7 @@ class Movers:
         ]
         for off in offsets:
             nx, ny = x + step * math.cos(h + off), y + step * math.sin(h + off)
-            if self._gap(i, m, nx, ny) > MARGIN:
+            if self._gap(i, spec, nx, ny) > MARGIN:
                 self.positions[i, :2] = (nx, ny)
                 h += off
                 break
@@ -260,14 +260,14 @@ class Movers:
 
     # --- way-points ----------------------------------------------------------------------
 
-    def _step_waypoints(self, i: int, m: Mover, dt: float) -> None:
-        if self.done[i] or not m.waypoints:
+    def _step_waypoints(self, i: int, spec: Mover, dt: float) -> None:
+        if self.done[i] or not spec.waypoints:
             return
-        budget = m.max_speed * dt
+        budget = spec.max_speed * dt
         x, y = float(self.positions[i, 0]), float(self.positions[i, 1])
         idle = 0  # legs of zero length in a row (all points equal: nowhere to go)
-        while budget > 1e-12 and idle <= len(m.waypoints):
-            tx, ty = m.waypoints[self.leg[i]]
+        while budget > 1e-12 and idle <= len(spec.waypoints):
+            tx, ty = spec.waypoints[self.leg[i]]
             d = math.hypot(tx - x, ty - y)
             idle = idle + 1 if d <= 1e-12 else 0
             if d > budget:
@@ -277,24 +277,24 @@ class Movers:
             else:
                 x, y = tx, ty
                 budget -= d
-                if self.leg[i] + 1 < len(m.waypoints):
+                if self.leg[i] + 1 < len(spec.waypoints):
                     self.leg[i] += 1
-                elif m.loop:
+                elif spec.loop:
                     self.leg[i] = 0
                 else:
                     self.done[i] = True
                     break
         # Legs that `check` found clear need no test here; otherwise wait in front of the
         # obstacle rather than pass through it.
-        if i in self._clear_script or self._gap(i, m, x, y) > MARGIN:
+        if i in self._clear_script or self._gap(i, spec, x, y) > MARGIN:
             self.positions[i, :2] = (x, y)
 
 
-def _legs(m: Mover) -> list[tuple[str, Point, Point]]:
+def _legs(spec: Mover) -> list[tuple[str, Point, Point]]:
     """(field, from, to) of every straight leg a way-point mover drives, in order."""
-    pts: list[Point] = [(m.start[0], m.start[1]), *((x, y) for x, y in m.waypoints)]
-    legs = [(f"waypoints[{j}]", pts[j], pts[j + 1]) for j in range(len(m.waypoints))]
-    if m.loop and len(m.waypoints) > 1:
+    pts: list[Point] = [(spec.start[0], spec.start[1]), *((x, y) for x, y in spec.waypoints)]
+    legs = [(f"waypoints[{j}]", pts[j], pts[j + 1]) for j in range(len(spec.waypoints))]
+    if spec.loop and len(spec.waypoints) > 1:
         legs.append(("waypoints[0]", pts[-1], pts[1]))
     return legs
 
@@ -333,34 +333,34 @@ def check(specs: Sequence[Mover], static_map: shapes.StaticMap) -> list[str]:
     with its field path: a start that overlaps the static map or lies outside the area, an
     area smaller than the disc, a scripted leg that passes through an obstacle."""
     out: list[str] = []
-    for i, m in enumerate(specs):
+    for i, spec in enumerate(specs):
         at = f"$.movers[{i}]"
-        if not (m.radius > 0 and math.isfinite(m.radius)):
+        if not (spec.radius > 0 and math.isfinite(spec.radius)):
             continue  # scenario.validate reports it
-        start = np.array([m.start], dtype=float)
-        g = shapes.clearance(start, np.array([m.radius]), static_map)[0]
+        start = np.array([spec.start], dtype=float)
+        g = shapes.clearance(start, np.array([spec.radius]), static_map)[0]
         if g <= MARGIN:
             out.append(
                 f"{at}.start: the mover starts inside or touching an obstacle (gap {g:.3f} m)"
             )
-        if m.motion == "random" and m.area is not None:
-            ax0, ay0, ax1, ay1 = m.area
-            if not (ax1 - ax0 > 2 * m.radius and ay1 - ay0 > 2 * m.radius):
+        if spec.motion == "random" and spec.area is not None:
+            ax0, ay0, ax1, ay1 = spec.area
+            if not (ax1 - ax0 > 2 * spec.radius and ay1 - ay0 > 2 * spec.radius):
                 out.append(
-                    f"{at}.area: {list(m.area)} is too small for a disc of radius "
-                    f"{m.radius} m (need xmax - xmin and ymax - ymin > 2 radius)"
+                    f"{at}.area: {list(spec.area)} is too small for a disc of radius "
+                    f"{spec.radius} m (need xmax - xmin and ymax - ymin > 2 radius)"
                 )
             elif not (
-                ax0 + m.radius < m.start[0] < ax1 - m.radius
-                and ay0 + m.radius < m.start[1] < ay1 - m.radius
+                ax0 + spec.radius < spec.start[0] < ax1 - spec.radius
+                and ay0 + spec.radius < spec.start[1] < ay1 - spec.radius
             ):
                 out.append(
-                    f"{at}.start: {list(m.start)} does not keep the disc inside its "
-                    f"area {list(m.area)}"
+                    f"{at}.start: {list(spec.start)} does not keep the disc inside its "
+                    f"area {list(spec.area)}"
                 )
-        if m.motion == "waypoints":
-            for field, a, b in _legs(m):
-                hit = _leg_blocked(a, b, m.radius, static_map)
+        if spec.motion == "waypoints":
+            for field, a, b in _legs(spec):
+                hit = _leg_blocked(a, b, spec.radius, static_map)
                 if hit is not None:
                     out.append(
                         f"{at}.{field}: the leg {list(a)} -> {list(b)} passes within "

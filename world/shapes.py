@@ -28,22 +28,21 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vtpc.world.broadphase import (  # re-exported: sonar.py and the tests import them from here
+from vtpc.protocol.types import FloatArray, IntArray
+from vtpc.world.broadphase import (
     DISC_PAD,
     BlockGrid,
     Blocks,
     BoxGrid,
     BoxLayer,
-    FloatArray,
-    IntArray,
-    _fold,
-    _moderate,
     box4,
     disc_blocks,
     disc_boxes,
     expand_groups,
     filled,
+    fold,
     group_boxes,
+    moderate,
     nonzero,
     overlap,
     query4,
@@ -213,10 +212,10 @@ def _segment_distance(
     return dist
 
 
-def nearest_point(m: StaticMap, x: float, y: float) -> FloatArray:
+def nearest_point(smap: StaticMap, x: float, y: float) -> FloatArray:
     """(2,) [m] the point of the static map (edges and circle rims) nearest to (x, y)."""
     best, point = np.inf, np.array([x, y], dtype=float)
-    s = m.segments
+    s = smap.segments
     if len(s):
         ex, ey = s[:, 2] - s[:, 0], s[:, 3] - s[:, 1]
         len2 = ex * ex + ey * ey
@@ -232,7 +231,7 @@ def nearest_point(m: StaticMap, x: float, y: float) -> FloatArray:
         d = np.hypot(px - x, py - y)
         k = int(np.argmin(d))
         best, point = float(d[k]), np.array([px[k], py[k]])
-    for cx, cy, r in m.circles:
+    for cx, cy, r in smap.circles:
         dc = float(np.hypot(x - cx, y - cy))
         if abs(dc - r) < best:
             best = abs(dc - r)
@@ -273,20 +272,20 @@ def inside_polygons(
     """``point_in_polygons`` against the map's polygons, with the broad phase built once per
     map. points: (N, 2) [m], or (N, G, 2) [m]: N groups of G nearby points (a robot's
     sonars), each group looked up through one box; returns (N,) or (N, G)."""
-    m = static_map
+    smap = static_map
     pts = np.asarray(points, dtype=np.float64)
     groups = pts if pts.ndim == 3 else pts.reshape(-1, 1, 2)  # (N, G, 2)
     n, g = groups.shape[0], groups.shape[1]
     found = np.zeros((n, g), dtype=bool)
-    if m.polygons.shape[0] == 0 or found.size == 0:
+    if smap.polygons.shape[0] == 0 or found.size == 0:
         return found.reshape(pts.shape[:-1])
-    edges = m.polygons.shape[0] * m.polygons.shape[1]  # the brute-force test's work per point
-    if not (use_culling(culling, n * g, edges, groups) and moderate_map(m)):
-        return point_in_polygons(groups.reshape(-1, 2), m.polygons, culling=False).reshape(
+    edges = smap.polygons.shape[0] * smap.polygons.shape[1]  # the brute-force test's work per point
+    if not (use_culling(culling, n * g, edges, groups) and moderate_map(smap)):
+        return point_in_polygons(groups.reshape(-1, 2), smap.polygons, culling=False).reshape(
             pts.shape[:-1]
         )
-    polys, grid, layer, edge = m.cached("polygons", lambda: _polygon_index(m.polygons))
-    box_lo, box_hi = _fold(groups, np.minimum), _fold(groups, np.maximum)
+    polys, grid, layer, edge = smap.cached("polygons", lambda: _polygon_index(smap.polygons))
+    box_lo, box_hi = fold(groups, np.minimum), fold(groups, np.maximum)
     for qi, pi in layer.pairs(grid.query(box_lo, box_hi)):
         rel = groups[qi, :, None, :] - polys[pi, None]  # (K, G, V, 2)
         e = edge[pi, None]
@@ -323,20 +322,20 @@ def clearance(
         if disc_owner is None
         else np.asarray(disc_owner).reshape(d.shape[0])
     )
-    m = static_map
-    polys = m.polygons
-    n_shapes = m.segments.shape[0] + m.circles.shape[0] + d.shape[0]
+    smap = static_map
+    polys = smap.polygons
+    n_shapes = smap.segments.shape[0] + smap.circles.shape[0] + d.shape[0]
     inside: tuple[IntArray, IntArray] | None = None  # (robot, polygon) of centres inside
-    if use_culling(culling, c.shape[0], n_shapes, c, r, d) and moderate_map(m):
-        gap, inside = _gaps_blocks(c, r, m, d, owner)
+    if use_culling(culling, c.shape[0], n_shapes, c, r, d) and moderate_map(smap):
+        gap, inside = _gaps_blocks(c, r, smap, d, owner)
     else:
-        gap = _all_gaps(c, r, m, d, owner, np.arange(c.shape[0]))
+        gap = _all_gaps(c, r, smap, d, owner, np.arange(c.shape[0]))
         if not polys.shape[0]:
             pass
         elif use_culling(culling, c.shape[0], polys.shape[0] * polys.shape[1], c) and moderate_map(
-            m
+            smap
         ):
-            inside = _inside_pairs(c, m.cached("polygons", lambda: _polygon_index(polys)))
+            inside = _inside_pairs(c, smap.cached("polygons", lambda: _polygon_index(polys)))
         else:
             buried = _inside_each(c, polys)  # (N, P)
             edges = np.concatenate([polys, np.roll(polys, -1, axis=1)], axis=2)  # (P, 4, 4)
@@ -350,9 +349,9 @@ def clearance(
         ex, ey = nxt[pi, :, 0] - ax, nxt[pi, :, 1] - ay
         depth = _segment_distance(c[qi, 0:1], c[qi, 1:2], ax, ay, ex, ey, ex * ex + ey * ey)
         np.minimum.at(gap, qi, -(depth.min(axis=1) + r[qi]))
-    outside = outside_bounds(c[:, 0], c[:, 1], m.bounds)
+    outside = outside_bounds(c[:, 0], c[:, 1], smap.bounds)
     if np.any(outside):
-        wall = np.min(point_segment_distance(c, m.segments[:4]), axis=1)
+        wall = np.min(point_segment_distance(c, smap.segments[:4]), axis=1)
         gap = np.where(outside, np.minimum(gap, -(wall + r)), gap)
     result: FloatArray = gap
     return result
@@ -366,13 +365,13 @@ def outside_bounds(x: FloatArray, y: FloatArray, bounds: FloatArray) -> NDArray[
 
 
 def _all_gaps(
-    c: FloatArray, r: FloatArray, m: StaticMap, d: FloatArray, owner: ArrayLike, index: IntArray
+    c: FloatArray, r: FloatArray, smap: StaticMap, d: FloatArray, owner: ArrayLike, index: IntArray
 ) -> FloatArray:
     """Brute force: smallest gap (K,) [m] of discs c (K, 2), r (K,) (robot ``index`` (K,)) to
     every segment, static circle and disc d (D, 3) not owned by that robot."""
-    gap = np.min(point_segment_distance(c, m.segments), axis=1, initial=np.inf) - r
-    if m.circles.shape[0]:
-        gap = np.minimum(gap, _disc_gaps(c, r, m.circles).min(axis=1))
+    gap = np.min(point_segment_distance(c, smap.segments), axis=1, initial=np.inf) - r
+    if smap.circles.shape[0]:
+        gap = np.minimum(gap, _disc_gaps(c, r, smap.circles).min(axis=1))
     own = np.asarray(owner)[None, :] == index[:, None]  # (K, D)
     gaps = np.where(own, np.inf, _disc_gaps(c, r, d))
     result: FloatArray = np.minimum(gap, np.min(gaps, axis=1, initial=np.inf))
@@ -403,16 +402,16 @@ _BRUTE_REST = 1 << 15  # robots x shapes left unsettled by the search: brute for
 _POLYGON_CELL = 2.0  # [m] grid cell of the point-in-polygon broad phase
 
 
-def moderate_map(m: StaticMap) -> bool:
+def moderate_map(smap: StaticMap) -> bool:
     """Every coordinate of the map finite and moderate (checked once per map)."""
-    return m.cached(
-        "moderate", lambda: all(_moderate(a) for a in (m.segments, m.circles, m.polygons))
+    return smap.cached(
+        "moderate", lambda: all(moderate(a) for a in (smap.segments, smap.circles, smap.polygons))
     )
 
 
-def static_boxes(m: StaticMap) -> tuple[FloatArray, FloatArray]:
+def static_boxes(smap: StaticMap) -> tuple[FloatArray, FloatArray]:
     """Boxes lo, hi (M + C + P, 2) [m] of the map's segments, circles and polygons."""
-    segs, circ, polys = m.segments, m.circles, m.polygons
+    segs, circ, polys = smap.segments, smap.circles, smap.polygons
     lo = np.concatenate(
         [
             np.minimum(segs[:, 0:2], segs[:, 2:4]),
@@ -472,12 +471,12 @@ def group_segments(
 SegmentLayer = tuple[BoxGrid, "BoxLayer", IntArray, tuple[FloatArray, ...]]
 
 
-def _segment_layer(m: StaticMap) -> SegmentLayer:
+def _segment_layer(smap: StaticMap) -> SegmentLayer:
     """Grid over the whole map and layer of its segments in groups (``group_boxes``, grown
     by the slack) for the clearance search, the groups' members, and the segments' a, e and
     |e|^2 arrays."""
-    segs = m.segments
-    grid = BoxGrid(*static_boxes(m), _CLEARANCE_CELL)
+    segs = smap.segments
+    grid = BoxGrid(*static_boxes(smap), _CLEARANCE_CELL)
     members, lo, hi = group_segments(segs, slack(segs))
     ax, ay = segs[:, 0].copy(), segs[:, 1].copy()
     ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
@@ -487,7 +486,7 @@ def _segment_layer(m: StaticMap) -> SegmentLayer:
 def _near_gaps(
     c: FloatArray,
     r: FloatArray,
-    m: StaticMap,
+    smap: StaticMap,
     d: FloatArray,
     owner: IntArray,
     index: IntArray | None = None,
@@ -499,15 +498,15 @@ def _near_gaps(
     rho - r_i (less the rounding slack) is the minimum. Robots not settled look again at
     twice the reach, until the reach covers every box or so few are left that brute force
     is cheaper. Same arithmetic as the brute-force path, so the same numbers."""
-    grid, seg_layer, members, (ax, ay, ex, ey, len2) = m.cached(
-        "clearance", lambda: _segment_layer(m)
+    grid, seg_layer, members, (ax, ay, ex, ey, len2) = smap.cached(
+        "clearance", lambda: _segment_layer(smap)
     )
-    rings = np.concatenate([m.circles, d], axis=0)  # (C + D, 3) static circles, then discs
-    ring_owner = np.concatenate([np.full(m.circles.shape[0], -1), owner]).astype(np.intp)
+    rings = np.concatenate([smap.circles, d], axis=0)  # (C + D, 3) static circles, then discs
+    ring_owner = np.concatenate([np.full(smap.circles.shape[0], -1), owner]).astype(np.intp)
     # rounding in a pair's distance is bounded by the slack of both sides' coordinates: the
     # static boxes carry the map's, the threshold below carries the robots'
     margin = slack(c, rings)
-    grow = max(margin, m.cached("slack", lambda: slack(m.segments, m.circles)))
+    grow = max(margin, smap.cached("slack", lambda: slack(smap.segments, smap.circles)))
     ring_lo = rings[:, 0:2] - (rings[:, 2:3] + grow)
     ring_hi = rings[:, 0:2] + (rings[:, 2:3] + grow)
     ring_layer = grid.layer(ring_lo, ring_hi)
@@ -529,11 +528,11 @@ def _near_gaps(
     todo = np.arange(c.shape[0])
     ids = todo if index is None else index
     reach = _CLEARANCE_REACH + (float(r.max()) if r.size else 0.0)
-    n_shapes = m.segments.shape[0] + rings.shape[0]
+    n_shapes = smap.segments.shape[0] + rings.shape[0]
     while todo.size:
         cq, rq = c[todo], r[todo]
         if todo.size * n_shapes <= _BRUTE_REST:  # the few left far from everything
-            gap[todo] = _all_gaps(cq, rq, m, d, owner, ids.take(todo))
+            gap[todo] = _all_gaps(cq, rq, smap, d, owner, ids.take(todo))
             break
         cx, cy = cq[:, 0].copy(), cq[:, 1].copy()
         query = grid.query(cq - reach, cq + reach)
@@ -589,21 +588,23 @@ class StaticBlocks:
     edge: FloatArray  # (P, V, 2) polygon edge vectors
 
 
-def block_grid(m: StaticMap, cell: float, span: int) -> BlockGrid:
+def block_grid(smap: StaticMap, cell: float, span: int) -> BlockGrid:
     """One ``BlockGrid`` per map, cell and span (the sonar and the clearance share it, and
     with it the discs registered in a tick)."""
-    return m.cached(("block grid", cell, span), lambda: BlockGrid(*static_boxes(m), cell, span))
+    return smap.cached(
+        ("block grid", cell, span), lambda: BlockGrid(*static_boxes(smap), cell, span)
+    )
 
 
-def static_blocks(m: StaticMap, grid: BlockGrid, seg_grow: FloatArray) -> StaticBlocks:
+def static_blocks(smap: StaticMap, grid: BlockGrid, seg_grow: FloatArray) -> StaticBlocks:
     """The map on ``grid``, each segment's box grown by seg_grow (M,) [m]."""
-    segs = m.segments
+    segs = smap.segments
     members, lo, hi = group_segments(segs, seg_grow)
     ax, ay = segs[:, 0], segs[:, 1]
     ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
     arrays = (ax, ay, ex, ey, np.hypot(ex, ey), ex * ex + ey * ey)
     pad = np.full(1, np.nan)
-    polys = m.polygons
+    polys = smap.polygons
     p_grow = slack(polys)
     p_lo = polys.min(axis=1, initial=np.inf) - p_grow
     p_hi = polys.max(axis=1, initial=-np.inf) + p_grow
@@ -622,24 +623,26 @@ def static_blocks(m: StaticMap, grid: BlockGrid, seg_grow: FloatArray) -> Static
     )
 
 
-def _gap_index(m: StaticMap) -> StaticBlocks:
+def _gap_index(smap: StaticMap) -> StaticBlocks:
     return static_blocks(
-        m, block_grid(m, _BLOCK_CELL, _BLOCK_SPAN), np.full(m.segments.shape[0], slack(m.segments))
+        smap,
+        block_grid(smap, _BLOCK_CELL, _BLOCK_SPAN),
+        np.full(smap.segments.shape[0], slack(smap.segments)),
     )
 
 
 def _gaps_blocks(
-    c: FloatArray, r: FloatArray, m: StaticMap, d: FloatArray, owner: IntArray
+    c: FloatArray, r: FloatArray, smap: StaticMap, d: FloatArray, owner: IntArray
 ) -> tuple[FloatArray, tuple[IntArray, IntArray]]:
     """``_near_gaps`` with its first round as one block lookup per robot (reach
     ``_BLOCK_REACH``: every box that round would see, and more, so the same minima and the
     same settling rule), the robots not settled by it searched as ``_near_gaps`` does; and
     the (robot, polygon) pairs (K,) of centres strictly inside a polygon, from the same
     blocks."""
-    idx = m.cached("gap blocks", lambda: _gap_index(m))
+    idx = smap.cached("gap blocks", lambda: _gap_index(smap))
     grid, n = idx.grid, c.shape[0]
-    rings = np.concatenate([m.circles, d], axis=0)  # (C + D, 3) static circles, then discs
-    ring_owner = np.concatenate([np.full(m.circles.shape[0], -1), owner]).astype(np.intp)
+    rings = np.concatenate([smap.circles, d], axis=0)  # (C + D, 3) static circles, then discs
+    ring_owner = np.concatenate([np.full(smap.circles.shape[0], -1), owner]).astype(np.intp)
     margin = slack(c, rings)
     reach = _BLOCK_REACH
     ct = c.T
@@ -663,7 +666,7 @@ def _gaps_blocks(
     # rings: a robot's own skipped
     near = filled(n, np.inf)
     if rings.shape[0]:
-        grow = max(margin, m.cached("slack", lambda: slack(m.segments, m.circles)))
+        grow = max(margin, smap.cached("slack", lambda: slack(smap.segments, smap.circles)))
         if grow <= DISC_PAD:  # the tick's shared registration
             ring_blocks, ring_box = disc_blocks(grid, rings)
         else:
@@ -682,10 +685,10 @@ def _gaps_blocks(
     if fits is not None:
         late |= ~fits
     rest = nonzero(late)
-    if rest.size and rest.size * (m.segments.shape[0] + rings.shape[0]) <= _BRUTE_REST:
-        gap[rest] = _all_gaps(c[rest], r[rest], m, d, owner, rest)  # as _near_gaps would
+    if rest.size and rest.size * (smap.segments.shape[0] + rings.shape[0]) <= _BRUTE_REST:
+        gap[rest] = _all_gaps(c[rest], r[rest], smap, d, owner, rest)  # as _near_gaps would
     elif rest.size:
-        gap[rest] = _near_gaps(c[rest], r[rest], m, d, owner, rest)
+        gap[rest] = _near_gaps(c[rest], r[rest], smap, d, owner, rest)
     # polygons holding a centre: in the centre's query block (or, for a robot whose box does
     # not fit one, in the generic index)
     if idx.polys.shape[0] == 0:
@@ -704,6 +707,8 @@ def _gaps_blocks(
     if fits is not None:
         bad = nonzero(~fits)
         qi, pi = qi[fits[qi]], pi[fits[qi]]
-        q2, p2 = _inside_pairs(c[bad], m.cached("polygons", lambda: _polygon_index(m.polygons)))
+        q2, p2 = _inside_pairs(
+            c[bad], smap.cached("polygons", lambda: _polygon_index(smap.polygons))
+        )
         qi, pi = np.concatenate([qi, bad[q2]]), np.concatenate([pi, p2])
     return gap, (qi, pi)

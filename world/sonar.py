@@ -36,35 +36,34 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vtpc.protocol.types import BoolArray, FloatArray
+from vtpc.protocol.types import BoolArray, FloatArray, IntArray
 from vtpc.world import beam
 from vtpc.world.broadphase import (
     DISC_PAD,
+    BoxGrid,
+    BoxLayer,
     box4,
     disc_blocks,
     disc_boxes,
+    expand_groups,
     filled,
     nonzero,
     overlap,
     query4,
     radii_of,
+    slack,
+    use_culling,
 )
 from vtpc.world.shapes import (
-    BoxGrid,
-    BoxLayer,
-    IntArray,
     StaticBlocks,
     StaticMap,
     block_grid,
-    expand_groups,
     group_segments,
     inside_polygons,
     moderate_map,
     outside_bounds,
     point_in_polygons,
-    slack,
     static_blocks,
-    use_culling,
 )
 
 # ARIA p3dx.p: sonar x [mm], y [mm], heading [deg], front ring 0-7 then rear ring 8-15.
@@ -292,7 +291,7 @@ def _segment_grow(segs: FloatArray, max_range: float) -> tuple[FloatArray, Float
 
 
 def _segment_index(segs: FloatArray, max_range: float, grid: BoxGrid) -> SegmentIndex:
-    """The segments (M, 4) in groups (``shapes.group_boxes``: a rectangle's edges share one
+    """The segments (M, 4) in groups (``broadphase.group_boxes``: a rectangle's edges share one
     box) registered on ``grid`` with boxes grown for beams of ``max_range`` [m], the groups'
     members (G, 4) and the segments' start, direction, length and squared length (M,)."""
     seg_len, grow = _segment_grow(segs, max_range)
@@ -497,18 +496,20 @@ def scan(
     cone = width > 0.0
     mov = np.zeros((0, 3)) if movers is None else np.asarray(movers, dtype=np.float64)
     mov = mov.reshape(-1, 3)
-    m = static_map
+    smap = static_map
     robots = np.column_stack([p[:, 0], p[:, 1], r])
-    circles = np.concatenate([m.circles, robots, mov], axis=0)
+    circles = np.concatenate([smap.circles, robots, mov], axis=0)
     circle_owner = np.concatenate(
-        [np.full(m.circles.shape[0], -1), np.arange(n), np.full(mov.shape[0], -1)]
+        [np.full(smap.circles.shape[0], -1), np.arange(n), np.full(mov.shape[0], -1)]
     )
-    n_shapes = m.segments.shape[0] + circles.shape[0]
+    n_shapes = smap.segments.shape[0] + circles.shape[0]
     if not max_range >= 0:
         raise ValueError(f"max_range must be >= 0, got {max_range}")
-    if use_culling(culling, n * n_sonars, n_shapes, p, sp, r, mov, max_range) and moderate_map(m):
+    if use_culling(culling, n * n_sonars, n_shapes, p, sp, r, mov, max_range) and moderate_map(
+        smap
+    ):
         cones = (cos_h, sin_h, cone) if cone.any() else None
-        return _scan_blocks(p, sp, m, circles, circle_owner, float(max_range), cones)
+        return _scan_blocks(p, sp, smap, circles, circle_owner, float(max_range), cones)
     origins, dirs = sensor_rays(p, sp)
     flat_o, flat_d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
     flat_cone: BoolArray | None = None
@@ -520,7 +521,7 @@ def scan(
     out = _cast_brute(
         flat_o,
         flat_d,
-        m.segments,
+        smap.segments,
         circles,
         float(max_range),
         np.repeat(np.arange(n), n_sonars),
@@ -529,8 +530,8 @@ def scan(
         edge,
     )
     ranges = np.clip(out, 0.0, max_range)
-    buried = outside_bounds(flat_o[:, 0], flat_o[:, 1], m.bounds)
-    buried |= inside_polygons(origins, m, culling=culling).reshape(-1)
+    buried = outside_bounds(flat_o[:, 0], flat_o[:, 1], smap.bounds)
+    buried |= inside_polygons(origins, smap, culling=culling).reshape(-1)
     return np.where(buried, 0.0, ranges).reshape(n, n_sonars)
 
 
@@ -539,18 +540,18 @@ def scan(
 _BLOCK_SPLIT = 2  # block-grid cells per max_range: a ray's box spans <= 3 cells, one block
 
 
-def _scan_index(m: StaticMap, max_range: float) -> StaticBlocks:
+def _scan_index(smap: StaticMap, max_range: float) -> StaticBlocks:
     """The map on a ``BlockGrid`` for rays of ``max_range``, segments grown as in
     ``_segment_index``. At 4 m the grid is the clearance's (the discs are shared)."""
     cell = max(max_range, 0.5) * (1.0 + 1e-6) / _BLOCK_SPLIT  # (1 + 1e-6): no rounding tie
-    _, grow = _segment_grow(m.segments, max_range)
-    return static_blocks(m, block_grid(m, cell, _BLOCK_SPLIT + 1), grow)
+    _, grow = _segment_grow(smap.segments, max_range)
+    return static_blocks(smap, block_grid(smap, cell, _BLOCK_SPLIT + 1), grow)
 
 
 def _scan_blocks(
     p: FloatArray,
     sp: FloatArray,
-    m: StaticMap,
+    smap: StaticMap,
     circ: FloatArray,
     c_own: IntArray,
     max_range: float,
@@ -565,7 +566,7 @@ def _scan_blocks(
     sonar-major inside (beam b = s N + i: every elementwise loop runs over robots). Beams
     whose box does not fit a block (none unless the grid is coarsened or a beam is wider
     than 60 degrees) take the brute-force cast."""
-    index = m.cached(("sonar blocks", max_range), lambda: _scan_index(m, max_range))
+    index = smap.cached(("sonar blocks", max_range), lambda: _scan_index(smap, max_range))
     grid = index.grid
     n, n_sonars = p.shape[0], sp.shape[0]
     pt = p.T
@@ -622,10 +623,10 @@ def _scan_blocks(
         o, d = table[bad, 0:2], table[bad, 2:4]
         c_bad = None if cone is None else cone[bad]
         e_bad = None if cone is None else table[bad, 4:8]
-        out[bad] = _cast_brute(o, d, m.segments, circ, max_range, bad % n, c_own, c_bad, e_bad)
+        out[bad] = _cast_brute(o, d, smap.segments, circ, max_range, bad % n, c_own, c_bad, e_bad)
     ranges = np.clip(out, 0.0, max_range).reshape(n_sonars, n)
     ox, oy = rays[0].reshape(n_sonars, n), rays[1].reshape(n_sonars, n)
-    buried = outside_bounds(ox, oy, m.bounds) | _inside_blocks(ox, oy, index)
+    buried = outside_bounds(ox, oy, smap.bounds) | _inside_blocks(ox, oy, index)
     return np.where(buried, 0.0, ranges).T
 
 
