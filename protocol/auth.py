@@ -42,7 +42,8 @@ from pathlib import Path
 
 import msgspec
 
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
+from vtpc.protocol.types import Point, Pose
 
 KEY_BYTES = 32  # [bytes] a binding key (256 bits)
 MAC_BYTES = 16  # [bytes] a tag (128 bits)
@@ -100,12 +101,12 @@ class BindingMac:
     # --- tags ----------------------------------------------------------------------------
 
     def command(
-        self, tick: int, v_right: float, v_left: float, waypoint: m.Point, compute_s: float
+        self, tick: int, v_right: float, v_left: float, waypoint: Point, compute_s: float
     ) -> bytes:
         data = _CMD.pack(tick, v_right, v_left, waypoint[0], waypoint[1], compute_s)
         return _tag(self._base[b"vtpc/cmd"], data)
 
-    def scan(self, tick: int, t: float, pose: m.Pose, ranges: list[float]) -> bytes:
+    def scan(self, tick: int, t: float, pose: Pose, ranges: list[float]) -> bytes:
         n = len(ranges)
         data = _SCAN_HEAD.pack(tick, t, pose[0], pose[1], pose[2], n) + struct.pack(
             f"<{n}d", *ranges
@@ -122,21 +123,21 @@ class BindingMac:
 
     # --- checks (False for any value that cannot be packed: a hostile tick of 2**64) -------
 
-    def check_command(self, c: m.Command) -> bool:
+    def check_command(self, c: msg.Command) -> bool:
         try:
             want = self.command(c.tick, c.v_right, c.v_left, c.waypoint, c.compute_s)
         except (struct.error, OverflowError, TypeError, IndexError):
             return False
         return same(c.mac, want)
 
-    def check_scan(self, s: m.Scan) -> bool:
+    def check_scan(self, s: msg.Scan) -> bool:
         try:
             want = self.scan(s.tick, s.t, s.pose, s.ranges)
         except (struct.error, OverflowError, TypeError, IndexError):
             return False
         return same(s.mac, want)
 
-    def check_finished(self, f: m.Finished, robot: int) -> bool:
+    def check_finished(self, f: msg.Finished, robot: int) -> bool:
         tag = f.macs.get(robot)
         if tag is None:
             return False
@@ -152,13 +153,13 @@ class BindingMac:
     # --- messages ------------------------------------------------------------------------
 
     def sign_command(
-        self, tick: int, v_right: float, v_left: float, waypoint: m.Point, compute_s: float
-    ) -> m.Command:
+        self, tick: int, v_right: float, v_left: float, waypoint: Point, compute_s: float
+    ) -> msg.Command:
         mac = self.command(tick, v_right, v_left, waypoint, compute_s)
-        return m.Command(tick, v_right, v_left, waypoint, compute_s, mac)
+        return msg.Command(tick, v_right, v_left, waypoint, compute_s, mac)
 
-    def sign_scan(self, tick: int, t: float, pose: m.Pose, ranges: list[float]) -> m.Scan:
-        return m.Scan(tick, t, pose, ranges, self.scan(tick, t, pose, ranges))
+    def sign_scan(self, tick: int, t: float, pose: Pose, ranges: list[float]) -> msg.Scan:
+        return msg.Scan(tick, t, pose, ranges, self.scan(tick, t, pose, ranges))
 
 
 class FleetKey:
@@ -204,11 +205,11 @@ class FleetKey:
     def query_tag(self, world: str, robot: int, nonce: bytes, proof: bytes) -> bytes:
         return self._tag(b"vtpc/task-query", world, robot, nonce, proof)
 
-    def reply_tag(self, world: str, robot: int, nonce: bytes, task: m.Task) -> bytes:
+    def reply_tag(self, world: str, robot: int, nonce: bytes, task: msg.Task) -> bytes:
         """Over the reply's Task as encoded with ``auth`` empty (msgspec's encoding of a
         Struct is canonical: same fields, same bytes; a field this version does not know is
         not covered, so a newer world's reply fails here and is ignored — fail closed)."""
-        unsigned = m.encode(msgspec.structs.replace(task, auth=b""))
+        unsigned = msg.encode(msgspec.structs.replace(task, auth=b""))
         return self._tag(b"vtpc/task-reply", world, robot, nonce, unsigned)
 
     def refusal_tag(self, world: str, robot: int, nonce: bytes, code: str, reason: str) -> bytes:

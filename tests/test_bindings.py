@@ -11,7 +11,7 @@ import msgspec
 import pytest
 
 from vtpc.protocol import auth
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.bindings import Bindings, Grant, Refusal, State, Verdict
 
 KEY = bytes(range(32))
@@ -64,11 +64,11 @@ def test_tags_are_bound_to_world_robot_key_and_kind():
 
 def test_finished_verifies_only_under_the_robots_own_key():
     mac0, mac1 = auth.BindingMac(KEY, "w", 0), auth.BindingMac(bytes(32), "w", 1)
-    f = m.Finished(9, 0.45, True, "all_done", {0: mac0.finished(9, 0.45, True, "all_done")})
+    f = msg.Finished(9, 0.45, True, "all_done", {0: mac0.finished(9, 0.45, True, "all_done")})
     assert mac0.check_finished(f, 0)
     assert not mac1.check_finished(f, 1)  # no tag for robot 1 in it
     assert not mac0.check_finished(msgspec.structs.replace(f, reason="max_time"), 0)
-    assert not mac0.check_finished(m.Finished(9, 0.45, True, "all_done"), 0)  # a forged one
+    assert not mac0.check_finished(msg.Finished(9, 0.45, True, "all_done"), 0)  # a forged one
 
 
 def test_fleet_key_wraps_and_tags_the_task_exchange(tmp_path: Path):
@@ -112,11 +112,11 @@ def _table(fleet: auth.FleetKey | None = None) -> Bindings:
     return Bindings("w", [0, 1], fleet, grace=5.0, hold=5.0, lease=10.0, new_key=_Keys())
 
 
-def _q(n: int = 0) -> m.TaskQuery:
-    return m.TaskQuery(bytes([n]) * 16)
+def _q(n: int = 0) -> msg.TaskQuery:
+    return msg.TaskQuery(bytes([n]) * 16)
 
 
-def _cmd(b: Bindings, i: int, tick: int) -> m.Command:
+def _cmd(b: Bindings, i: int, tick: int) -> msg.Command:
     return b.table[i].mac.sign_command(tick, 0.5, 0.5, (0.0, 0.0), 1e-4)
 
 
@@ -129,7 +129,7 @@ def test_first_valid_command_makes_a_reservation_live():
     assert b.live == {0}
     assert b.command(0, _cmd(b, 0, 1), now=0.2) is Verdict.FRESH
     assert b.command(0, _cmd(b, 0, 1), now=0.3) is Verdict.OLD  # a replay refreshes nothing
-    forged = m.Command(2, 0.5, 0.5, (0.0, 0.0), 1e-4, b"\x00" * 16)
+    forged = msg.Command(2, 0.5, 0.5, (0.0, 0.0), 1e-4, b"\x00" * 16)
     assert b.command(0, forged, now=0.3) is Verdict.BAD_MAC
     assert b.command(1, _cmd(b, 0, 2), now=0.3) is Verdict.BAD_MAC  # robot 1 is unbound
 
@@ -183,9 +183,9 @@ def test_the_holders_proof_keeps_its_binding():
     first = b.table[0]
     b.command(0, _cmd(b, 0, 0), now=0.1)
     nonce = bytes([9]) * 16
-    g = b.request(0, m.TaskQuery(nonce, first.mac.proof(nonce)), now=0.2)
+    g = b.request(0, msg.TaskQuery(nonce, first.mac.proof(nonce)), now=0.2)
     assert isinstance(g, Grant) and g.kept and g.binding is first
-    wrong = b.request(0, m.TaskQuery(nonce, b"\x00" * 16), now=0.2)
+    wrong = b.request(0, msg.TaskQuery(nonce, b"\x00" * 16), now=0.2)
     assert isinstance(wrong, Refusal) and wrong.code == "live"
 
 
@@ -193,10 +193,10 @@ def test_with_a_fleet_key_only_tagged_queries_bind_and_replays_get_nothing_new()
     fleet = auth.FleetKey(b"f" * 32)
     b = _table(fleet)
     nonce = bytes([1]) * 16
-    r = b.request(0, m.TaskQuery(nonce), now=0.0)  # a stranger without the key
+    r = b.request(0, msg.TaskQuery(nonce), now=0.0)  # a stranger without the key
     assert isinstance(r, Refusal) and r.code == "unauthenticated"
     assert b.table == {}
-    q = m.TaskQuery(nonce, b"", fleet.query_tag("w", 0, nonce, b""))
+    q = msg.TaskQuery(nonce, b"", fleet.query_tag("w", 0, nonce, b""))
     g = b.request(0, q, now=0.0)
     assert isinstance(g, Grant)
     # the same query replayed (it beat the agent's own, say): the same reservation again
@@ -215,7 +215,7 @@ def test_finished_carries_one_tag_per_bound_robot():
     b.request(1, _q(1), now=0.0)
     macs = b.finished_macs(9, 0.45, False, "max_time")
     assert list(macs) == [1]
-    f = m.Finished(9, 0.45, False, "max_time", macs)
+    f = msg.Finished(9, 0.45, False, "max_time", macs)
     assert b.table[1].mac.check_finished(f, 1)
 
 
@@ -223,9 +223,9 @@ def test_a_reply_tag_survives_the_trip_through_msgpack():
     """The world tags the Task as the agent decodes it: an int where a float is due (1 for
     1.0) would otherwise encode differently on the two sides."""
     fleet = auth.FleetKey(b"f" * 32)
-    sent = m.Task(1, (0, 0, 0), (5, 5), 1, 1, 1, [], 4, 1, 1, "t", binding_key=KEY)  # type: ignore[arg-type]
-    assert m.encode(sent) != m.encode(m.decode(m.encode(sent), m.Task))  # the pitfall
-    canonical = m.decode(m.encode(sent), m.Task)
+    sent = msg.Task(1, (0, 0, 0), (5, 5), 1, 1, 1, [], 4, 1, 1, "t", binding_key=KEY)  # type: ignore[arg-type]
+    assert msg.encode(sent) != msg.encode(msg.decode(msg.encode(sent), msg.Task))  # the pitfall
+    canonical = msg.decode(msg.encode(sent), msg.Task)
     tagged = msgspec.structs.replace(canonical, auth=fleet.reply_tag("w", 1, bytes(16), canonical))
-    got = m.decode(m.encode(tagged), m.Task)
+    got = msg.decode(msg.encode(tagged), msg.Task)
     assert auth.same(got.auth, fleet.reply_tag("w", 1, bytes(16), got))

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from tests.conftest import Launcher
 from vtpc.protocol import keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 
 floats = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -27,30 +27,30 @@ floats = st.one_of(
 )
 ticks = st.one_of(st.integers(-(2**63), 2**63 - 1), st.integers(-5, 3000))
 commands = st.builds(
-    m.Command,
+    msg.Command,
     ticks,
     floats,
     floats,
     st.tuples(floats, floats),
     floats,
     st.binary(max_size=20),  # a tag of the right size or not, never the right one
-).map(m.encode)
+).map(msg.encode)
 scans = st.builds(
-    m.Scan,
+    msg.Scan,
     ticks,
     floats,
     st.tuples(floats, floats, floats),
     st.lists(floats, max_size=20),
     st.binary(max_size=20),
-).map(m.encode)
+).map(msg.encode)
 finishes = st.builds(
-    m.Finished,
+    msg.Finished,
     ticks,
     floats,
     st.booleans(),
     st.text(max_size=5),
     st.dictionaries(st.integers(0, 3), st.binary(max_size=20), max_size=3),
-).map(m.encode)
+).map(msg.encode)
 json_like = st.recursive(
     st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(),
     lambda c: st.lists(c, max_size=5) | st.dictionaries(st.text(max_size=5), c, max_size=5),
@@ -87,7 +87,7 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
         big = [
             b"\x00" * (4 << 20),
             msgspec.msgpack.encode([0] * 600_000),
-            b"\x00" * (m.MAX_PAYLOAD + 1),
+            b"\x00" * (msg.MAX_PAYLOAD + 1),
         ]
         conf = zenoh.Config()
         conf.insert_json5("mode", '"peer"')

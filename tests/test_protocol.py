@@ -14,7 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from vtpc.protocol import keys, qos
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.protocol.zenoh_cfg import add_zenoh_args, config_from_args
 
 
@@ -71,21 +71,21 @@ def test_robot_of_parses_only_digits():
 
 
 def test_messages_round_trip():
-    s = m.Scan(7, 0.35, (1.0, 2.0, 0.5), [4.0] * 16)
-    assert m.decode(m.encode(s), m.Scan) == s
-    c = m.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4, b"\x01" * 16)
-    assert m.decode(m.encode(c), m.Command) == c
-    q = m.TaskQuery(b"\x02" * 16, b"", b"\x03" * 16)
-    assert m.decode(m.encode(q), m.TaskQuery) == q
+    s = msg.Scan(7, 0.35, (1.0, 2.0, 0.5), [4.0] * 16)
+    assert msg.decode(msg.encode(s), msg.Scan) == s
+    c = msg.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4, b"\x01" * 16)
+    assert msg.decode(msg.encode(c), msg.Command) == c
+    q = msg.TaskQuery(b"\x02" * 16, b"", b"\x03" * 16)
+    assert msg.decode(msg.encode(q), msg.TaskQuery) == q
     for ev in (
-        m.Started(0, 0.0, [0, 1]),
-        m.Reached(3, 0.15, 1),
-        m.Collided(2, 0.1, 0, "robot 1"),
-        m.AgentLost(1, 0.05, 0),
-        m.Finished(9, 0.45, True, "all_done"),
-        m.Finished(9, 0.45, True, "all_done", {0: b"\x00" * 16, 3: b"\x01" * 16}),
+        msg.Started(0, 0.0, [0, 1]),
+        msg.Reached(3, 0.15, 1),
+        msg.Collided(2, 0.1, 0, "robot 1"),
+        msg.AgentLost(1, 0.05, 0),
+        msg.Finished(9, 0.45, True, "all_done"),
+        msg.Finished(9, 0.45, True, "all_done", {0: b"\x00" * 16, 3: b"\x01" * 16}),
     ):
-        assert m.decode(m.encode(ev), m.Event) == ev
+        assert msg.decode(msg.encode(ev), msg.Event) == ev
 
 
 def test_scan_with_numpy_floats_must_be_converted():
@@ -93,24 +93,24 @@ def test_scan_with_numpy_floats_must_be_converted():
     import numpy as np
 
     with pytest.raises(TypeError):
-        m.encode(m.Scan(0, 0.0, (0.0, 0.0, 0.0), np.zeros(16)))  # type: ignore[arg-type]
+        msg.encode(msg.Scan(0, 0.0, (0.0, 0.0, 0.0), np.zeros(16)))  # type: ignore[arg-type]
 
 
 @given(st.binary(max_size=512))
 def test_random_bytes_are_a_bad_message(data: bytes):
-    for typ in (m.Scan, m.Command, m.Task, m.Event):
+    for typ in (msg.Scan, msg.Command, msg.Task, msg.Event):
         try:
-            m.decode(data, typ)
-        except m.BadMessage as e:
+            msg.decode(data, typ)
+        except msg.BadMessage as e:
             assert e.kind in ("undecodable", "wrong_shape")
 
 
 def test_wrong_shape_and_oversize_kinds():
-    with pytest.raises(m.BadMessage) as e:
-        m.decode(msgspec.msgpack.encode({"tick": 1}), m.Command)
+    with pytest.raises(msg.BadMessage) as e:
+        msg.decode(msgspec.msgpack.encode({"tick": 1}), msg.Command)
     assert e.value.kind == "wrong_shape"
-    with pytest.raises(m.BadMessage) as e:
-        m.decode(b"\x00" * (m.MAX_PAYLOAD + 1), m.Command)
+    with pytest.raises(msg.BadMessage) as e:
+        msg.decode(b"\x00" * (msg.MAX_PAYLOAD + 1), msg.Command)
     assert e.value.kind == "oversized"
 
 
@@ -151,8 +151,8 @@ def test_real_time_queue_is_deep_enough_for_a_lockstep_burst(tmp_path: Path):
 def test_a_message_of_the_nonce_protocol_no_longer_decodes():
     # [tick, v_right, v_left, waypoint, compute_s, nonce]: an int where the tag is due
     old = msgspec.msgpack.encode([7, 0.5, 0.25, [3.0, 4.0], 1e-4, 123456789])
-    with pytest.raises(m.BadMessage) as e:
-        m.decode(old, m.Command)
+    with pytest.raises(msg.BadMessage) as e:
+        msg.decode(old, msg.Command)
     assert e.value.kind == "wrong_shape"
 
 
@@ -195,16 +195,16 @@ def test_qos_profiles_are_the_design_table_and_publishers_take_them():
 
 
 def test_a_status_or_finish_reason_outside_its_literal_is_a_wrong_shape():
-    state = m.WorldState(1, 0.05, [m.RobotState(0, (0.0, 0.0, 0.0), 0.0, 0.0, "driving")])
-    bad = m.encode(state).replace(b"driving", b"parking")
+    state = msg.WorldState(1, 0.05, [msg.RobotState(0, (0.0, 0.0, 0.0), 0.0, 0.0, "driving")])
+    bad = msg.encode(state).replace(b"driving", b"parking")
     where = re.escape("`$.robots[0][4]`")  # robot 0, field 4 (status) of the array-like struct
     with pytest.raises(
-        m.BadMessage, match=f"wrong_shape: Invalid enum value 'parking' - at {where}"
+        msg.BadMessage, match=f"wrong_shape: Invalid enum value 'parking' - at {where}"
     ):
-        m.decode(bad, m.WorldState)
-    fin = m.encode(m.Finished(9, 0.45, True, "max_time")).replace(b"max_time", b"too_long")
+        msg.decode(bad, msg.WorldState)
+    fin = msg.encode(msg.Finished(9, 0.45, True, "max_time")).replace(b"max_time", b"too_long")
     where = re.escape("`$.reason`")
     with pytest.raises(
-        m.BadMessage, match=f"wrong_shape: Invalid enum value 'too_long' - at {where}"
+        msg.BadMessage, match=f"wrong_shape: Invalid enum value 'too_long' - at {where}"
     ):
-        m.decode(fin, m.Event)
+        msg.decode(fin, msg.Event)

@@ -28,7 +28,7 @@ import zenoh
 
 from tests.conftest import Launcher
 from vtpc.protocol import keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.tools import router, secure_profile
 from vtpc.tools.procs import Proc, free_port
 from vtpc.world.scenario import load
@@ -521,8 +521,10 @@ def test_on_path_relay_reads_every_key_over_plain_tcp(launcher: Launcher, tmp_pa
 
 def _command(tick: int, mac: bytes) -> bytes:
     """A well-formed Command for ``tick`` carrying tag ``mac``: full speed, spinning."""
-    return m.encode(
-        m.Command(tick=tick, v_right=0.5, v_left=-0.5, waypoint=(0.0, 0.0), compute_s=1e-4, mac=mac)
+    return msg.encode(
+        msg.Command(
+            tick=tick, v_right=0.5, v_left=-0.5, waypoint=(0.0, 0.0), compute_s=1e-4, mac=mac
+        )
     )
 
 
@@ -569,7 +571,7 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
         state = s.declare_subscriber(keys.state(W), fifo(4096))
         nonce = b"\x42" * 16
         # the world answers every task query it receives (a Task or an error): none arrives
-        query = m.encode(m.TaskQuery(nonce))
+        query = msg.encode(msg.TaskQuery(nonce))
         replies = list(s.get(keys.task(W, 1), payload=query, timeout=1.0))
         assert replies == []
         rel = dict(
@@ -585,7 +587,7 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
             if sample is None:
                 time.sleep(0.005)
                 continue
-            tick = m.decode(sample.payload.to_bytes(), m.Scan).tick
+            tick = msg.decode(sample.payload.to_bytes(), msg.Scan).tick
             for k in (tick, tick + 1):
                 hijack.put(_command(k, nonce))  # (any 16 bytes: a tag it cannot make)
             hijack.put(b"\xc1 not msgpack")

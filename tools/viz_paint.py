@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.protocol.types import FloatArray
 from vtpc.world.scenario_types import Scenario
 
@@ -262,28 +262,28 @@ class Painter:
         for path in ("plots/dist_to_goal", "plots/clearance", "plots/pulse_ms"):
             style(path, rr.SeriesLines(names=names, colors=sc.colours))
 
-    def event(self, ev: m.Event) -> None:
+    def event(self, ev: msg.Event) -> None:
         import rerun as rr
 
         level, text = "INFO", ""
         match ev:
-            case m.Started(robots=robots):
+            case msg.Started(robots=robots):
                 text = f"started: robots {','.join(map(str, robots))}"
-            case m.Reached(robot=rid):
+            case msg.Reached(robot=rid):
                 text = f"robot {rid} reached its goal"
-            case m.Collided(robot=rid, with_=what):
+            case msg.Collided(robot=rid, with_=what):
                 level, text = "WARN", f"robot {rid} collided with {what or 'something'}"
-            case m.AgentLost(robot=rid):
+            case msg.AgentLost(robot=rid):
                 level, text = "WARN", f"agent {rid} lost: its robot stops"
-            case m.AgentJoined(robot=rid):
+            case msg.AgentJoined(robot=rid):
                 text = f"agent {rid} joined"
-            case m.Finished(all_reached=ok, reason=reason):
+            case msg.Finished(all_reached=ok, reason=reason):
                 text = f"finished ({reason}): {'all reached' if ok else 'NOT all reached'}"
         self.rec.set_time("tick", sequence=ev.tick)
         self.rec.set_time("sim_time", duration=ev.t)
         self.rec.log("events", rr.TextLog(f"t={ev.t:.2f} s: {text}", level=level))
 
-    def tick(self, ws: m.WorldState, traces: dict[int, m.PlanTrace]) -> None:
+    def tick(self, ws: msg.WorldState, traces: dict[int, msg.PlanTrace]) -> None:
         """Log one tick: the ground truth of ``ws`` and the plans in ``traces`` (robot id ->
         trace), then the time series."""
         t0, c0 = time.perf_counter(), time.thread_time()
@@ -298,7 +298,7 @@ class Painter:
         self.cost_s.append(time.perf_counter() - t0)
         self.cpu_s.append(time.thread_time() - c0)
 
-    def _truth(self, ws: m.WorldState) -> tuple[np.ndarray, FloatArray]:
+    def _truth(self, ws: msg.WorldState) -> tuple[np.ndarray, FloatArray]:
         """Bodies, headings, trails, movers. Returns (driving (N,) bool, movers (K, 3) x y r)."""
         import rerun as rr
 
@@ -337,7 +337,7 @@ class Painter:
         )
         return driving, np.column_stack([mov, radii])
 
-    def _plans(self, rows: list[tuple[int, m.PlanTrace]]) -> None:
+    def _plans(self, rows: list[tuple[int, msg.PlanTrace]]) -> None:
         """What each planner saw and decided: beams, echoes, circles, forces, way-points.
         ``rows``: (robot index, trace)."""
         import rerun as rr
@@ -378,7 +378,7 @@ class Painter:
         rec.log("world/robots/waypoint", rr.Points2D(wp))
 
     def _series(
-        self, driving: np.ndarray, movers: FloatArray, rows: list[tuple[int, m.PlanTrace]]
+        self, driving: np.ndarray, movers: FloatArray, rows: list[tuple[int, msg.PlanTrace]]
     ) -> None:
         """One Scalars batch per kind, one instance per robot."""
         import rerun as rr

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 from vtpc.protocol import auth
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 
 GRACE_S = 5.0  # [s] a reservation without a valid command lapses after this
 HOLD_S = 5.0  # [s] a lost binding is refused to others this long after its last valid command
@@ -103,7 +103,7 @@ class Bindings:
 
     # --- task queries ----------------------------------------------------------------------
 
-    def request(self, i: int, q: m.TaskQuery, now: float) -> Grant | Refusal:
+    def request(self, i: int, q: msg.TaskQuery, now: float) -> Grant | Refusal:
         rid = self.ids[i]
         if self.fleet is not None:
             tag = self.fleet.query_tag(self.world, rid, q.nonce, q.proof)
@@ -157,7 +157,7 @@ class Bindings:
 
     # --- commands and liveliness -----------------------------------------------------------
 
-    def command(self, i: int, c: m.Command, now: float) -> Verdict:
+    def command(self, i: int, c: msg.Command, now: float) -> Verdict:
         """Verify ``c`` (robot index ``i``); a valid newer one refreshes its liveliness."""
         b = self.table.get(i)
         if b is None or not b.mac.check_command(c):
