@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+MAX_IDS = 100_000  # ids in one list: "0-9999999999" is an error, not 10^10 ints in memory
+
 
 class InvalidIds(ValueError):
     """A robot-id list that does not parse; the message is one line and quotes the text."""
@@ -37,23 +39,22 @@ def format_ids(ids: Iterable[int]) -> str:
 def parse_ids(text: str) -> list[int]:
     """``"3"`` -> [3]; ``"0-3"`` -> [0, 1, 2, 3]; ``"0,3,5-6"`` -> [0, 3, 5, 6], in the
     order written. Raises ``InvalidIds`` for anything else: an empty part, a part that is
-    not ``K`` or ``A-B`` with ``A <= B``, or an id listed twice."""
+    not ``K`` or ``A-B`` with ``A <= B``, an id listed twice, or more than ``MAX_IDS``."""
     out: list[int] = []
     for part in text.split(","):
         lo, sep, hi = part.strip().partition("-")
         try:
-            if sep:
-                a, b = int(lo), int(hi)
-                if b < a:
-                    raise ValueError
-                out.extend(range(a, b + 1))
-            else:
-                out.append(int(lo))
+            a, b = (int(lo), int(hi)) if sep else (int(lo), int(lo))
+            if b < a:
+                raise ValueError
         except ValueError:
             raise InvalidIds(
                 f"robot ids {text!r}: expected K, A-B or a comma list of them "
                 "(e.g. 3, 0-63, 0,3,5-6)"
             ) from None
+        if len(out) + (b - a + 1) > MAX_IDS:
+            raise InvalidIds(f"robot ids {text!r}: more than {MAX_IDS} ids")
+        out.extend(range(a, b + 1))
     # (no id is negative: a "-" always splits a range)
     seen: set[int] = set()
     for i in out:

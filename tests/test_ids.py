@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vtpc.protocol.ids import InvalidIds, format_ids, parse_ids
+from vtpc.protocol.ids import MAX_IDS, InvalidIds, format_ids, parse_ids
 
 ID_LISTS = st.lists(st.integers(0, 10_000), min_size=1, max_size=60, unique=True)
 # runs of consecutive ids, as fleets have them: a few starts, each a stretch of 1-8 ids
@@ -75,6 +75,14 @@ def test_an_id_listed_twice_is_named(bad: str, twice: int):
         InvalidIds, match=f"^robot ids {re.escape(repr(bad))}: robot {twice} is listed twice$"
     ):
         parse_ids(bad)
+
+
+def test_a_list_too_long_for_memory_is_refused_before_it_is_built():
+    assert len(parse_ids(f"0-{MAX_IDS - 1}")) == MAX_IDS
+    with pytest.raises(InvalidIds, match=f"^robot ids '0-9999999999': more than {MAX_IDS} ids$"):
+        parse_ids("0-9999999999")  # 10^10 ids: ~300 GB as a list
+    with pytest.raises(InvalidIds, match=f"more than {MAX_IDS} ids"):
+        parse_ids(f"0-{MAX_IDS - 1},{MAX_IDS}")
 
 
 @given(st.text(alphabet="0123456789-, x", max_size=12))
