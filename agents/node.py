@@ -33,8 +33,9 @@ from vtpc.agents.loop import (
     ScanIn,
     WorldLive,
 )
-from vtpc.protocol import auth, keys
+from vtpc.protocol import auth, keys, qos
 from vtpc.protocol import messages as m
+from vtpc.protocol.ids import format_ids
 
 log = logging.getLogger("vtpc.agent")
 
@@ -183,22 +184,9 @@ class ZenohTransport:
     ) -> None:
         self.session, self.cfg, self.stop = session, cfg, stop
         w = cfg.world
-        self.cmd_pubs = {
-            rid: session.declare_publisher(
-                keys.cmd(w, rid),
-                congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
-            for rid in ids
-        }
+        self.cmd_pubs = {rid: session.declare_publisher(keys.cmd(w, rid), **qos.CMD) for rid in ids}
         self.trace_pubs = {
-            rid: session.declare_publisher(
-                keys.trace(w, rid),
-                priority=zenoh.Priority.DATA_LOW,
-                congestion_control=zenoh.CongestionControl.DROP,
-            )
-            for rid in ids
+            rid: session.declare_publisher(keys.trace(w, rid), **qos.TRACE) for rid in ids
         }
 
     def send_cmd(self, cmd: m.Command, robot: int) -> None:
@@ -270,7 +258,7 @@ def run_agents(
     held.append(session.declare_subscriber(keys.events(w), on_event))
     log.info(
         "agents %s up in world %r (planner %s)",
-        ",".join(map(str, ids)),
+        format_ids(ids),
         w,
         ",".join(sorted({c.planner.name for c in cores.values()})),
     )

@@ -26,7 +26,8 @@ from vtpc.agents import planners
 from vtpc.agents.nav.dstar_lite import DStarLite
 from vtpc.tools.bench.replay import replay
 from vtpc.tools.bench.table4 import seeded_scenario
-from vtpc.world.scenario import Scenario, load, loads, task_for
+from vtpc.world.scenario import load, loads, task_for
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import COLLIDED, DRIVING, REACHED, World
 
 PLANNERS = ("vtpc", "apf", "dwa", "dstar", "pso")

@@ -19,8 +19,9 @@ from vtpc.tools.bench.scale_tables import DIST_COLUMNS
 from vtpc.tools.bench.standin import standin_commands
 from vtpc.tools.launch.procs import script
 from vtpc.world import shapes, sonar, swaps
+from vtpc.world.broadphase import BoxGrid
 from vtpc.world.scenario import loads
-from vtpc.world.shapes import BoxGrid, StaticMap, build_static_map, clearance, point_in_polygons
+from vtpc.world.shapes import StaticMap, build_static_map, clearance, point_in_polygons
 from vtpc.world.sim import World
 from vtpc.world.sonar import P3DX_SONAR, cast, scan
 

@@ -20,7 +20,8 @@ from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main as scenario_main
 from vtpc.world import families, generate, shapes
 from vtpc.world.layouts import BODY
-from vtpc.world.scenario import RobotDefaults, Scenario, loads
+from vtpc.world.scenario import loads
+from vtpc.world.scenario_types import RobotDefaults, Scenario
 
 FAMILIES = list(families.FAMILIES)
 DEFAULT = RobotDefaults().planner
@@ -34,7 +35,9 @@ def _text(family: str, seed: int) -> str:
 
 def _gap(sc: Scenario, pts: np.ndarray) -> np.ndarray:
     """Each robot's disc at ``pts`` (N, 2) against the static map [m]."""
-    return shapes.clearance(pts, np.array([r.radius for r in sc.robots]), families.static_map(sc))
+    return shapes.clearance(
+        pts, np.array([r.radius for r in sc.robots]), shapes.StaticMap.from_scenario(sc)
+    )
 
 
 # --- the families ----------------------------------------------------------------------------
@@ -100,7 +103,7 @@ def test_generation_is_a_function_of_the_seed(family: str) -> None:
 def test_the_door_is_off_every_straight_line() -> None:
     for seed in range(1, 21):
         sc = loads(_text("door", seed))
-        smap = families.static_map(sc)
+        smap = shapes.StaticMap.from_scenario(sc)
         for r in sc.robots:  # a point every 5 cm along the line hits the wall somewhere
             s = np.linspace(0, 1, 400)[:, None]
             line = np.array(r.start[:2]) * (1 - s) + np.array(r.goal) * s

@@ -1,5 +1,6 @@
-"""The world's Zenoh declarations (DESIGN.md, "Zenoh keys"): every key it publishes on,
-subscribes to, answers or holds, with its QoS, and the typed events its callbacks enqueue.
+"""The world's Zenoh declarations (DESIGN.md, "Zenoh keys"): every key it publishes on
+(with its QoS profile from ``protocol.qos``), subscribes to, answers or holds, and the typed
+events its callbacks enqueue.
 
 The callbacks only copy bytes and enqueue — no Zenoh call ever happens inside a callback;
 the server's loop drains the inbox and replies to queries from there (``QueryIn.reply``).
@@ -15,7 +16,7 @@ from typing import Any
 
 import zenoh
 
-from vtpc.protocol import keys
+from vtpc.protocol import keys, qos
 from vtpc.protocol import messages as m
 
 
@@ -80,25 +81,10 @@ class WorldBus:
             inbox.put(_query_in(q))
 
         self._scans = [
-            session.declare_publisher(
-                keys.scan(world, rid),
-                congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
-            for rid in ids
+            session.declare_publisher(keys.scan(world, rid), **qos.SCAN) for rid in ids
         ]  # by robot index
-        self._state = session.declare_publisher(
-            keys.state(world),
-            priority=zenoh.Priority.DATA,
-            congestion_control=zenoh.CongestionControl.DROP,
-        )
-        self._events = session.declare_publisher(
-            keys.events(world),
-            priority=zenoh.Priority.INTERACTIVE_HIGH,
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            reliability=zenoh.Reliability.RELIABLE,
-        )
+        self._state = session.declare_publisher(keys.state(world), **qos.STATE)
+        self._events = session.declare_publisher(keys.events(world), **qos.EVENTS)
         live = session.liveliness()
         self._held: list[Any] = [
             session.declare_subscriber(keys.all_cmds(world), on_cmd),

@@ -22,8 +22,8 @@ from typing import Protocol
 import numpy as np
 
 from vtpc.protocol import messages as m
+from vtpc.protocol.ids import format_ids
 from vtpc.world.bindings import Bindings
-from vtpc.world.ids import format_ids
 from vtpc.world.metrics import RunMetrics
 
 log = logging.getLogger("vtpc.world")

@@ -30,11 +30,13 @@ import numpy as np
 from msgspec.structs import replace
 from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type stubs
 
+from vtpc.protocol.types import Point
 from vtpc.world import generate, shapes
 from vtpc.world.layouts import FAMILIES, MARGIN, Layout, Retry, r4
-from vtpc.world.scenario import RobotSpec, Scenario, ScenarioError, ScenarioFile, Vec2, loads
+from vtpc.world.scenario import ScenarioError, loads
+from vtpc.world.scenario_types import RobotSpec, Scenario, ScenarioFile
 
-__all__ = ["FAMILIES", "MARGIN", "check", "reachable", "scenario", "static_map", "text"]
+__all__ = ["FAMILIES", "MARGIN", "check", "reachable", "scenario", "text"]
 
 INFLATE = 0.05  # [m] reachability: the map grown by the robot radius + this
 CELL = 0.1  # [m] reachability grid
@@ -102,15 +104,6 @@ def _to_file(family: str, seed: int, lay: Layout) -> ScenarioFile:
 # --- validity ------------------------------------------------------------------------------
 
 
-def static_map(sc: Scenario) -> shapes.StaticMap:
-    return shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(w.points, w.thickness) for w in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
-
-
 def free_grid(sc: Scenario, cell: float = CELL) -> tuple[np.ndarray, np.ndarray]:
     """Cell-centre free mask (nx, ny) of the static map grown by the largest robot radius +
     ``INFLATE`` [m], and its 4-connected component labels (0 = blocked)."""
@@ -121,7 +114,7 @@ def free_grid(sc: Scenario, cell: float = CELL) -> tuple[np.ndarray, np.ndarray]
     )
     centres = np.column_stack([gx.ravel(), gy.ravel()])
     grow = max(r.radius for r in sc.robots) + INFLATE
-    free = (shapes.clearance(centres, grow, static_map(sc)) > 0).reshape(nx, ny)
+    free = (shapes.clearance(centres, grow, shapes.StaticMap.from_scenario(sc)) > 0).reshape(nx, ny)
     labels, _ = ndimage.label(free)
     return free, labels
 
@@ -146,9 +139,9 @@ def reachable(sc: Scenario, cell: float = CELL) -> list[bool]:
 def check(sc: Scenario) -> list[str]:
     """Why ``sc`` is not a fair suite scenario, one line per problem; empty when it is."""
     out: list[str] = []
-    smap = static_map(sc)
+    smap = shapes.StaticMap.from_scenario(sc)
     radii = np.array([r.radius for r in sc.robots])
-    movers = np.array([(*m.start, m.radius) for m in sc.movers]).reshape(-1, 3)
+    movers = np.array([(*mv.start, mv.radius) for mv in sc.movers]).reshape(-1, 3)
     for what, pts in (
         ("start", np.array([r.start[:2] for r in sc.robots])),
         ("goal", np.array([r.goal for r in sc.robots])),
@@ -176,7 +169,7 @@ def _symmetry(lay: Layout, rng: np.random.Generator) -> Layout:
     fx, fy, tr = (bool(b) for b in rng.integers(0, 2, 3))
     w, h = lay.size
 
-    def p(q: Vec2) -> Vec2:
+    def p(q: Point) -> Point:
         x, y = (w - q[0] if fx else q[0]), (h - q[1] if fy else q[1])
         return (r4(y), r4(x)) if tr else (r4(x), r4(y))
 
@@ -199,11 +192,11 @@ def _symmetry(lay: Layout, rng: np.random.Generator) -> Layout:
         circles=[replace(c, center=p(c.center)) for c in lay.circles],
         movers=[
             replace(
-                m,
-                start=p(m.start),
-                area=area(m.area) if m.area is not None else None,
-                waypoints=[p(q) for q in m.waypoints],
+                mv,
+                start=p(mv.start),
+                area=area(mv.area) if mv.area is not None else None,
+                waypoints=[p(q) for q in mv.waypoints],
             )
-            for m in lay.movers
+            for mv in lay.movers
         ],
     )

@@ -18,7 +18,7 @@ import msgspec
 
 from vtpc.protocol import messages as m
 from vtpc.world.metrics import RunMetrics, from_state, to_state
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import World
 
 CHECKPOINT = "checkpoint.json"

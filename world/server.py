@@ -29,14 +29,15 @@ import numpy as np
 
 from vtpc.protocol import auth, keys
 from vtpc.protocol import messages as m
+from vtpc.protocol.ids import format_ids
+from vtpc.protocol.types import FinishReason
 from vtpc.world.admission import Accept, Reject, admit
 from vtpc.world.bindings import LEASE_S, Bindings
 from vtpc.world.bus import CmdIn, InboxItem, LiveIn, QueryIn, WorldBus
 from vtpc.world.clocks import AgentsLost, Lockstep, Realtime, wait_for_agents
-from vtpc.world.ids import format_ids
 from vtpc.world.metrics import RunMetrics
 from vtpc.world.recorder import Recorder
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import DRIVING, REACHED, World
 from vtpc.world.tasks import TaskService
 from vtpc.world.views import WorldViews
@@ -211,7 +212,7 @@ class WorldServer:
 
     # --- the tick ------------------------------------------------------------------------
 
-    def _run_clock(self) -> tuple[int, str]:
+    def _run_clock(self) -> tuple[int, FinishReason]:
         w = self.world
         cmds: dict[int, m.Command] = {}  # this tick's commands (tick 0: those from the wait)
         need = set(np.flatnonzero(w.status == DRIVING).tolist())
@@ -290,7 +291,7 @@ class WorldServer:
         self.bus.state(self.views.world_state(states))
         self.recorder.tick(w, states, cmds)
 
-    def _finish(self, reason: str, wall: float) -> None:
+    def _finish(self, reason: FinishReason, wall: float) -> None:
         w = self.world
         all_reached = bool(np.all(w.status == REACHED))
         try:

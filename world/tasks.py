@@ -17,7 +17,8 @@ import msgspec
 from vtpc.protocol import auth, keys
 from vtpc.protocol import messages as m
 from vtpc.world.bindings import Bindings, Grant
-from vtpc.world.scenario import Scenario, task_for
+from vtpc.world.scenario import task_for
+from vtpc.world.scenario_types import Scenario
 
 
 @dataclass(frozen=True)

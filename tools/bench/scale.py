@@ -41,7 +41,8 @@ from vtpc.tools.launch.procs import signals_stop
 from vtpc.tools.launch.run import agent_groups, run_scenario
 from vtpc.tools.viz.plot import chart
 from vtpc.world import swaps
-from vtpc.world.scenario import Scenario, load, loads
+from vtpc.world.scenario import load, loads
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.swaps import circle_radius
 
 DEFAULT_N = (2, 8, 32, 64, 128, 256)

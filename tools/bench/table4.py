@@ -35,7 +35,8 @@ from vtpc.tools.bench.replay import Replay, obstacle_lines, replay
 from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import generate
-from vtpc.world.scenario import Scenario, ScenarioError, load, loads, with_robot_fields
+from vtpc.world.scenario import ScenarioError, load, loads, with_robot_fields
+from vtpc.world.scenario_types import Scenario
 
 HELP = "Fig. 13 with every planner through the distributed runtime vs the paper's Table IV"
 SCENARIO = "fig13_crossing"

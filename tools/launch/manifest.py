@@ -30,6 +30,7 @@ from typing import Literal
 import msgspec
 
 from vtpc.protocol import keys
+from vtpc.protocol.ids import format_ids, parse_ids
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools.launch import router
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member, NotReady, agent_name
@@ -112,14 +113,10 @@ def load(path: str | Path) -> Manifest:
 
 def robot_ids(man: Manifest) -> dict[int, int]:
     """robot id -> index of the ``agents`` entry that hosts it (the manifest is valid)."""
-    from vtpc.agents.cli import parse_ids
-
     return {rid: k for k, a in enumerate(man.agents) for rid in parse_ids(a.ids)}
 
 
 def _check(man: Manifest) -> list[str]:
-    from vtpc.agents.cli import parse_ids
-
     out: list[str] = []
     try:
         keys.check_world(man.world_name)
@@ -231,25 +228,19 @@ def check_scenario(man: Manifest) -> str | None:
     hosted = set(robot_ids(man))
     problems = []
     if have - hosted:
-        problems.append(f"robots {_ids(have - hosted)} of {sc.name} have no agent host")
+        problems.append(f"robots {format_ids(have - hosted)} of {sc.name} have no agent host")
     if hosted - have:
         problems.append(
-            f"agents for robots {_ids(hosted - have)} that {sc.name} does not have "
-            f"(it has {_ids(have)})"
+            f"agents for robots {format_ids(hosted - have)} that {sc.name} does not have "
+            f"(it has {format_ids(have)})"
         )
     return "; ".join(problems) or None
-
-
-def _ids(ids: set[int]) -> str:
-    return ",".join(map(str, sorted(ids)))
 
 
 def members(man: Manifest, host: str) -> list[Member]:
     """``host``'s commands as fleet members, in the order to start them: routers named
     ``router``, ``router-2``, ... (each waited for until it logs that it is up), ``world``,
     and each agent process named for its robots (``fleet.agent_name``)."""
-    from vtpc.agents.cli import parse_ids
-
     out: list[Member] = []
     counts: dict[str, int] = {}
     for cmd in commands(man)[host]:
