@@ -18,7 +18,7 @@ import numpy as np
 
 from vtpc.agents import planners
 from vtpc.protocol import auth, keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 
 log = logging.getLogger("vtpc.agent")
 
@@ -63,7 +63,7 @@ class AgentCore:
 
     def __init__(
         self,
-        task: m.Task,
+        task: msg.Task,
         planner: str | None = None,
         trace: bool = True,
         world: str = "default",
@@ -74,24 +74,24 @@ class AgentCore:
         self.planner = planners.make(planner or task.planner, task)
         self.n_sonars = len(task.sonar_poses)
         self.last_tick = -1
-        self._last: m.Command | None = None
+        self._last: msg.Command | None = None
         self.trace = trace  # build PlanTraces (off: --no-trace, no per-pulse conversions)
         self.bad_macs = 0  # scans dropped for a tag that did not verify
 
-    def rebind(self, task: m.Task) -> None:
+    def rebind(self, task: msg.Task) -> None:
         """A new binding (a resumed world): its key and tick count, the same planner."""
         self.task = task
         self.mac = auth.BindingMac(task.binding_key, self.world, task.robot)
         self.last_tick = -1
         self._last = None
 
-    def finished(self, ev: m.Finished) -> bool:
+    def finished(self, ev: msg.Finished) -> bool:
         """Whether ``ev`` is our world's: it carries a valid tag for our robot."""
         return self.mac.check_finished(ev, self.task.robot)
 
     def on_scan(
-        self, scan: m.Scan, want_trace: bool = True
-    ) -> tuple[m.Command, m.PlanTrace | None] | None:
+        self, scan: msg.Scan, want_trace: bool = True
+    ) -> tuple[msg.Command, msg.PlanTrace | None] | None:
         """Plan for one scan: its command and, if traces are on and `want_trace` (someone
         subscribes to them), its PlanTrace. None (and nothing sent) for a scan without the
         world's tag, a stale or a malformed one; a repeated scan gets the command it already
@@ -103,7 +103,7 @@ class AgentCore:
             return self._last, None  # the world re-sent it: our command was lost or late
         if scan.tick <= self.last_tick or len(scan.ranges) != self.n_sonars:
             return None
-        if not m.finite(*scan.pose, *scan.ranges):
+        if not msg.finite(*scan.pose, *scan.ranges):
             return None
         self.last_tick = scan.tick
         t0 = time.perf_counter()
@@ -116,7 +116,7 @@ class AgentCore:
         self._last = cmd
         if not (self.trace and want_trace):
             return cmd, None
-        trace = m.PlanTrace(
+        trace = msg.PlanTrace(
             tick=scan.tick,
             t=scan.t,
             pose=scan.pose,
@@ -142,15 +142,15 @@ class AgentCore:
 class Transport(Protocol):
     """What the agent loop needs of the bus (``ZenohTransport``; in tests, a fake)."""
 
-    def send_cmd(self, cmd: m.Command, robot: int) -> None: ...
+    def send_cmd(self, cmd: msg.Command, robot: int) -> None: ...
 
-    def send_trace(self, trace: m.PlanTrace, robot: int) -> None: ...
+    def send_trace(self, trace: msg.PlanTrace, robot: int) -> None: ...
 
     def traced(self, robot: int) -> bool:
         """Whether anyone subscribes to ``robot``'s traces now (a viewer)."""
         ...
 
-    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> m.Task:
+    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> msg.Task:
         """Ask again for ``robot``'s task with the proof of ``holder``'s key, until
         ``deadline`` (monotonic); ``binding_key`` is empty when the world kept our binding."""
         ...
@@ -212,12 +212,12 @@ class AgentLoop:
     def _on_scan(self, item: ScanIn) -> None:
         scan_rid = keys.robot_of(item.key)
         core = self.cores.get(scan_rid) if scan_rid is not None else None
-        if item.size > m.MAX_PAYLOAD:
+        if item.size > msg.MAX_PAYLOAD:
             self._reject("oversized", f"a scan of {item.size} bytes")
             return
         try:
-            scan: m.Scan = m.decode(item.data, m.Scan)
-        except m.BadMessage as e:
+            scan: msg.Scan = msg.decode(item.data, msg.Scan)
+        except msg.BadMessage as e:
             self._reject(e.kind, str(e))
             return
         if core is None:
@@ -238,14 +238,14 @@ class AgentLoop:
 
     def _on_event(self, item: EventIn) -> bool:
         """True when the event is our world's ``Finished``: the loop ends."""
-        if item.size > m.MAX_PAYLOAD:
+        if item.size > msg.MAX_PAYLOAD:
             self._reject("oversized", f"an event of {item.size} bytes", "event")
             return False
         try:
-            ev: m.Event = m.decode(item.data, m.Event)
-        except m.BadMessage:
+            ev: msg.Event = msg.decode(item.data, msg.Event)
+        except msg.BadMessage:
             return False
-        if not isinstance(ev, m.Finished):
+        if not isinstance(ev, msg.Finished):
             return False
         if any(c.finished(ev) for c in self.cores.values()):
             log.info("world finished (%s) at t=%.2f s", ev.reason, ev.t)

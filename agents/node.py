@@ -34,7 +34,7 @@ from vtpc.agents.loop import (
     WorldLive,
 )
 from vtpc.protocol import auth, keys, qos
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.protocol.ids import format_ids
 
 log = logging.getLogger("vtpc.agent")
@@ -83,21 +83,21 @@ def _fetch_task(
     stop: threading.Event,
     deadline: float,
     holder: auth.BindingMac | None = None,
-) -> m.Task:
+) -> msg.Task:
     """Ask the world for robot ``rid``'s task until it grants one or ``deadline`` passes.
     Returns the Task with its binding key in the clear (``b""`` when the world answered the
     ``holder``'s proof: keep the key it has). A refusal is final for an unknown robot, a
     live binding (a second agent) or a missing fleet key; the others (reserved, held) are
     asked again. With a fleet key, a reply or refusal without the world's tag is ignored: a
     rogue queryable can delay the agent until its deadline, never bind or end it."""
-    w, fleet = cfg.world, cfg.fleet
-    key = keys.task(w, rid)
+    world, fleet = cfg.world, cfg.fleet
+    key = keys.task(world, rid)
     note = ""  # the last answer that was not a grant, for the final error
     while not stop.is_set() and time.monotonic() < deadline:
         nonce = auth.new_nonce()
         proof = holder.proof(nonce) if holder is not None else b""
-        tag = fleet.query_tag(w, rid, nonce, proof) if fleet is not None else b""
-        query = m.encode(m.TaskQuery(nonce, proof, tag))
+        tag = fleet.query_tag(world, rid, nonce, proof) if fleet is not None else b""
+        query = msg.encode(msg.TaskQuery(nonce, proof, tag))
         left = deadline - time.monotonic()
         # to every queryable on the key, not Zenoh's "best matching" one (which may be a
         # rogue's alone), and every reply as it comes (consolidated by key, Zenoh would keep
@@ -111,7 +111,7 @@ def _fetch_task(
         )
         for reply in replies:
             sample = reply.ok if reply.ok is not None else reply.err
-            if sample is None or len(sample.payload) > m.MAX_PAYLOAD:
+            if sample is None or len(sample.payload) > msg.MAX_PAYLOAD:
                 continue
             data = sample.payload.to_bytes()
             if reply.ok is not None:
@@ -121,12 +121,12 @@ def _fetch_task(
                 note = why
                 continue
             try:
-                ref: m.TaskRefusal = m.decode(data, m.TaskRefusal)
-            except m.BadMessage:
+                ref: msg.TaskRefusal = msg.decode(data, msg.TaskRefusal)
+            except msg.BadMessage:
                 note = f"an unreadable refusal ({data[:60]!r})"
                 continue
             if fleet is not None and not auth.same(
-                ref.auth, fleet.refusal_tag(w, rid, nonce, ref.code, ref.reason)
+                ref.auth, fleet.refusal_tag(world, rid, nonce, ref.code, ref.reason)
             ):
                 note = f"a refusal without the fleet's tag, ignored: {ref.reason}"
                 continue
@@ -148,11 +148,11 @@ def _fetch_task(
 
 def _granted(
     data: bytes, cfg: AgentConfig, rid: int, nonce: bytes, holder: auth.BindingMac | None
-) -> tuple[m.Task | None, str]:
+) -> tuple[msg.Task | None, str]:
     """The Task in a task reply, its binding key unwrapped, or (None, why it was ignored)."""
     try:
-        task: m.Task = m.decode(data, m.Task)
-    except m.BadMessage as e:
+        task: msg.Task = msg.decode(data, msg.Task)
+    except msg.BadMessage as e:
         return None, f"an unreadable task ({e.kind})"
     if task.robot != rid:
         return None, f"a task for robot {task.robot}"
@@ -183,22 +183,24 @@ class ZenohTransport:
         self, session: zenoh.Session, cfg: AgentConfig, ids: Sequence[int], stop: threading.Event
     ) -> None:
         self.session, self.cfg, self.stop = session, cfg, stop
-        w = cfg.world
-        self.cmd_pubs = {rid: session.declare_publisher(keys.cmd(w, rid), **qos.CMD) for rid in ids}
+        world = cfg.world
+        self.cmd_pubs = {
+            rid: session.declare_publisher(keys.cmd(world, rid), **qos.CMD) for rid in ids
+        }
         self.trace_pubs = {
-            rid: session.declare_publisher(keys.trace(w, rid), **qos.TRACE) for rid in ids
+            rid: session.declare_publisher(keys.trace(world, rid), **qos.TRACE) for rid in ids
         }
 
-    def send_cmd(self, cmd: m.Command, robot: int) -> None:
-        self.cmd_pubs[robot].put(m.encode(cmd))
+    def send_cmd(self, cmd: msg.Command, robot: int) -> None:
+        self.cmd_pubs[robot].put(msg.encode(cmd))
 
-    def send_trace(self, trace: m.PlanTrace, robot: int) -> None:
-        self.trace_pubs[robot].put(m.encode(trace))
+    def send_trace(self, trace: msg.PlanTrace, robot: int) -> None:
+        self.trace_pubs[robot].put(msg.encode(trace))
 
     def traced(self, robot: int) -> bool:
         return _has_subscribers(self.trace_pubs[robot])
 
-    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> m.Task:
+    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> msg.Task:
         return _fetch_task(self.session, self.cfg, robot, self.stop, deadline, holder)
 
 
@@ -212,9 +214,9 @@ def run_agents(
     """Host one agent per id on ``session`` until the world finishes. Returns an exit code.
     ``started`` (monotonic) is when the process began waiting for the world: the world
     timeout counts from then (the opening of a client session is part of the wait)."""
-    w = cfg.world
+    world = cfg.world
     inbox: queue.Queue[AgentInbox] = queue.Queue()
-    world_key = keys.world_token(w)
+    world_key = keys.world_token(world)
     deadline = (started if started is not None else time.monotonic()) + cfg.world_timeout
 
     def on_world(s: zenoh.Sample) -> None:
@@ -223,11 +225,11 @@ def run_agents(
 
     def on_scan(s: zenoh.Sample) -> None:
         n = len(s.payload)  # before any copy: an oversized payload is never copied
-        inbox.put(ScanIn(str(s.key_expr), s.payload.to_bytes() if n <= m.MAX_PAYLOAD else b"", n))
+        inbox.put(ScanIn(str(s.key_expr), s.payload.to_bytes() if n <= msg.MAX_PAYLOAD else b"", n))
 
     def on_event(s: zenoh.Sample) -> None:
         n = len(s.payload)
-        inbox.put(EventIn(s.payload.to_bytes() if n <= m.MAX_PAYLOAD else b"", n))
+        inbox.put(EventIn(s.payload.to_bytes() if n <= msg.MAX_PAYLOAD else b"", n))
 
     # every declaration is held as long as the session lives (a token is undeclared when
     # dropped); closing the session (zenoh_cfg.close_session) undeclares them all
@@ -235,7 +237,7 @@ def run_agents(
     if not _wait_world(inbox, stop, deadline):
         if stop.is_set():
             return EXIT_OK
-        log.error("no world %r seen within %.1f s (--world-timeout)", w, cfg.world_timeout)
+        log.error("no world %r seen within %.1f s (--world-timeout)", world, cfg.world_timeout)
         return EXIT_ERROR
 
     # The world's answer decides who is a duplicate, never a token count: tokens can be
@@ -245,7 +247,7 @@ def run_agents(
     for rid in ids:
         task = _fetch_task(session, cfg, rid, stop, deadline)
         try:
-            cores[rid] = AgentCore(task, cfg.planner, cfg.trace, w)
+            cores[rid] = AgentCore(task, cfg.planner, cfg.trace, world)
         except ValueError as e:
             raise AgentStartError(EXIT_USAGE, str(e)) from None
     if stop.is_set():
@@ -253,13 +255,13 @@ def run_agents(
 
     transport = ZenohTransport(session, cfg, ids, stop)
     # tokens first: the world learns of our crash from them
-    held += [session.liveliness().declare_token(keys.agent_token(w, rid)) for rid in ids]
-    held += [session.declare_subscriber(keys.scan(w, rid), on_scan) for rid in ids]
-    held.append(session.declare_subscriber(keys.events(w), on_event))
+    held += [session.liveliness().declare_token(keys.agent_token(world, rid)) for rid in ids]
+    held += [session.declare_subscriber(keys.scan(world, rid), on_scan) for rid in ids]
+    held.append(session.declare_subscriber(keys.events(world), on_event))
     log.info(
         "agents %s up in world %r (planner %s)",
         format_ids(ids),
-        w,
+        world,
         ",".join(sorted({c.planner.name for c in cores.values()})),
     )
-    return AgentLoop(cores, transport, stop, w, cfg.world_timeout).run(inbox)
+    return AgentLoop(cores, transport, stop, world, cfg.world_timeout).run(inbox)

@@ -9,7 +9,7 @@ import msgspec
 import pytest
 
 from vtpc.protocol import auth, keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.admission import Accept, Reject, admit
 from vtpc.world.bindings import Bindings, Grant
 
@@ -22,13 +22,13 @@ CMD_KEY = keys.cmd("default", 5)
 def _bound() -> tuple[Bindings, auth.BindingMac]:
     """Bindings in which robot 5 is reserved for the holder of KEY (no command yet)."""
     b = Bindings("default", IDS, new_key=lambda: KEY)
-    grant = b.request(1, m.TaskQuery(bytes(16)), now=0.0)
+    grant = b.request(1, msg.TaskQuery(bytes(16)), now=0.0)
     assert isinstance(grant, Grant)
     return b, grant.binding.mac
 
 
 def _cmd(mac: auth.BindingMac, tick: int, v_right: float = 0.5) -> bytes:
-    return m.encode(mac.sign_command(tick, v_right, 0.4, (1.0, 2.0), 0.001))
+    return msg.encode(mac.sign_command(tick, v_right, 0.4, (1.0, 2.0), 0.001))
 
 
 def _admit(
@@ -39,7 +39,7 @@ def _admit(
     size: int | None = None,
     lockstep: bool = True,
     answered: frozenset[int] = frozenset(),
-    newest: dict[int, m.Command] | None = None,
+    newest: dict[int, msg.Command] | None = None,
 ) -> Accept | Reject:
     return admit(
         key,
@@ -76,7 +76,7 @@ def test_unknown_robot(key: str) -> None:
 
 def test_oversized_is_never_read() -> None:
     b, _ = _bound()
-    got = _admit(b, b"", size=m.MAX_PAYLOAD + 1)  # the shell copies nothing that large
+    got = _admit(b, b"", size=msg.MAX_PAYLOAD + 1)  # the shell copies nothing that large
     assert got == Reject("oversized", "robot 5: 1048577 bytes > 1048576")
 
 

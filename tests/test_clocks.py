@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vtpc.protocol import auth
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.bindings import Bindings, Grant
 from vtpc.world.clocks import AgentsLost, Lockstep, Realtime, wait_for_agents
 from vtpc.world.metrics import RunMetrics
@@ -31,7 +31,7 @@ class Shell:
         self.scans: list[int] = []  # robot indices sent a scan
         self.lost_ones: list[int] = []
 
-    def drain(self, timeout_s: float, cmds: dict[int, m.Command]) -> None:
+    def drain(self, timeout_s: float, cmds: dict[int, msg.Command]) -> None:
         if not self.script:
             return
         for i, tick in self.script.pop(0):
@@ -50,7 +50,7 @@ def _setup(lease: float = 10.0) -> tuple[Bindings, Shell, RunMetrics]:
     b = Bindings("default", IDS, lease=lease)
     macs = {}
     for i in range(2):
-        grant = b.request(i, m.TaskQuery(bytes([i]) * 16), now=time.monotonic())
+        grant = b.request(i, msg.TaskQuery(bytes([i]) * 16), now=time.monotonic())
         assert isinstance(grant, Grant)
         macs[i] = grant.binding.mac
     return b, Shell(b, macs), RunMetrics.of(SC, "lockstep")
@@ -59,7 +59,7 @@ def _setup(lease: float = 10.0) -> tuple[Bindings, Shell, RunMetrics]:
 def test_tick_0_waits_until_every_agent_is_live() -> None:
     b, shell, _ = _setup()
     shell.script = [[(0, 0)], [], [(1, 0)]]
-    cmds: dict[int, m.Command] = {}
+    cmds: dict[int, msg.Command] = {}
     assert wait_for_agents(shell, b, {0, 1}, 5.0, IDS, cmds)
     assert b.live == {0, 1} and sorted(cmds) == [0, 1]  # their commands answer tick 0
     assert shell.scans[:2] == [0, 1]  # scan 0 went to both bound robots, not live yet

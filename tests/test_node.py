@@ -9,20 +9,20 @@ import pytest
 
 from vtpc.agents.loop import AgentCore
 from vtpc.protocol import auth
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.sonar import P3DX_SONAR
 
 KEY = bytes(range(32))  # the binding key the world would send in the task reply
 MAC = auth.BindingMac(KEY, "default", 0)
 
 
-def _scan(tick: int, t: float, pose, ranges, mac: auth.BindingMac = MAC) -> m.Scan:
+def _scan(tick: int, t: float, pose, ranges, mac: auth.BindingMac = MAC) -> msg.Scan:
     """A scan as the world sends it: tagged under robot 0's binding key."""
     return mac.sign_scan(tick, t, pose, ranges)
 
 
-def _task(goal=(5.0, 0.0), planner="vtpc") -> m.Task:
-    return m.Task(
+def _task(goal=(5.0, 0.0), planner="vtpc") -> msg.Task:
+    return msg.Task(
         robot=0,
         start=(0.0, 0.0, 0.0),
         goal=goal,
@@ -88,12 +88,12 @@ def test_repeated_stale_foreign_and_malformed_scans():
     assert again is not None and again[0] is first[0] and again[1] is None
     # a scan without the world's tag is ignored: untagged, tagged under another binding's
     # key, or a tagged one with a range altered
-    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)) is None
+    assert core.on_scan(msg.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)) is None
     other = auth.BindingMac(bytes(32), "default", 0)
     assert core.on_scan(_scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16, other)) is None
     good = _scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)
     ranges = [*good.ranges[:3], 0.3, *good.ranges[4:]]
-    assert core.on_scan(m.Scan(good.tick, good.t, good.pose, ranges, good.mac)) is None
+    assert core.on_scan(msg.Scan(good.tick, good.t, good.pose, ranges, good.mac)) is None
     assert core.bad_macs == 3
     assert core.on_scan(_scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
     assert core.on_scan(_scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 15)) is None  # 15 ranges

@@ -20,7 +20,7 @@ from vtpc.agents.loop import (
     WorldLive,
 )
 from vtpc.protocol import auth, keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.sonar import P3DX_SONAR
 
 KEY = bytes(range(32))  # robot 0's binding key, from the task reply
@@ -28,9 +28,9 @@ NEW_KEY = bytes(range(32, 64))  # the binding a resumed world hands out
 FREE = [4.0] * 16  # no echo on any sonar (4 m: the range)
 
 
-def _task(robot: int = 0, key: bytes = KEY) -> m.Task:
+def _task(robot: int = 0, key: bytes = KEY) -> msg.Task:
     # the goal 5 m straight ahead of the start: free space drives both wheels at 0.5 m/s
-    return m.Task(
+    return msg.Task(
         robot=robot,
         start=(0.0, 0.0, 0.0),
         goal=(5.0, 0.0),
@@ -50,23 +50,23 @@ def _task(robot: int = 0, key: bytes = KEY) -> m.Task:
 class FakeTransport:
     """Keeps what the loop sends; answers a repeated task query with ``next_task``."""
 
-    def __init__(self, watched: bool = False, next_task: m.Task | None = None) -> None:
-        self.cmds: list[tuple[int, m.Command]] = []
-        self.traces: list[tuple[int, m.PlanTrace]] = []
+    def __init__(self, watched: bool = False, next_task: msg.Task | None = None) -> None:
+        self.cmds: list[tuple[int, msg.Command]] = []
+        self.traces: list[tuple[int, msg.PlanTrace]] = []
         self.watched = watched
         self.next_task = next_task
         self.proofs: list[bool] = []  # per task query: did it carry a valid proof of our key
 
-    def send_cmd(self, cmd: m.Command, robot: int) -> None:
+    def send_cmd(self, cmd: msg.Command, robot: int) -> None:
         self.cmds.append((robot, cmd))
 
-    def send_trace(self, trace: m.PlanTrace, robot: int) -> None:
+    def send_trace(self, trace: msg.PlanTrace, robot: int) -> None:
         self.traces.append((robot, trace))
 
     def traced(self, robot: int) -> bool:
         return self.watched
 
-    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> m.Task:
+    def fetch_task(self, robot: int, deadline: float, holder: auth.BindingMac) -> msg.Task:
         nonce = bytes(16)
         self.proofs.append(
             auth.BindingMac(KEY, "default", robot).check_proof(nonce, holder.proof(nonce))
@@ -77,13 +77,13 @@ class FakeTransport:
 
 def _scan(tick: int, key: bytes = KEY, robot: int = 0) -> ScanIn:
     s = auth.BindingMac(key, "default", robot).sign_scan(tick, 0.05 * tick, (0.0, 0.0, 0.0), FREE)
-    data = m.encode(s)
+    data = msg.encode(s)
     return ScanIn(keys.scan("default", robot), data, len(data))
 
 
 def _finished(key: bytes = KEY) -> EventIn:
     macs = {0: auth.BindingMac(key, "default", 0).finished(9, 0.45, True, "all_done")}
-    data = m.encode(m.Finished(9, 0.45, True, "all_done", macs))
+    data = msg.encode(msg.Finished(9, 0.45, True, "all_done", macs))
     return EventIn(data, len(data))
 
 
@@ -99,7 +99,7 @@ def test_each_scan_gets_its_command_and_finished_ends_the_loop() -> None:
     fake = FakeTransport()
     forged = _scan(2, key=bytes(32))  # tagged under a key that is not our binding's
     junk = ScanIn(keys.scan("default", 0), b"\xc1", 1)
-    huge = ScanIn(keys.scan("default", 0), b"", m.MAX_PAYLOAD + 1)
+    huge = ScanIn(keys.scan("default", 0), b"", msg.MAX_PAYLOAD + 1)
     untagged_end = _finished(key=bytes(32))  # a Finished our world did not tag: ignored
     items: list[AgentInbox] = [_scan(0), _scan(0), _scan(1), forged, junk, huge, untagged_end]
     items.append(_finished())

@@ -4,7 +4,7 @@ what is replied, and which rejections are counted."""
 from __future__ import annotations
 
 from vtpc.protocol import auth, keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.bindings import Bindings
 from vtpc.world.scenario import load
 from vtpc.world.tasks import Answer, TaskService
@@ -32,16 +32,16 @@ def test_the_scenario_query_gets_the_toml_text() -> None:
 
 
 def test_a_task_query_is_granted_a_fresh_binding() -> None:
-    a = _ask(_service(), _bindings(), keys.task("default", 1), m.encode(m.TaskQuery(bytes(16))))
+    a = _ask(_service(), _bindings(), keys.task("default", 1), msg.encode(msg.TaskQuery(bytes(16))))
     assert a.ok and a.rejects == () and a.note == "robot 1: binding handed out"
-    task: m.Task = m.decode(a.payload, m.Task)
+    task: msg.Task = msg.decode(a.payload, msg.Task)
     assert task.robot == 1 and task.binding_key == KEY and task.scenario == "fig13_crossing"
 
 
 def test_an_unknown_robot_is_refused_for_good() -> None:
     key = keys.task("default", 7)
-    a = _ask(_service(), _bindings(), key, m.encode(m.TaskQuery(bytes(16))))
-    ref: m.TaskRefusal = m.decode(a.payload, m.TaskRefusal)
+    a = _ask(_service(), _bindings(), key, msg.encode(msg.TaskQuery(bytes(16))))
+    ref: msg.TaskRefusal = msg.decode(a.payload, msg.TaskRefusal)
     assert not a.ok and ref.code == "no_robot"
     assert ref.reason == "no robot 7 in scenario fig13_crossing; it has ids 0,1"
     assert a.rejects == (("unknown_robot", key),)
@@ -50,7 +50,7 @@ def test_an_unknown_robot_is_refused_for_good() -> None:
 def test_an_unreadable_query_is_counted_and_refused() -> None:
     key = keys.task("default", 0)
     a = _ask(_service(), _bindings(), key, b"\xc1")
-    ref: m.TaskRefusal = m.decode(a.payload, m.TaskRefusal)
+    ref: msg.TaskRefusal = msg.decode(a.payload, msg.TaskRefusal)
     assert not a.ok and (ref.code, ref.reason) == ("bad_query", "a task query carries a TaskQuery")
     assert [kind for kind, _ in a.rejects] == ["bad_task_query"]
 
@@ -58,9 +58,9 @@ def test_an_unreadable_query_is_counted_and_refused() -> None:
 def test_a_second_requester_of_a_reserved_robot_is_told_to_retry() -> None:
     svc, b = _service(), _bindings()
     key = keys.task("default", 0)
-    assert _ask(svc, b, key, m.encode(m.TaskQuery(bytes(16)))).ok
-    a = _ask(svc, b, key, m.encode(m.TaskQuery(bytes([1] * 16))), now=1.0)
-    ref: m.TaskRefusal = m.decode(a.payload, m.TaskRefusal)
+    assert _ask(svc, b, key, msg.encode(msg.TaskQuery(bytes(16)))).ok
+    a = _ask(svc, b, key, msg.encode(msg.TaskQuery(bytes([1] * 16))), now=1.0)
+    ref: msg.TaskRefusal = msg.decode(a.payload, msg.TaskRefusal)
     assert not a.ok and ref.code == "reserved" and ref.auth == b""
     assert a.rejects == (("task_refused", f"robot 0: {ref.reason}"),)
 
@@ -68,7 +68,7 @@ def test_a_second_requester_of_a_reserved_robot_is_told_to_retry() -> None:
 def test_with_a_fleet_key_an_unauthenticated_query_gets_an_untagged_refusal() -> None:
     fleet = auth.FleetKey(bytes(range(32, 64)))
     key = keys.task("default", 0)
-    a = _ask(_service(fleet), _bindings(fleet), key, m.encode(m.TaskQuery(bytes(16))))
-    ref: m.TaskRefusal = m.decode(a.payload, m.TaskRefusal)
+    a = _ask(_service(fleet), _bindings(fleet), key, msg.encode(msg.TaskQuery(bytes(16))))
+    ref: msg.TaskRefusal = msg.decode(a.payload, msg.TaskRefusal)
     assert not a.ok and ref.code == "unauthenticated" and ref.auth == b""
     assert [kind for kind, _ in a.rejects] == ["bad_task_auth"]

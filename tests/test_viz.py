@@ -18,7 +18,7 @@ import pytest
 
 from tests.conftest import Launcher
 from vtpc.protocol import keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.tools.launch.procs import Proc, script, wait_all
 from vtpc.tools.viz import bridge as viz
 from vtpc.tools.viz import paint as viz_paint
@@ -51,16 +51,16 @@ def test_each_echo_shortens_its_own_beam():
     np.testing.assert_allclose(np.delete(lengths, 3), 4.0)  # no echo: the full 4 m
 
 
-def _ws(tick: int, status: dict[int, str]) -> m.WorldState:
-    return m.WorldState(
+def _ws(tick: int, status: dict[int, str]) -> msg.WorldState:
+    return msg.WorldState(
         tick,
         0.05 * tick,
-        [m.RobotState(i, (float(i), 0.0, 0.0), 0.0, 0.0, s) for i, s in status.items()],
+        [msg.RobotState(i, (float(i), 0.0, 0.0), 0.0, 0.0, s) for i, s in status.items()],
     )
 
 
-def _tr(tick: int) -> m.PlanTrace:
-    return m.PlanTrace(
+def _tr(tick: int) -> msg.PlanTrace:
+    return msg.PlanTrace(
         tick,
         0.05 * tick,
         (0.0, 0.0, 0.0),
@@ -99,11 +99,11 @@ class _Painter:
         self.ticks: list[tuple[int, dict[int, int]]] = []
         self.last_tick: int | None = None
 
-    def tick(self, ws: m.WorldState, traces: dict[int, m.PlanTrace]) -> None:
+    def tick(self, ws: msg.WorldState, traces: dict[int, msg.PlanTrace]) -> None:
         self.ticks.append((ws.tick, {r: t.tick for r, t in traces.items()}))
         self.last_tick = ws.tick
 
-    def event(self, ev: m.Event) -> None:
+    def event(self, ev: msg.Event) -> None:
         pass
 
 
@@ -114,11 +114,11 @@ def test_bridge_drains_its_backlog_after_an_early_finished():
     args = SimpleNamespace(serve=None, world="default", world_timeout=10.0)
     scene = SimpleNamespace(index={0: 0})  # the bridge only maps ids to indices here
     bridge = viz.Bridge(painter, scene, args)  # type: ignore[arg-type]  # stand-ins
-    items: list[viz.VizInbox] = [viz.EventIn(m.encode(m.Finished(3, 0.15, False, "max_time")))]
+    items: list[viz.VizInbox] = [viz.EventIn(msg.encode(msg.Finished(3, 0.15, False, "max_time")))]
     for k in (1, 2, 3):
-        items.append(viz.StateIn(m.encode(_ws(k, {0: "driving"}))))
+        items.append(viz.StateIn(msg.encode(_ws(k, {0: "driving"}))))
         if k < 3:
-            items.append(viz.TraceIn(keys.trace("default", 0), m.encode(_tr(k))))
+            items.append(viz.TraceIn(keys.trace("default", 0), msg.encode(_tr(k))))
     codes = []
     for item in items:
         bridge.handle(item, now=100.0)  # long after Finished came: a backlog being drained

@@ -25,7 +25,7 @@ from collections.abc import Container, Mapping
 from dataclasses import dataclass
 
 from vtpc.protocol import keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.bindings import Bindings, Verdict
 
 
@@ -34,7 +34,7 @@ class Accept:
     """Keep ``cmd`` as robot ``index``'s command (index 0..N-1, not the scenario id)."""
 
     index: int
-    cmd: m.Command
+    cmd: msg.Command
     joined: int | None = None  # == index when this command made the binding live
 
 
@@ -57,7 +57,7 @@ def admit(
     tick: int,
     lockstep: bool,
     answered: Container[int],
-    newest: Mapping[int, m.Command],
+    newest: Mapping[int, msg.Command],
     now: float,
 ) -> Accept | Reject:
     """The verdict on ``data`` (``size`` bytes on the wire; ``data`` is empty when oversized)
@@ -68,17 +68,17 @@ def admit(
     i = index.get(rid) if rid is not None else None
     if i is None or rid is None:
         return Reject("unknown_robot", key)
-    if size > m.MAX_PAYLOAD:
-        return Reject("oversized", f"robot {rid}: {size} bytes > {m.MAX_PAYLOAD}")
+    if size > msg.MAX_PAYLOAD:
+        return Reject("oversized", f"robot {rid}: {size} bytes > {msg.MAX_PAYLOAD}")
     try:
-        c: m.Command = m.decode(data, m.Command)
-    except m.BadMessage as e:
+        c: msg.Command = msg.decode(data, msg.Command)
+    except msg.BadMessage as e:
         return Reject(e.kind, str(e))
     verdict = bindings.command(i, c, now)
     if verdict is Verdict.BAD_MAC:
         return Reject("bad_mac", f"robot {rid}: a command without its binding's tag")
     joined = i if verdict is Verdict.JOINED else None
-    if not m.finite(c.v_right, c.v_left, c.compute_s):
+    if not msg.finite(c.v_right, c.v_left, c.compute_s):
         return Reject("non_finite", f"robot {rid}", joined)
     if c.tick > tick:
         return Reject("future_tick", f"robot {rid} tick {c.tick} at world tick {tick}", joined)

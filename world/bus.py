@@ -17,7 +17,7 @@ from typing import Any
 import zenoh
 
 from vtpc.protocol import keys, qos
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ InboxItem = CmdIn | LiveIn | QueryIn
 
 def _query_in(q: zenoh.Query) -> QueryIn:
     n = len(q.payload) if q.payload is not None else 0
-    data = q.payload.to_bytes() if q.payload is not None and n <= m.MAX_PAYLOAD else b""
+    data = q.payload.to_bytes() if q.payload is not None and n <= msg.MAX_PAYLOAD else b""
     return QueryIn(
         str(q.key_expr), data, n, lambda b: q.reply(q.key_expr, b), lambda b: q.reply_err(b)
     )
@@ -70,7 +70,7 @@ class WorldBus:
     ) -> None:
         def on_cmd(s: zenoh.Sample) -> None:
             n = len(s.payload)  # before any copy: an oversized payload is never copied
-            data = s.payload.to_bytes() if n <= m.MAX_PAYLOAD else b""
+            data = s.payload.to_bytes() if n <= msg.MAX_PAYLOAD else b""
             inbox.put(CmdIn(str(s.key_expr), data, n, time.perf_counter()))
 
         def on_live(s: zenoh.Sample) -> None:
@@ -94,11 +94,11 @@ class WorldBus:
             live.declare_token(keys.world_token(world)),
         ]
 
-    def scan(self, i: int, scan: m.Scan) -> None:
-        self._scans[i].put(m.encode(scan))
+    def scan(self, i: int, scan: msg.Scan) -> None:
+        self._scans[i].put(msg.encode(scan))
 
-    def state(self, ws: m.WorldState) -> None:
-        self._state.put(m.encode(ws))
+    def state(self, ws: msg.WorldState) -> None:
+        self._state.put(msg.encode(ws))
 
-    def event(self, ev: m.Event) -> None:
-        self._events.put(m.encode(ev))
+    def event(self, ev: msg.Event) -> None:
+        self._events.put(msg.encode(ev))

@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.protocol.ids import format_ids
 from vtpc.world.bindings import Bindings
 from vtpc.world.metrics import RunMetrics
@@ -36,7 +36,7 @@ class Shell(Protocol):
 
     stop: threading.Event
 
-    def drain(self, timeout_s: float, cmds: dict[int, m.Command]) -> None:
+    def drain(self, timeout_s: float, cmds: dict[int, msg.Command]) -> None:
         """Handle inbox items for up to ``timeout_s``; admitted commands land in ``cmds``."""
 
     def send_scan(self, i: int) -> None:
@@ -56,7 +56,7 @@ def wait_for_agents(
     need: set[int],
     timeout_s: float,
     ids: Sequence[int],
-    cmds: dict[int, m.Command],
+    cmds: dict[int, msg.Command],
 ) -> bool:
     """Before tick 0 (or the resumed tick): wait until the binding of every robot in
     ``need`` (indices) is live, up to ``timeout_s``. A binding becomes live with its first
@@ -107,20 +107,20 @@ class Lockstep:
         self.ids = ids
         self.step_timeout_s = step_timeout_s
         self.agent_timeout_s = agent_timeout_s
-        self.newest: dict[int, m.Command] = {}  # stays empty: no command outlives its tick
+        self.newest: dict[int, msg.Command] = {}  # stays empty: no command outlives its tick
 
     def start(self) -> None:
         pass
 
-    def accepted(self, i: int, cmd: m.Command, t_recv: float) -> None:
+    def accepted(self, i: int, cmd: msg.Command, t_recv: float) -> None:
         pass
 
     def forget(self, i: int) -> None:
         pass
 
     def collect(
-        self, driving: np.ndarray, cmds: dict[int, m.Command], t_pub: float
-    ) -> dict[int, m.Command] | None:
+        self, driving: np.ndarray, cmds: dict[int, msg.Command], t_pub: float
+    ) -> dict[int, msg.Command] | None:
         """This tick's commands, by index, once every live driving robot's is in (or the
         step timeout passed since the scans went out at ``t_pub``, perf_counter seconds).
         None: no step (a signal came while the clock was held). Raises ``AgentsLost``."""
@@ -133,7 +133,7 @@ class Lockstep:
         self._wait(driving, cmds, t_pub)
         return cmds
 
-    def _hold(self, driving: np.ndarray, cmds: dict[int, m.Command]) -> bool:
+    def _hold(self, driving: np.ndarray, cmds: dict[int, msg.Command]) -> bool:
         """No live agent for any driving robot: wait up to agent_timeout for one, sending
         this tick's scan to every bound one (a restarted agent's first valid command makes
         it live, and answers this tick)."""
@@ -157,7 +157,7 @@ class Lockstep:
             self.shell.drain(min(deadline, next_send) - now, cmds)
         return True
 
-    def _wait(self, driving: np.ndarray, cmds: dict[int, m.Command], t_pub: float) -> None:
+    def _wait(self, driving: np.ndarray, cmds: dict[int, msg.Command], t_pub: float) -> None:
         """Wait for cmd k from every live agent of a driving robot, up to step_timeout. A
         live robot that lets the lease pass without a valid command is lost (a token
         proves nothing): the fleet waits for it at most step_timeout a tick, and only until
@@ -209,7 +209,7 @@ class Realtime:
         self.ids = ids
         self.period_s = period_s
         self.watchdog_s = watchdog_s
-        self.newest: dict[int, m.Command] = {}  # robot index -> its newest admitted command
+        self.newest: dict[int, msg.Command] = {}  # robot index -> its newest admitted command
         self.received: dict[int, float] = {}  # robot index -> [s] perf_counter it came
         self.tripped: set[int] = set()  # robots whose watchdog warning is out
         self.next_t = 0.0  # [s] perf_counter of the next tick
@@ -217,7 +217,7 @@ class Realtime:
     def start(self) -> None:
         self.next_t = time.perf_counter()
 
-    def accepted(self, i: int, cmd: m.Command, t_recv: float) -> None:
+    def accepted(self, i: int, cmd: msg.Command, t_recv: float) -> None:
         self.newest[i] = cmd
         self.received[i] = t_recv
 
@@ -226,8 +226,8 @@ class Realtime:
         self.received.pop(i, None)
 
     def collect(
-        self, driving: np.ndarray, cmds: dict[int, m.Command], t_pub: float
-    ) -> dict[int, m.Command]:
+        self, driving: np.ndarray, cmds: dict[int, msg.Command], t_pub: float
+    ) -> dict[int, msg.Command]:
         """Drain until this tick's deadline, then each driving robot's fresh command."""
         self.next_t += self.period_s
         late = time.perf_counter() - self.next_t
@@ -241,10 +241,10 @@ class Realtime:
             self.shell.drain(left, cmds)
         return self._fresh(driving)
 
-    def _fresh(self, driving: np.ndarray) -> dict[int, m.Command]:
+    def _fresh(self, driving: np.ndarray) -> dict[int, msg.Command]:
         """Each driving robot's newest command, unless older than the watchdog."""
         now = time.perf_counter()
-        out: dict[int, m.Command] = {}
+        out: dict[int, msg.Command] = {}
         for i in driving.tolist():
             newest = self.newest.get(i) if i in self.bindings.live else None  # lost: stop now
             if newest is None:

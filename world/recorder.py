@@ -16,7 +16,7 @@ from typing import IO, Any
 
 import msgspec
 
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.metrics import RunMetrics, from_state, to_state
 from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import World
@@ -73,7 +73,7 @@ class Recorder:
         self._traj = (self.out / TRAJECTORY).open("a" if self.resumed else "w")
 
     def tick(
-        self, w: World, states: list[m.RobotState], cmds: dict[int, m.Command] | None = None
+        self, w: World, states: list[msg.RobotState], cmds: dict[int, msg.Command] | None = None
     ) -> None:
         """Append ``w``'s current tick: every robot's pose and status (``states``, in index
         order) and the command it was stepped with (``cmds`` by index; none at the start)."""

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from vtpc.protocol import auth, keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.protocol.ids import format_ids
 from vtpc.protocol.types import FinishReason
 from vtpc.world.admission import Accept, Reject, admit
@@ -100,12 +100,11 @@ class WorldServer:
     def run(self, session: zenoh.Session) -> int:
         """Serve until every robot is done, ``max_time``, a lost fleet or ``stop``; returns
         the exit code (0 finished, 1 agents missing or lost, 130 interrupted)."""
-        w = self.cfg.world
-        self.bus = WorldBus(session, w, self.world.ids, self.inbox)
+        self.bus = WorldBus(session, self.cfg.world, self.world.ids, self.inbox)
         self.recorder.open()
         log.info(
             "world %r up: scenario %s, %d robots (ids %s), clock %s",
-            w,
+            self.cfg.world,
             self.sc.name,
             self.world.n,
             format_ids(self.world.ids),
@@ -122,7 +121,7 @@ class WorldServer:
 
     # --- inbox ---------------------------------------------------------------------------
 
-    def drain(self, timeout_s: float, cmds: dict[int, m.Command]) -> None:
+    def drain(self, timeout_s: float, cmds: dict[int, msg.Command]) -> None:
         """Handle inbox items for up to ``timeout_s`` seconds (returns after the first item,
         with every item queued by then); admitted commands land in ``cmds``."""
         try:
@@ -150,7 +149,7 @@ class WorldServer:
                 detail,
             )
 
-    def _on_cmd(self, ev: CmdIn, cmds: dict[int, m.Command]) -> None:
+    def _on_cmd(self, ev: CmdIn, cmds: dict[int, msg.Command]) -> None:
         w = self.world
         verdict = admit(
             ev.key,
@@ -167,7 +166,7 @@ class WorldServer:
         if verdict.joined is not None:
             log.info("agent %d is up", w.ids[verdict.joined])
             if self.started:
-                self._event(m.AgentJoined(w.tick, w.t, w.ids[verdict.joined]))
+                self._event(msg.AgentJoined(w.tick, w.t, w.ids[verdict.joined]))
         match verdict:
             case Reject(kind=kind, detail=detail):
                 self._reject(kind, detail)
@@ -193,7 +192,7 @@ class WorldServer:
         rid = self.world.ids[i]
         self.clock.forget(i)
         log.warning("agent %d lost at tick %d (%s): its robot stops", rid, self.world.tick, why)
-        self._event(m.AgentLost(self.world.tick, self.world.t, rid))
+        self._event(msg.AgentLost(self.world.tick, self.world.t, rid))
 
     def _on_query(self, q: QueryIn) -> None:
         try:
@@ -206,7 +205,7 @@ class WorldServer:
         except Exception as e:  # a broken query must not stop the world
             self._reject("bad_query", f"{q.key}: {e}")
 
-    def _event(self, ev: m.Event) -> None:
+    def _event(self, ev: msg.Event) -> None:
         assert self.bus is not None, "run() declares the bus"
         self.bus.event(ev)
 
@@ -214,7 +213,7 @@ class WorldServer:
 
     def _run_clock(self) -> tuple[int, FinishReason]:
         w = self.world
-        cmds: dict[int, m.Command] = {}  # this tick's commands (tick 0: those from the wait)
+        cmds: dict[int, msg.Command] = {}  # this tick's commands (tick 0: those from the wait)
         need = set(np.flatnonzero(w.status == DRIVING).tolist())
         if not wait_for_agents(self, self.bindings, need, self.cfg.agent_timeout, w.ids, cmds):
             return (130, "interrupted") if self.stop.is_set() else (1, "agents_missing")
@@ -222,7 +221,7 @@ class WorldServer:
         if self.recorder.resumed:
             log.info("resumed at tick %d (t=%.2f s)", w.tick, w.t)
         else:
-            self._event(m.Started(w.tick, w.t, list(w.ids)))
+            self._event(msg.Started(w.tick, w.t, list(w.ids)))
             self.recorder.tick(w, self.views.robot_states())
             self.recorder.checkpoint(w, self.metrics)
         every = max(1, round(self.cfg.checkpoint_every / self.sc.dt))
@@ -257,7 +256,7 @@ class WorldServer:
             assert self.bus is not None, "run() declares the bus"
             self.bus.scan(i, self.views.scan(i, b.mac))
 
-    def _publish_scans(self, driving: np.ndarray, answered: dict[int, m.Command]) -> None:
+    def _publish_scans(self, driving: np.ndarray, answered: dict[int, msg.Command]) -> None:
         w = self.world
         self.views.ranges()
         self._pub_times[w.tick] = time.perf_counter()
@@ -266,7 +265,7 @@ class WorldServer:
             if i not in answered:  # (tick 0: those that answered it before the start)
                 self.send_scan(i)
 
-    def _advance(self, cmds: dict[int, m.Command]) -> None:
+    def _advance(self, cmds: dict[int, msg.Command]) -> None:
         """Integrate one dt with ``cmds`` (robots without one get zero speeds)."""
         w = self.world
         t_step = time.perf_counter()
@@ -280,12 +279,12 @@ class WorldServer:
         self.metrics.account(w, before, ev)
         for i in ev.reached:
             log.info("robot %d reached its goal at t=%.2f s", w.ids[i], w.t)
-            self._event(m.Reached(w.tick, w.t, w.ids[i]))
+            self._event(msg.Reached(w.tick, w.t, w.ids[i]))
         for col in ev.collided:
             fault = "driving into it" if col.at_fault else "not at fault"
             rid = w.ids[col.index]
             log.warning("robot %d collided with %s at t=%.2f s (%s)", rid, col.other, w.t, fault)
-            self._event(m.Collided(w.tick, w.t, rid, col.other))
+            self._event(msg.Collided(w.tick, w.t, rid, col.other))
         states = self.views.robot_states()  # once per tick, for the state key and the record
         assert self.bus is not None, "run() declares the bus"
         self.bus.state(self.views.world_state(states))
@@ -296,7 +295,7 @@ class WorldServer:
         all_reached = bool(np.all(w.status == REACHED))
         try:
             macs = self.bindings.finished_macs(w.tick, w.t, all_reached, reason)
-            self._event(m.Finished(w.tick, w.t, all_reached, reason, macs))
+            self._event(msg.Finished(w.tick, w.t, all_reached, reason, macs))
         except Exception as e:  # the session may already be closing
             log.warning("could not publish Finished: %s", e)
         md = self.metrics.as_dict(wall, reason)

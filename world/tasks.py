@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import msgspec
 
 from vtpc.protocol import auth, keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.bindings import Bindings, Grant
 from vtpc.world.scenario import task_for
 from vtpc.world.scenario_types import Scenario
@@ -50,10 +50,10 @@ class TaskService:
             return Answer(True, self.sc.source.encode())
         rejects: list[tuple[str, str]] = []
         try:
-            if size > m.MAX_PAYLOAD:
-                raise m.BadMessage("oversized", f"{size} bytes > {m.MAX_PAYLOAD}")
-            tq: m.TaskQuery | None = m.decode(data, m.TaskQuery)
-        except m.BadMessage as e:
+            if size > msg.MAX_PAYLOAD:
+                raise msg.BadMessage("oversized", f"{size} bytes > {msg.MAX_PAYLOAD}")
+            tq: msg.TaskQuery | None = msg.decode(data, msg.TaskQuery)
+        except msg.BadMessage as e:
             rejects.append(("bad_task_query", f"{key}: {e}"))
             tq = None
         rid = keys.robot_of(key)
@@ -68,25 +68,25 @@ class TaskService:
         if not isinstance(decision, Grant):
             rejects.append((decision.kind, f"robot {rid}: {decision.reason}"))
             return self._refuse(rid, tq, decision.code, decision.reason, rejects)
-        fleet, w = self.fleet, self.world
+        fleet, world = self.fleet, self.world
         bkey = b"" if decision.kept else decision.binding.key
         if fleet is not None and bkey:
-            bkey = fleet.wrap(w, rid, tq.nonce, bkey)
+            bkey = fleet.wrap(world, rid, tq.nonce, bkey)
         task = msgspec.structs.replace(
             task_for(self.sc, i, self.planner_override), binding_key=bkey
         )
         if fleet is not None:
             # tagged as the agent will see it: decoded (an int where a float is due comes
             # back a float, and would encode differently)
-            task = m.decode(m.encode(task), m.Task)
-            task = msgspec.structs.replace(task, auth=fleet.reply_tag(w, rid, tq.nonce, task))
+            task = msg.decode(msg.encode(task), msg.Task)
+            task = msgspec.structs.replace(task, auth=fleet.reply_tag(world, rid, tq.nonce, task))
         note = f"robot {rid}: binding {'kept' if decision.kept else 'handed out'}"
-        return Answer(True, m.encode(task), tuple(rejects), note)
+        return Answer(True, msg.encode(task), tuple(rejects), note)
 
     def _refuse(
         self,
         rid: int | None,
-        tq: m.TaskQuery | None,
+        tq: msg.TaskQuery | None,
         code: str,
         reason: str,
         rejects: list[tuple[str, str]],
@@ -100,4 +100,4 @@ class TaskService:
             want = fleet.query_tag(self.world, rid, tq.nonce, tq.proof)
             if auth.same(tq.auth, want):
                 tag = fleet.refusal_tag(self.world, rid, tq.nonce, code, reason)
-        return Answer(False, m.encode(m.TaskRefusal(code, reason, tag)), tuple(rejects))
+        return Answer(False, msg.encode(msg.TaskRefusal(code, reason, tag)), tuple(rejects))

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from vtpc.protocol import auth
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.sim import DRIVING, STATUS_NAMES, World
 
 
@@ -36,18 +36,18 @@ class WorldViews:
             self.cast_s = time.perf_counter() - t0
         return self._ranges[1]
 
-    def scan(self, i: int, mac: auth.BindingMac) -> m.Scan:
+    def scan(self, i: int, mac: auth.BindingMac) -> msg.Scan:
         """Robot ``i``'s scan of this tick, tagged with ``mac`` (its binding's)."""
         w = self.world
         p = w.poses[i]
         pose = (float(p[0]), float(p[1]), float(p[2]))
         return mac.sign_scan(w.tick, w.t, pose, self.ranges()[i].tolist())
 
-    def robot_states(self) -> list[m.RobotState]:
+    def robot_states(self) -> list[msg.RobotState]:
         """Every robot's pose, speeds and status, in index order."""
         w = self.world
         return [
-            m.RobotState(
+            msg.RobotState(
                 rid,
                 (float(w.poses[i, 0]), float(w.poses[i, 1]), float(w.poses[i, 2])),
                 float(w.v[i]),
@@ -59,8 +59,8 @@ class WorldViews:
             for i, rid in enumerate(w.ids)
         ]
 
-    def world_state(self, states: list[m.RobotState]) -> m.WorldState:
+    def world_state(self, states: list[msg.RobotState]) -> msg.WorldState:
         """The ``state`` key's message: ``states`` (``robot_states``) and every mover."""
         w = self.world
         movers = [(float(x), float(y)) for x, y, _ in w.movers.positions.tolist()]
-        return m.WorldState(w.tick, w.t, states, movers)
+        return msg.WorldState(w.tick, w.t, states, movers)

@@ -71,7 +71,7 @@ import numpy as np
 import zenoh
 
 from vtpc.protocol import keys
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.protocol.zenoh_cfg import (
     add_zenoh_args,
     close_session,
@@ -92,7 +92,7 @@ FINISH_GRACE = 2.0  # [s] after Finished, wait this long past the last message f
 HOLD_MAX = 0.5  # [s] longest a state waits for its traces (e.g. agents run --no-trace)
 
 
-Ready = tuple[m.WorldState, dict[int, m.PlanTrace]]
+Ready = tuple[msg.WorldState, dict[int, msg.PlanTrace]]
 
 
 # --- inbox events: what the Zenoh callbacks enqueue ---------------------------------------
@@ -138,13 +138,13 @@ class TickGrouper:
     """
 
     def __init__(self) -> None:
-        self.pending: m.WorldState | None = None
+        self.pending: msg.WorldState | None = None
         self.held_since = 0.0  # [s] monotonic, when ``pending`` started waiting
-        self.traces: dict[int, dict[int, m.PlanTrace]] = {}  # tick -> robot id -> trace
-        self.latest: dict[int, m.PlanTrace] = {}  # robot id -> newest trace released
+        self.traces: dict[int, dict[int, msg.PlanTrace]] = {}  # tick -> robot id -> trace
+        self.latest: dict[int, msg.PlanTrace] = {}  # robot id -> newest trace released
         self.last_tick = -1  # last released tick
 
-    def add_state(self, ws: m.WorldState, now: float = 0.0) -> list[Ready]:
+    def add_state(self, ws: msg.WorldState, now: float = 0.0) -> list[Ready]:
         floor = self.pending.tick if self.pending is not None else self.last_tick
         if ws.tick <= floor:
             return []
@@ -154,7 +154,7 @@ class TickGrouper:
             out.append(self._release())
         return out
 
-    def add_trace(self, robot: int, tr: m.PlanTrace) -> list[Ready]:
+    def add_trace(self, robot: int, tr: msg.PlanTrace) -> list[Ready]:
         if tr.tick <= self.last_tick:
             old = self.latest.get(robot)
             if old is None or tr.tick > old.tick:
@@ -186,7 +186,7 @@ class TickGrouper:
                 old = self.latest.get(rid)
                 if old is None or tr.tick > old.tick:
                     self.latest[rid] = tr
-        chosen: dict[int, m.PlanTrace] = {}
+        chosen: dict[int, msg.PlanTrace] = {}
         for r in ws.robots:
             if r.status != "driving":
                 continue
@@ -258,7 +258,7 @@ def run(
     the Rerun sinks closed in time)."""
     import rerun as rr
 
-    w = args.world
+    world = args.world
     inbox: queue.SimpleQueue[VizInbox] = queue.SimpleQueue()
 
     def on_state(s: zenoh.Sample) -> None:
@@ -271,19 +271,19 @@ def run(
         inbox.put(EventIn(s.payload.to_bytes()))
 
     def on_world(s: zenoh.Sample) -> None:
-        if str(s.key_expr) == keys.world_token(w):  # a wildcard token matches, but is not it
+        if str(s.key_expr) == keys.world_token(world):  # a wildcard token matches, but is not it
             inbox.put(WorldIn(s.kind == zenoh.SampleKind.PUT))
 
     subs = [
-        session.declare_subscriber(keys.state(w), on_state),
-        session.declare_subscriber(keys.all_traces(w), on_trace),
-        session.declare_subscriber(keys.events(w), on_event),
-        session.liveliness().declare_subscriber(keys.world_token(w), on_world, history=True),
+        session.declare_subscriber(keys.state(world), on_state),
+        session.declare_subscriber(keys.all_traces(world), on_trace),
+        session.declare_subscriber(keys.events(world), on_event),
+        session.liveliness().declare_subscriber(keys.world_token(world), on_world, history=True),
     ]
     early: list[VizInbox] = []  # what arrives before the world is known
-    if not _wait_world(inbox, early, w, stop):
+    if not _wait_world(inbox, early, world, stop):
         return _close(subs, None, None, 130)
-    scene = _learn(session, w, stop)
+    scene = _learn(session, world, stop)
     if scene is None:
         return _close(subs, None, None, 1)
 
@@ -295,12 +295,12 @@ def run(
     except Exception as e:  # a sink that cannot open (bad path, viewer binary missing)
         log.error("cannot open the Rerun sinks: %s", e)
         return _close(subs, None, None, 1)
-    rec.send_recording_name(f"{scene.name} (world {w})")
+    rec.send_recording_name(f"{scene.name} (world {world})")
     painter = Painter(rec, scene)
     painter.static()
-    token = session.liveliness().declare_token(keys.viz_token(w, str(os.getpid())))
+    token = session.liveliness().declare_token(keys.viz_token(world, str(os.getpid())))
     print(
-        f"{READY} (world {w}, scenario {scene.name}, {scene.n} robots; {'; '.join(sinks)})",
+        f"{READY} (world {world}, scenario {scene.name}, {scene.n} robots; {'; '.join(sinks)})",
         file=sys.stderr,
         flush=True,
     )
@@ -356,10 +356,10 @@ def _learn(session: zenoh.Session, world: str, stop: threading.Event) -> Scene |
     return make_scene(sc, world, P3DX_SONAR)
 
 
-def _finite_trace(tr: m.PlanTrace) -> bool:
+def _finite_trace(tr: msg.PlanTrace) -> bool:
     flat = [v for p in tr.points for v in p]
     vec = (*tr.pose, *tr.goal, *tr.waypoint, *tr.f_att, *tr.f_rep, *tr.f_total)
-    return m.finite(*vec, *flat, tr.perception_radius, tr.v_right, tr.v_left, tr.compute_s)
+    return msg.finite(*vec, *flat, tr.perception_radius, tr.v_right, tr.v_left, tr.compute_s)
 
 
 class Bridge:
@@ -371,7 +371,7 @@ class Bridge:
         self.args = args
         self.grouper = TickGrouper()
         self.rejected: dict[str, int] = {}
-        self.finished: m.Finished | None = None
+        self.finished: msg.Finished | None = None
         self.finish_by = 0.0  # [s] monotonic
         self.world_gone_at: float | None = None
         self.backlog = 0  # largest inbox size seen [messages]
@@ -392,25 +392,25 @@ class Bridge:
         try:
             match item:
                 case StateIn(data=data):
-                    self._emit(self.grouper.add_state(m.decode(data, m.WorldState), now))
+                    self._emit(self.grouper.add_state(msg.decode(data, msg.WorldState), now))
                 case TraceIn(key=key, data=data):
                     rid = keys.robot_of(key)
                     if rid is None or rid not in self.scene.index:
                         self._reject("unknown_robot", key)
                         return
-                    tr: m.PlanTrace = m.decode(data, m.PlanTrace)
+                    tr: msg.PlanTrace = msg.decode(data, msg.PlanTrace)
                     if not _finite_trace(tr):
                         self._reject("non_finite", f"trace of robot {rid}")
                         return
                     self._emit(self.grouper.add_trace(rid, tr))
                 case EventIn(data=data):
-                    ev: m.Event = m.decode(data, m.Event)
+                    ev: msg.Event = msg.decode(data, msg.Event)
                     self.painter.event(ev)
-                    if isinstance(ev, m.Finished):
+                    if isinstance(ev, msg.Finished):
                         self.finished, self.finish_by = ev, now + FINISH_GRACE
                 case WorldIn(up=up):
                     self.world_gone_at = None if up else now
-        except m.BadMessage as e:
+        except msg.BadMessage as e:
             self._reject(e.kind, str(e))
 
     def check(self, now: float) -> int | None:
