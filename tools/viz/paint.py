@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from vtpc.protocol import messages as msg
+from vtpc.protocol.ids import format_ids
 from vtpc.protocol.types import FloatArray
 from vtpc.world.scenario_types import Scenario
 
@@ -270,7 +271,7 @@ class Painter:
         level, text = "INFO", ""
         match ev:
             case msg.Started(robots=robots):
-                text = f"started: robots {','.join(map(str, robots))}"
+                text = f"started: robots {format_ids(robots)}"
             case msg.Reached(robot=rid):
                 text = f"robot {rid} reached its goal"
             case msg.Collided(robot=rid, with_=what):
