@@ -7,23 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from vtpc.agents.cli import parse_ids
 from vtpc.agents.loop import AgentCore
 from vtpc.protocol import auth
-from vtpc.protocol import messages as m
+from vtpc.protocol import messages as msg
 from vtpc.world.sonar import P3DX_SONAR
 
 KEY = bytes(range(32))  # the binding key the world would send in the task reply
 MAC = auth.BindingMac(KEY, "default", 0)
 
 
-def _scan(tick: int, t: float, pose, ranges, mac: auth.BindingMac = MAC) -> m.Scan:
+def _scan(tick: int, t: float, pose, ranges, mac: auth.BindingMac = MAC) -> msg.Scan:
     """A scan as the world sends it: tagged under robot 0's binding key."""
     return mac.sign_scan(tick, t, pose, ranges)
 
 
-def _task(goal=(5.0, 0.0), planner="vtpc") -> m.Task:
-    return m.Task(
+def _task(goal=(5.0, 0.0), planner="vtpc") -> msg.Task:
+    return msg.Task(
         robot=0,
         start=(0.0, 0.0, 0.0),
         goal=goal,
@@ -89,12 +88,12 @@ def test_repeated_stale_foreign_and_malformed_scans():
     assert again is not None and again[0] is first[0] and again[1] is None
     # a scan without the world's tag is ignored: untagged, tagged under another binding's
     # key, or a tagged one with a range altered
-    assert core.on_scan(m.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)) is None
+    assert core.on_scan(msg.Scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)) is None
     other = auth.BindingMac(bytes(32), "default", 0)
     assert core.on_scan(_scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16, other)) is None
     good = _scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 16)
     ranges = [*good.ranges[:3], 0.3, *good.ranges[4:]]
-    assert core.on_scan(m.Scan(good.tick, good.t, good.pose, ranges, good.mac)) is None
+    assert core.on_scan(msg.Scan(good.tick, good.t, good.pose, ranges, good.mac)) is None
     assert core.bad_macs == 3
     assert core.on_scan(_scan(2, 0.10, (0.0, 0.0, 0.0), [4.0] * 16)) is None  # stale
     assert core.on_scan(_scan(4, 0.2, (0.0, 0.0, 0.0), [4.0] * 15)) is None  # 15 ranges
@@ -115,20 +114,6 @@ def test_an_echo_ahead_pushes_the_waypoint_away():
 def test_unknown_planner_is_a_clear_error():
     with pytest.raises(ValueError, match=r"known planners: .*vtpc"):
         AgentCore(_task(planner="nope"))
-
-
-@pytest.mark.parametrize(
-    ("text", "ids"),
-    [("3", [3]), ("0-3", [0, 1, 2, 3]), ("0,3,5-6", [0, 3, 5, 6])],
-)
-def test_parse_ids(text: str, ids: list[int]):
-    assert parse_ids(text) == ids
-
-
-@pytest.mark.parametrize("bad", ["", "a", "3-1", "1,1", "-2", "*"])
-def test_parse_ids_rejects(bad: str):
-    with pytest.raises(ValueError):
-        parse_ids(bad)
 
 
 def test_world_clamps_wheel_speeds_and_ignores_nan():

@@ -21,8 +21,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from vtpc.protocol.types import FinishReason
+
 if TYPE_CHECKING:
-    from vtpc.world.scenario import Scenario
+    from vtpc.world.scenario_types import Scenario
     from vtpc.world.sim import StepEvents, World
 
 
@@ -161,7 +163,7 @@ class RunMetrics:
         self.rejected[kind] = n + 1
         return n == 0
 
-    def as_dict(self, wall_time_s: float, finish_reason: str) -> dict[str, Any]:
+    def as_dict(self, wall_time_s: float, finish_reason: FinishReason) -> dict[str, Any]:
         lat = self.latency_s
         return {
             "scenario": self.scenario,

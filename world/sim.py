@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from vtpc.protocol.types import RobotStatus
 from vtpc.world import beam, kinematics, shapes, sonar
 from vtpc.world.movers import Movers
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 
 DRIVING, REACHED, COLLIDED = 0, 1, 2
-STATUS_NAMES = ("driving", "reached", "collided")
+STATUS_NAMES: tuple[RobotStatus, ...] = ("driving", "reached", "collided")  # by status code
 
 
 AT_FAULT_SPEED = 1e-3  # [m/s] closing speed above which a robot was driving into the contact
@@ -86,12 +87,7 @@ class World:
         self.status = np.full(len(self.ids), DRIVING, dtype=np.int8)
         self.v = np.zeros(len(self.ids))
         self.omega = np.zeros(len(self.ids))
-        self.map = shapes.build_static_map(
-            sc.bounds,
-            [(r.center, r.size, r.angle) for r in sc.rects],
-            [(w.points, w.thickness) for w in sc.walls],
-            [(c.center, c.radius) for c in sc.circles],
-        )
+        self.map = shapes.StaticMap.from_scenario(sc)
         self.movers = Movers(sc.movers, self.map, sc.seed)
         self.tick = 0
         self._owner = np.concatenate(

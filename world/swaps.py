@@ -21,7 +21,7 @@ import msgspec
 import numpy as np
 
 from vtpc.world import generate
-from vtpc.world.scenario import Rect, ScenarioFile
+from vtpc.world.scenario_types import Rect, ScenarioFile
 
 BODY = 0.25  # [m] robot radius the radius rule is written for (scenario default)
 ARC_SPACING = 6 * BODY  # [m] centre to centre along the circle: 1 diameter + 2 of free arc

@@ -37,7 +37,8 @@ from vtpc.tools.bench.suite_jobs import Job, make_jobs, run_all
 from vtpc.tools.bench.suite_tables import FAMILY_COLUMNS, NOTES, RUN_COLUMNS, family_rows, run_rows
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world import families
-from vtpc.world.scenario import RobotDefaults, loads, task_for
+from vtpc.world.scenario import loads, task_for
+from vtpc.world.scenario_types import RobotDefaults
 
 HELP = "the generated scenario families x planners, in process and in parallel"
 DEFAULT_SEEDS = "1-6"  # 11 families x 6 seeds = 66 scenarios

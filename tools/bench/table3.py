@@ -18,7 +18,8 @@ from typing import Any
 
 from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
-from vtpc.world.scenario import Scenario, ScenarioError, load, with_robot_fields
+from vtpc.world.scenario import ScenarioError, load, with_robot_fields
+from vtpc.world.scenario_types import Scenario
 
 HELP = "Figs. 9-12 through the distributed runtime vs the paper's Table III"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2

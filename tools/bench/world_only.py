@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from vtpc.tools.bench.standin import standin_commands
-from vtpc.world.scenario import Scenario
+from vtpc.world.scenario_types import Scenario
 from vtpc.world.sim import DRIVING, REACHED, World
 from vtpc.world.swaps import circle_radius
 

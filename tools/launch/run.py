@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from vtpc.protocol import keys
+from vtpc.protocol.ids import format_ids
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.manifest import AgentSpec, Manifest, WorldSpec, members
@@ -66,7 +67,7 @@ def one_host(
         agents=[
             AgentSpec(
                 host=HOST,
-                ids=",".join(map(str, g)),
+                ids=format_ids(g),
                 mode=None,
                 connect=[endpoint],
                 planner=planner,
