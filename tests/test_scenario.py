@@ -80,7 +80,7 @@ def test_missing_file_lists_builtins(tmp_path: Path):
         ),
         (
             "radius = 0.3\nstart = [5.0, 5.0]\nmax_speed = -1.0\narea = [0.0, 0.0, 9.0, 9.0]\n",
-            "$.movers[0]: radius must be > 0 and max_speed >= 0",
+            "$.movers[0].max_speed: must be >= 0, got -1",
         ),
     ],
 )
@@ -117,7 +117,7 @@ def test_p3dx_defaults_and_per_robot_overrides_reach_the_task():
     ("field", "needle"),
     [
         ("max_accel = -0.3", "$.robots[0].max_accel: must be a positive acceleration, got -0.3"),
-        ("max_decel = 0.0", "$.robots[0].max_decel: must be a positive acceleration, got 0.0"),
+        ("max_decel = 0.0", "$.robots[0].max_decel: must be a positive acceleration, got 0"),
         ("max_rot_accel = nan", "$.robots[0].max_rot_accel: must be a positive acceleration"),
         ("miss_prob = 1.5", "$.robots[0].miss_prob: must be a probability in [0, 1], got 1.5"),
         ("miss_prob = -0.1", "$.robots[0].miss_prob: must be a probability in [0, 1]"),

@@ -3,24 +3,22 @@
 
 Every error names the file, the field path and the problem, e.g.
 ``fig13.toml: $.robots[1].goal: Object missing required field `goal```. Decoding uses
-``forbid_unknown_fields`` so a typo (``goall = ...``) fails loudly instead of being ignored.
-Units: metres, radians, seconds.
+``forbid_unknown_fields`` so a typo (``goall = ...``) fails loudly instead of being ignored;
+the checks beyond the types are ``scenario_checks.validate``. Units: metres, radians,
+seconds. The format, field by field: docs/scenarios.md.
 """
 
 from __future__ import annotations
 
 import importlib.resources
-import math
-import re
 import tomllib
 from pathlib import Path
 
 import msgspec
-import numpy as np
 
 from vtpc.protocol import messages as msg
-from vtpc.world import shapes
-from vtpc.world.movers import check as check_movers
+from vtpc.world import generate
+from vtpc.world.scenario_checks import validate
 from vtpc.world.scenario_types import (
     ROBOT_FIELDS,
     Robot,
@@ -30,7 +28,19 @@ from vtpc.world.scenario_types import (
 )
 from vtpc.world.sonar import P3DX_SONAR
 
-_NAME = re.compile(r"[A-Za-z0-9_-]+")
+__all__ = [
+    "ScenarioError",
+    "builtin_dir",
+    "builtin_names",
+    "load",
+    "loads",
+    "path_first",
+    "resolve",
+    "task_for",
+    "validate",
+    "with_robot_fields",
+    "with_run_fields",
+]
 
 
 class ScenarioError(ValueError):
@@ -143,106 +153,21 @@ def with_robot_fields(sc: Scenario, name: str | None = None, **values: object) -
     return out
 
 
-def _finite(*xs: float) -> bool:
-    return all(math.isfinite(x) for x in xs)
-
-
-def validate(sc: Scenario) -> list[str]:
-    """Semantic checks the type system cannot express; each message starts with its path."""
-    out: list[str] = []
-    if not _NAME.fullmatch(sc.name):
-        out.append(f"$.name: {sc.name!r} must match [A-Za-z0-9_-]+")
-    if not (sc.dt > 0 and _finite(sc.dt)):
-        out.append(f"$.dt: must be a positive number of seconds, got {sc.dt}")
-    if not (sc.max_time > 0 and _finite(sc.max_time)):
-        out.append(f"$.max_time: must be positive, got {sc.max_time}")
-    x0, y0, x1, y1 = sc.bounds
-    if not (_finite(x0, y0, x1, y1) and x1 > x0 and y1 > y0):
-        out.append(f"$.bounds: need xmin < xmax and ymin < ymax, got {list(sc.bounds)}")
-        return out
-    if not sc.robots:
-        out.append("$.robots: a scenario needs at least one robot")
-    seen: dict[int, int] = {}
-    smap = shapes.StaticMap.from_scenario(sc)
-    for i, r in enumerate(sc.robots):
-        at = f"$.robots[{i}]"
-        if r.id < 0:
-            out.append(f"{at}.id: must be >= 0, got {r.id}")
-        if r.id in seen:
-            out.append(f"{at}.id: id {r.id} is already used by $.robots[{seen[r.id]}]")
-        seen.setdefault(r.id, i)
-        for field, val in (
-            ("radius", r.radius),
-            ("wheel_base", r.wheel_base),
-            ("max_wheel_speed", r.max_wheel_speed),
-            ("sonar_range", r.sonar_range),
-            ("goal_tolerance", r.goal_tolerance),
-        ):
-            if not (val > 0 and _finite(val)):
-                out.append(f"{at}.{field}: must be positive, got {val}")
-        out.extend(_check_models(r, at))
-        if not _finite(*r.start, *r.goal):
-            out.append(f"{at}: start and goal must be finite numbers")
-            continue
-        for field, (px, py) in (("start", r.start[:2]), ("goal", r.goal)):
-            if not (x0 < px < x1 and y0 < py < y1):
-                out.append(f"{at}.{field}: ({px}, {py}) is outside the bounds {list(sc.bounds)}")
-        if r.radius > 0:
-            gap = shapes.clearance(
-                np.array([r.start[:2]]),
-                np.array([r.radius]),
-                smap,
-                np.zeros((0, 3)),
-                np.zeros(0, dtype=int),
-            )[0]
-            if gap < 0:
-                out.append(
-                    f"{at}.start: the robot starts inside an obstacle (overlap {-gap:.3f} m)"
-                )
-    for i, ri in enumerate(sc.robots):
-        for j in range(i + 1, len(sc.robots)):
-            rj = sc.robots[j]
-            d = math.dist(ri.start[:2], rj.start[:2])
-            if d < ri.radius + rj.radius:
-                out.append(f"$.robots[{j}].start: overlaps robot {ri.id} at the start")
-    for i, mv in enumerate(sc.movers):
-        at = f"$.movers[{i}]"
-        if not (mv.radius > 0 and mv.max_speed >= 0):
-            out.append(f"{at}: radius must be > 0 and max_speed >= 0")
-        if mv.motion == "random" and mv.area is None:
-            out.append(f"{at}.area: required when motion = 'random'")
-        if mv.motion == "waypoints" and len(mv.waypoints) < 1:
-            out.append(f"{at}.waypoints: required when motion = 'waypoints'")
-    for i, w in enumerate(sc.walls):
-        if len(w.points) < 2:
-            out.append(f"$.walls[{i}].points: a wall needs at least two points")
-    if not out:
-        out.extend(check_movers(sc.movers, smap))
-    return out
-
-
-def _check_models(r: Robot, at: str) -> list[str]:
-    """The dynamics and sonar fields of robot ``r`` at path ``at``."""
-    out: list[str] = []
-    for field, val in (
-        ("max_accel", r.max_accel),
-        ("max_decel", r.max_decel),
-        ("max_rot_accel", r.max_rot_accel),
-    ):
-        if not (val > 0 and _finite(val)):
-            out.append(f"{at}.{field}: must be a positive acceleration, got {val}")
-    if r.sonar_model == "cone" and not (0 < r.beam_width < math.pi):
-        out.append(
-            f"{at}.beam_width: a cone needs 0 < beam_width < pi rad (0.5236 = 30 deg), "
-            f"got {r.beam_width}"
-        )
-    if r.sonar_model == "ray" and not (r.beam_width >= 0 and _finite(r.beam_width)):
-        out.append(f"{at}.beam_width: must be >= 0 (a ray ignores it), got {r.beam_width}")
-    if not (r.range_noise >= 0 and _finite(r.range_noise)):
-        out.append(f"{at}.range_noise: must be a std >= 0 m, got {r.range_noise}")
-    if not 0 <= r.miss_prob <= 1:
-        out.append(f"{at}.miss_prob: must be a probability in [0, 1], got {r.miss_prob}")
-    return out
+def with_run_fields(
+    sc: Scenario, *, seed: int | None = None, max_time: float | None = None
+) -> Scenario:
+    """``sc`` with its top-level ``seed`` and ``max_time`` [s] replaced where given (the
+    world's ``--seed`` and ``--max-time``), checked as a file's would be. ``source`` is the
+    TOML of the result (``generate.dumps``), so the record's scenario.toml and the
+    ``srv/scenario`` answer say what runs; with neither given, ``sc`` itself."""
+    changes = {k: v for k, v in (("seed", seed), ("max_time", max_time)) if v is not None}
+    if not changes:
+        return sc
+    out = msgspec.structs.replace(sc, **changes)
+    problems = validate(out)
+    if problems:
+        raise ScenarioError("\n".join(f"{sc.name}: override {p}" for p in problems))
+    return msgspec.structs.replace(out, source=generate.dumps(generate.to_file(out)))
 
 
 def task_for(sc: Scenario, i: int, planner: str | None = None) -> msg.Task:
