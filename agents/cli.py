@@ -1,4 +1,13 @@
-"""``vtpc-agent --id K``: one robot (or several hosted: ``--id 0-63``, ``--id 0,3,5``)."""
+"""vtpc-agent --id K: one robot (or several hosted: --id 0-63, --id 0,3,5).
+
+It asks the world for its robot's task (start, goal, robot and sonar parameters, planner),
+then answers each scan with wheel speeds from its own planner until the world finishes.
+
+Exit codes: 0 the world finished, 1 no world or task in time (or the world went away),
+2 a bad flag, an id the scenario lacks, an unknown planner or a Zenoh endpoint that cannot
+open (one line), 3 refused: another agent drives that robot, 130 / 143 stopped by SIGINT /
+SIGTERM.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +18,10 @@ import sys
 import time
 
 from vtpc.protocol import auth, keys
+from vtpc.protocol.cli import INTERRUPTED, parser
 from vtpc.protocol.ids import InvalidIds, parse_ids
 from vtpc.protocol.zenoh_cfg import (
+    EXIT_ZENOH,
     add_zenoh_args,
     close_session,
     config_from_args,
@@ -20,12 +31,18 @@ from vtpc.protocol.zenoh_cfg import (
 )
 
 
-def main(argv: list[str] | None = None) -> int:
-    started = time.monotonic()  # the world timeout counts from here, the session's opening too
-    p = argparse.ArgumentParser(prog="vtpc-agent", description=__doc__)
-    p.add_argument("--id", required=True, dest="ids", help="robot id(s): K, A-B, or K,L,...")
-    p.add_argument("--world", default="default")
-    p.add_argument("--planner", help="override the scenario's planner for these robots")
+def build_parser() -> argparse.ArgumentParser:
+    from vtpc.agents.catalog import planner_help
+
+    p = parser("vtpc-agent", __doc__, paragraphs=3)
+    p.add_argument(
+        "--id", required=True, dest="ids", help="robot id(s): K, A-B, or K,L,... (required)"
+    )
+    p.add_argument("--world", default="default", help="world name in every key")
+    p.add_argument(
+        "--planner",
+        help=planner_help("these robots' planner (default: the one their task names)"),
+    )
     p.add_argument(
         "--world-timeout",
         type=float,
@@ -33,18 +50,23 @@ def main(argv: list[str] | None = None) -> int:
         metavar="S",
         help="wait this long for the world and its task answer, counted from the start "
         "(a client session's connecting included), and exit when its token is gone this "
-        "long [s] (default 30)",
+        "long [s]",
     )
     p.add_argument(
         "--fleet-key-file",
         metavar="PATH",
         help="pre-shared fleet key (mode 0600): authenticates the task exchange with the "
-        "world and hides the binding key in it (the world needs the same file)",
+        "world and hides the binding key in it (the world needs the same file; default: none)",
     )
     p.add_argument("--no-trace", action="store_true", help="do not publish PlanTrace")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
     add_zenoh_args(p, role="connect")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    started = time.monotonic()  # the world timeout counts from here, the session's opening too
+    args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s vtpc-agent %(levelname)s %(message)s",
@@ -75,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     session = open_session(conf, "vtpc-agent")
     if session is None:
-        return 1
+        return EXIT_ZENOH
     try:
         code = run_agents(
             session,
@@ -95,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
         code = e.code
     finally:
         closed = close_session(session, "agent")
+    if stop.is_set() and code == 0:  # the loop ended on a signal, not on Finished
+        code = stop.exit_code(INTERRUPTED)
     if not closed:
         exit_now(code)
     return code

@@ -10,11 +10,13 @@ import argparse
 import json
 import logging
 import os
-import signal
+import re
 import sys
 import threading
 
 import zenoh
+
+from vtpc.protocol.cli import CommaList, Stop, stop_on
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 # Transmission queue of the REAL_TIME priority (scans and commands, express, DROP): Zenoh's
@@ -46,31 +48,30 @@ def add_zenoh_args(parser: argparse.ArgumentParser, *, role: str) -> None:
         default=None,
         help="Zenoh session mode (default: the config file's, else peer)",
     )
-    g.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help=f"endpoint to connect to (repeatable; agents default to {DEFAULT_ENDPOINT})",
-    )
-    g.add_argument(
-        "--listen",
-        action="append",
-        metavar="ENDPOINT",
-        help=f"endpoint to listen on (repeatable; the world defaults to {DEFAULT_ENDPOINT})",
-    )
+    mine = f"{DEFAULT_ENDPOINT} unless the other flag or --zenoh-config gives endpoints"
+    for flag, what in (("--connect", "connect to"), ("--listen", "listen on")):
+        ours = (flag == "--listen") == (role == "listen")
+        g.add_argument(
+            flag,
+            action=CommaList,
+            nargs=None,
+            metavar="ENDPOINT",
+            help=f"endpoints to {what}, comma-separated or repeated "
+            f"(default: {mine if ours else 'none'})",
+        )
     g.add_argument(
         "--zenoh-config",
         metavar="FILE.json5",
         default=os.environ.get(ENV_CONFIG),
-        help=f"Zenoh config file (also ${ENV_CONFIG}); flags override it",
+        help=f"Zenoh config file (default: ${ENV_CONFIG}, else none); flags override it",
     )
     g.add_argument(
         "--cfg",
         action="append",
         metavar="KEY:VALUE",
         default=[],
-        help="insert a JSON5 value into the config, e.g. "
-        "--cfg 'transport/shared_memory/enabled:false'",
+        help="insert a JSON5 value into the config, repeatable, e.g. "
+        "--cfg 'transport/shared_memory/enabled:false' (default: none)",
     )
     parser.set_defaults(_zenoh_role=role)
 
@@ -118,20 +119,64 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     return conf
 
 
-def stop_on_signals() -> threading.Event:
-    """An event set by SIGINT or SIGTERM: every process's main loop watches one."""
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+def stop_on_signals() -> Stop:
+    """An event set by SIGINT or SIGTERM: every process's main loop watches one; its
+    ``exit_code`` is what the process exits with once stopped (130 or 143)."""
+    stop = Stop()
+    stop_on(stop)
     return stop
 
 
+EXIT_ZENOH = 2  # a session that cannot open: a bad endpoint, a port in use, no router
+_SOURCE = re.compile(r"\s+at\s+/\S+?\.rs:\d+\.?")  # " at /root/.cargo/.../tcp.rs:61."
+_HINTS = (
+    # (what Zenoh's message contains, what we say, the hint)
+    (
+        "Address already in use",
+        "the address is in use",
+        "another vtpc-world or router listens there: stop it or pick another port "
+        "(--listen tcp/HOST:PORT)",
+    ),
+    (
+        "Cannot assign requested address",
+        "this host has no such address",
+        "listen on an address of this host (e.g. tcp/0.0.0.0:7447)",
+    ),
+    (
+        "Unable to connect to any of",
+        "no router or peer answered",
+        "start the world or router there first, or check --connect, the address and any firewall",
+    ),
+    (
+        "not supported for",
+        "the protocol is unknown",
+        "endpoints look like tcp/HOST:PORT (or tls/, udp/, quic/)",
+    ),
+)
+
+
+def zenoh_error(prog: str, error: str) -> str:
+    """Zenoh's error from ``zenoh.open`` as one line with a hint: ``prog: cannot open the
+    Zenoh session on ENDPOINT: WHAT; hint: ...`` (no Rust source paths)."""
+    text = " ".join(_SOURCE.sub("", error).split())
+    where = re.search(r"\b(?:tcp|udp|tls|quic|ws|unixsock-stream)/[^\s\],)\]]+", text)
+    at = f" on {where.group(0).rstrip('.:')}" if where else ""
+    for needle, what, hint in _HINTS:
+        if needle in text:
+            return f"{prog}: cannot open the Zenoh session{at}: {what}; hint: {hint}"
+    return (
+        f"{prog}: cannot open the Zenoh session: {text}; hint: check --listen, --connect, "
+        "--mode and --zenoh-config"
+    )
+
+
 def open_session(conf: zenoh.Config, prog: str) -> zenoh.Session | None:
-    """Open the session, or print one line (``prog: cannot open ...``) and return None."""
+    """Open the session, or print one line (``zenoh_error``) and return None: the caller
+    exits with ``EXIT_ZENOH``."""
     try:
         return zenoh.open(conf)
     except Exception as e:  # zenoh raises its own ZError; one clear line is enough
-        print(f"{prog}: cannot open the Zenoh session: {e}", file=sys.stderr)
+        print(zenoh_error(prog, str(e)), file=sys.stderr)
         return None
 
 

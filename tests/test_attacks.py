@@ -354,7 +354,7 @@ def test_open_bus_a_session_that_binds_first_owns_the_robot(
     assert "already running: robot 1 has a live agent" in launcher.log("agent-1")
     assert a0.poll() is None  # robot 0's agent is untouched
     world.signal(signal.SIGTERM)
-    assert world.wait(5) == 130
+    assert world.wait(5) == 143  # 128 + SIGTERM
 
 
 def test_with_a_fleet_key_a_stranger_binds_nothing(
@@ -663,7 +663,7 @@ def test_a_frozen_subscriber_changes_no_shutdown_time(
         p.signal(signal.SIGTERM)
     codes = [p.wait(10) for p in (world, a0, a1)]
     took = time.monotonic() - t0
-    assert codes == [130, 0, 0], codes
+    assert codes == [143, 143, 143], codes  # 128 + SIGTERM, each
     assert took < 2.0, took
     assert _metrics(out)["finish_reason"] == "interrupted"
 

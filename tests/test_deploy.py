@@ -288,7 +288,7 @@ def test_router_runs_until_sigterm_and_bad_configs_are_one_line(tmp_path: Path):
         with zenoh.open(conf) as s:  # a client gets a session through it
             assert s.info.routers_zid()
         pr.signal(signal.SIGTERM)
-        assert pr.wait(10) == 0
+        assert pr.wait(10) == 143  # 128 + SIGTERM
     finally:
         pr.stop()
     log = (tmp_path / "router.log").read_text()

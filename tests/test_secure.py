@@ -357,7 +357,7 @@ def test_fleet_reaches_its_goals_over_mutual_tls(launcher: Launcher, certs: Path
     assert re.search(r"session opened: client [0-9a-f]+ \(cn robot1\) at tls/127\.0\.0\.1:\d+", log)
     assert "denied:" not in log  # a clean run asks for nothing the ACL refuses
     sec.router.signal(signal.SIGTERM)
-    assert sec.router.wait(10) == 0
+    assert sec.router.wait(10) == 143  # 128 + SIGTERM
     assert launcher.log("router").rstrip().endswith("vtpc-router INFO stopped")
 
 

@@ -1,18 +1,19 @@
-"""``vtpc-scenario``: list, check, describe, draw and generate scenario files.
+"""vtpc-scenario: list, check, describe, draw and generate scenario files.
 
     vtpc-scenario list                         built-ins with their descriptions
     vtpc-scenario validate FILE...             exit 0, or print every error and exit 1
     vtpc-scenario schema                       JSON Schema of the file format
-    vtpc-scenario plot FILE -o PNG             the map (paper figure style)
-    vtpc-scenario plot --run DIR -o PNG        a run's map and paths (DIR from vtpc-run --out)
-    vtpc-scenario circle --robots N --radius R [-o FILE]
-    vtpc-scenario clutter --seed S --obstacles M --size W,H [-o FILE]
-    vtpc-scenario corridor [--length L] [--width W] [--robots 1|2] [-o FILE]
-    vtpc-scenario family NAME --seed S [-o FILE]   one scenario of a vtpc-bench suite family
+    vtpc-scenario plot FILE --out PNG          the map (paper figure style)
+    vtpc-scenario plot --run DIR --out PNG     a run's map and paths (DIR from vtpc-run --out)
+    vtpc-scenario circle --robots N --radius R [--out FILE]
+    vtpc-scenario clutter --seed S --obstacles M --size W,H [--out FILE]
+    vtpc-scenario corridor [--length L] [--width W] [--robots 1|2] [--out FILE]
+    vtpc-scenario family NAME --seed S [--out FILE]  one scenario of a vtpc-bench suite family
 
-Generators write TOML to ``-o FILE`` or stdout; the logic lives in ``world.generate`` and
-``world.families`` (whose files name no planner and no robot settings: the defaults apply).
-Errors are one line each, ``file: $.field.path: reason``; never a traceback.
+Generators write TOML to --out FILE (-o FILE) or stdout; the logic lives in world/generate.py
+and world/families.py (whose files name no planner and no robot settings: the defaults
+apply). Errors are one line each, file: $.field.path: reason; never a traceback. The file
+format, field by field: docs/scenarios.md.
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ from pathlib import Path
 
 import msgspec
 
+from vtpc.protocol.cli import HelpFormatter, parser, plain
+from vtpc.tools.launch.preflight import planner_problems
 from vtpc.world import families, generate
-from vtpc.world.scenario import ScenarioError, builtin_names, load
+from vtpc.world.scenario import ScenarioError, builtin_names, load, resolve
 from vtpc.world.scenario_types import Scenario, ScenarioFile
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
@@ -43,13 +46,14 @@ def _first_sentence(text: str) -> str:
 
 def check_file(name_or_file: str) -> list[str]:
     """Every problem with a scenario, each ``file: $.path: reason``; empty if it is valid.
-    The loader's checks: types, unknown fields, semantics and the movers' (``movers.check``:
-    starts clear of obstacles and inside their area, scripted legs clear)."""
+    The loader's checks (types, unknown fields, every value's range, starts and goals, the
+    movers': ``movers.check``), then whether each planner it names can be built here
+    (``preflight.planner_problems``)."""
     try:
-        load(name_or_file)
+        sc = load(name_or_file)
     except ScenarioError as e:
         return str(e).splitlines()
-    return []
+    return [f"{resolve(name_or_file)}: {p}" for p in planner_problems(sc)]
 
 
 # --- subcommands ---------------------------------------------------------------------------
@@ -94,6 +98,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
         print(
             "vtpc-scenario plot: give a scenario FILE or --run DIR (one of them)", file=sys.stderr
         )
+        return EXIT_USAGE
+    if args.output is None:
+        print("vtpc-scenario plot: --out PNG is required", file=sys.stderr)
         return EXIT_USAGE
     try:
         if args.run is not None:
@@ -204,52 +211,70 @@ def _size(text: str) -> tuple[float, float]:
     return w, h
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="vtpc-scenario",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=__doc__.split("\n\n")[1],
-    )
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+def _out(p: argparse.ArgumentParser, what: str, default: str = "stdout") -> None:
+    """The output file option: --out (-o), and --output, its old name, hidden."""
+    p.add_argument(
+        "-o", "--out", dest="output", type=Path, metavar=what,
+        help=f"write to this file (default: {default})",
+    )  # fmt: skip
+    p.add_argument("--output", dest="output", type=Path, help=argparse.SUPPRESS)
 
-    s = sub.add_parser("list", help="built-in scenarios and what they model")
+
+def build_parser() -> argparse.ArgumentParser:
+    p = parser("vtpc-scenario", __doc__, paragraphs=3)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", help="one of:")
+
+    def command(name: str, help_: str) -> argparse.ArgumentParser:
+        return sub.add_parser(
+            name, help=help_, description=plain(help_), formatter_class=HelpFormatter
+        )
+
+    s = command("list", "built-in scenarios and what they model")
     s.add_argument("-l", "--long", action="store_true", help="full descriptions")
     s.set_defaults(func=cmd_list)
 
-    s = sub.add_parser("validate", help="check scenario files; exit 1 if any is invalid")
+    s = command(
+        "validate",
+        "check scenario files (types, ranges, geometry, planner names); exit 1 if any is invalid",
+    )
     s.add_argument("files", nargs="+", metavar="FILE", help="TOML file or built-in name")
     s.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     s.set_defaults(func=cmd_validate)
 
-    s = sub.add_parser("schema", help="JSON Schema of the scenario format")
-    s.add_argument("--indent", type=int, default=2)
+    s = command("schema", "JSON Schema of the scenario format, every field described")
+    s.add_argument("--indent", type=int, default=2, help="JSON indent [spaces]")
     s.set_defaults(func=cmd_schema)
 
-    s = sub.add_parser("plot", help="draw a scenario, or a run's paths, to a PNG")
-    s.add_argument("file", nargs="?", metavar="FILE", help="TOML file or built-in name")
-    s.add_argument("--run", type=Path, metavar="DIR", help="a run folder (vtpc-run --out)")
-    s.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
-    s.add_argument("--title", help="figure title (default: name, path lengths)")
+    s = command("plot", "draw a scenario, or a run's paths, to a PNG")
+    s.add_argument(
+        "file", nargs="?", metavar="FILE", help="TOML file or built-in name (or give --run)"
+    )
+    s.add_argument(
+        "--run", type=Path, metavar="DIR", help="a run folder (vtpc-run --out; default: none)"
+    )
+    _out(s, "PNG", default="none: required")
+    s.add_argument("--title", help="figure title (default: the name and path lengths)")
     s.set_defaults(func=cmd_plot)
 
     def gen(name: str, help_: str) -> argparse.ArgumentParser:
-        g = sub.add_parser(name, help=help_)
-        g.add_argument("-o", "--output", type=Path, metavar="FILE", help="default: stdout")
+        g = command(name, help_)
+        _out(g, "FILE")
         g.add_argument("--name", help="scenario name (default: from the parameters)")
         g.add_argument(
             "--max-wheel-speed",
             type=float,
             default=0.5,
             metavar="V",
-            help="[m/s] (default 0.5, as the paper's figures)",
+            help="[m/s] every robot's, as the paper's figures",
         )
         return g
 
     g = gen("circle", "N robots on a circle swap to the antipodal points")
-    g.add_argument("--robots", type=int, required=True, metavar="N")
-    g.add_argument("--radius", type=float, required=True, metavar="R", help="[m]")
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--robots", type=int, required=True, metavar="N", help="robots (required)")
+    g.add_argument(
+        "--radius", type=float, required=True, metavar="R", help="the circle's [m] (required)"
+    )
+    g.add_argument("--seed", type=int, default=0, help="the scenario's seed")
     g.add_argument(
         "--no-traffic",
         action="store_true",
@@ -258,32 +283,40 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=cmd_circle)
 
     g = gen("clutter", "random rectangles with a free start and goal")
-    g.add_argument("--seed", type=int, required=True, metavar="S")
-    g.add_argument("--obstacles", type=int, required=True, metavar="M")
-    g.add_argument("--size", type=_size, required=True, metavar="W,H", help="room [m]")
+    g.add_argument(
+        "--seed", type=int, required=True, metavar="S", help="the draw's seed (required)"
+    )
+    g.add_argument(
+        "--obstacles", type=int, required=True, metavar="M", help="rectangles (required)"
+    )
+    g.add_argument(
+        "--size", type=_size, required=True, metavar="W,H", help="the room [m] (required)"
+    )
     g.add_argument(
         "--keep-clear",
         type=float,
         default=1.0,
         metavar="D",
-        help="[m] free gap around the start and goal discs (default 1.0)",
+        help="[m] free gap around the start and goal discs",
     )
     g.set_defaults(func=cmd_clutter)
 
     g = gen("corridor", "two rooms joined by a straight corridor")
-    g.add_argument("--length", type=float, default=12.0, metavar="L", help="[m] (default 12)")
+    g.add_argument("--length", type=float, default=12.0, metavar="L", help="[m]")
+    g.add_argument("--width", type=float, default=1.2, metavar="W", help="[m] clear width")
     g.add_argument(
-        "--width", type=float, default=1.2, metavar="W", help="[m] clear width (default 1.2)"
+        "--robots", type=int, default=1, choices=(1, 2), help="one goes through, two swap ends"
     )
-    g.add_argument("--robots", type=int, default=1, choices=(1, 2))
     g.set_defaults(func=cmd_corridor)
 
-    g = sub.add_parser("family", help="one seeded scenario of a `vtpc-bench suite` family")
+    g = command("family", "one seeded scenario of a vtpc-bench suite family")
     g.add_argument(
         "family", choices=list(families.FAMILIES), metavar="NAME", help=", ".join(families.FAMILIES)
     )
-    g.add_argument("--seed", type=int, required=True, metavar="S")
-    g.add_argument("-o", "--output", type=Path, metavar="FILE", help="default: stdout")
+    g.add_argument(
+        "--seed", type=int, required=True, metavar="S", help="the draw's seed (required)"
+    )
+    _out(g, "FILE")
     g.set_defaults(func=cmd_family)
     return p
 

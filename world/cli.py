@@ -1,4 +1,13 @@
-"""``vtpc-world --scenario NAME|FILE``: the only process that knows the map."""
+"""vtpc-world --scenario NAME|FILE: the only process that knows the map.
+
+It simulates every robot, the static map and the movers, publishes each robot's sonar scan
+and applies its agent's command, one tick per dt (lockstep: every live agent's command
+before each step), and writes the run record with --out DIR.
+
+Exit codes: 0 the run finished (every robot done, or max_time), 1 agents missing or lost,
+2 a bad flag, scenario or Zenoh endpoint (one line, never a traceback), 130 / 143 stopped
+by SIGINT / SIGTERM (metrics.json is written first).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +17,9 @@ import sys
 from pathlib import Path
 
 from vtpc.protocol import auth, keys
+from vtpc.protocol.cli import parser
 from vtpc.protocol.zenoh_cfg import (
+    EXIT_ZENOH,
     add_zenoh_args,
     close_session,
     config_from_args,
@@ -17,37 +28,56 @@ from vtpc.protocol.zenoh_cfg import (
     stop_on_signals,
 )
 from vtpc.world.bindings import LEASE_S
-from vtpc.world.scenario import ScenarioError, load
+from vtpc.world.scenario import ScenarioError, load, with_run_fields
+
+EXIT_USAGE = 2
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="vtpc-world", description=__doc__)
-    p.add_argument("--scenario", help="built-in name or TOML file (required unless --resume)")
+def build_parser() -> argparse.ArgumentParser:
+    from vtpc.agents.catalog import planner_help
+
+    p = parser("vtpc-world", __doc__, paragraphs=3)
+    p.add_argument(
+        "--scenario",
+        help="built-in name or TOML file (default: the record's, with --resume; else required)",
+    )
     p.add_argument(
         "--resume",
         type=Path,
         metavar="DIR",
-        help="continue the run recorded in DIR from its last checkpoint",
+        help="continue the run recorded in DIR from its last checkpoint (default: a new run)",
     )
     p.add_argument(
         "--checkpoint-every",
         type=float,
         default=1.0,
         metavar="S",
-        help="sim seconds between checkpoints in the record (default 1)",
+        help="sim seconds between checkpoints in the record",
     )
-    p.add_argument("--world", default="default", help="world name in every key (default: default)")
+    p.add_argument("--world", default="default", help="world name in every key")
     p.add_argument(
         "--clock",
         choices=("lockstep", "realtime"),
         default="lockstep",
-        help="lockstep (deterministic, default) or realtime (wall-clock pacing)",
+        help="lockstep (deterministic) or realtime (wall-clock pacing)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        metavar="N",
+        help="seed of everything random in the world (default: the scenario's)",
+    )
+    p.add_argument(
+        "--max-time",
+        type=float,
+        metavar="S",
+        help="sim-time limit of the run [s] (default: the scenario's)",
     )
     p.add_argument(
         "--rate",
         type=float,
         metavar="HZ",
-        help="realtime: ticks per wall second (default 1/dt: real time)",
+        help="realtime: ticks per wall second (default: 1/dt, real time)",
     )
     p.add_argument(
         "--watchdog",
@@ -61,14 +91,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         type=float,
         default=2.0,
         metavar="S",
-        help="lockstep: longest wait for one tick's commands [s] (default 2)",
+        help="lockstep: longest wait for one tick's commands [s]",
     )
     p.add_argument(
         "--agent-timeout",
         type=float,
         default=30.0,
         metavar="S",
-        help="wait this long for every agent before tick 0 [s] (default 30)",
+        help="wait this long for every agent before tick 0 [s]",
     )
     p.add_argument(
         "--agent-lease",
@@ -76,28 +106,34 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=LEASE_S,
         metavar="S",
         help="a robot whose agent sends no valid command this long, while the world awaits "
-        f"one, is lost, whatever its token says [s] (default {LEASE_S:g})",
+        "one, is lost, whatever its token says [s]",
     )
     p.add_argument(
         "--fleet-key-file",
         metavar="PATH",
         help="pre-shared fleet key (mode 0600): only agents holding it get a task, and the "
-        "binding key in the task reply is wrapped under it",
+        "binding key in the task reply is wrapped under it (default: none)",
     )
     p.add_argument(
+        "--out",
         "--record",
+        dest="record",
         type=Path,
         metavar="DIR",
-        help="write scenario.toml, trajectory.jsonl and metrics.json here",
+        help="write scenario.toml, trajectory.jsonl, checkpoint.json and metrics.json here "
+        "(default: no record)",
     )
-    p.add_argument("--planner", help="override every robot's planner")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument(
+        "--planner",
+        help=planner_help("every robot's planner (default: each robot's in the scenario)"),
+    )
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
     add_zenoh_args(p, role="listen")
-    return p.parse_args(argv)
+    return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+    args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s vtpc-world %(levelname)s %(message)s",
@@ -107,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         keys.check_world(args.world)
         if args.resume is not None:
             if args.record is not None and args.record != args.resume:
-                raise ValueError("--resume DIR records into DIR; drop --record")
+                raise ValueError("--resume DIR records into DIR; drop --out")
             args.record = args.resume
             if not (args.resume / "checkpoint.json").exists():
                 raise ValueError(f"--resume {args.resume}: no checkpoint.json there")
@@ -116,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--scenario is required (or --resume DIR)")
         else:
             sc = load(args.scenario)
+        sc = with_run_fields(sc, seed=args.seed, max_time=args.max_time)
         conf = config_from_args(args)
         for name, v in (
             ("--step-timeout", args.step_timeout),
@@ -128,9 +165,14 @@ def main(argv: list[str] | None = None) -> int:
             if not v > 0:
                 raise ValueError(f"{name} must be positive, got {v}")
         fleet = auth.FleetKey.from_file(args.fleet_key_file) if args.fleet_key_file else None
+        if args.record is not None and args.resume is None:
+            try:
+                args.record.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise ValueError(f"--out {args.record}: cannot create it: {e.strerror}") from None
     except (ScenarioError, ValueError) as e:
         print(f"vtpc-world: {e}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
 
     from vtpc.world.server import ServerConfig, WorldServer
 
@@ -155,13 +197,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.resume is None:
             raise
         print(f"vtpc-world: cannot resume from {args.resume}: {e}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     session = open_session(conf, "vtpc-world")
     if session is None:
-        return 1
+        return EXIT_ZENOH
     code = 1  # an exception below still closes the session, then propagates
     try:
-        code = server.run(session)
+        code = stop.exit_code(server.run(session))
     finally:
         closed = close_session(session, "world")
     if not closed:

@@ -1,4 +1,4 @@
-"""``vtpc-bench``: reproduce the paper's tables through the distributed runtime, and the
+"""vtpc-bench: reproduce the paper's tables through the distributed runtime, and the
 benchmarks beside them.
 
 ``COMMANDS`` is the one registry of its subcommands. Each lives in its own module with a
@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from vtpc.protocol.cli import HelpFormatter, parser, plain
 from vtpc.tools.bench import scale, soak, suite, table3, table4
 
 
@@ -41,10 +42,12 @@ def build_parser(commands: Sequence[Subcommand] = COMMANDS) -> argparse.Argument
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise ValueError(f"vtpc-bench subcommand {', '.join(twice)} is listed twice")
-    p = argparse.ArgumentParser(prog="vtpc-bench", description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = parser("vtpc-bench", __doc__)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", help="one of:")
     for c in commands:
-        sp = sub.add_parser(c.name, help=c.help, description=c.help)
+        sp = sub.add_parser(
+            c.name, help=c.help, description=plain(c.help), formatter_class=HelpFormatter
+        )
         c.configure(sp)
         sp.set_defaults(func=c.run)
     return p

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from vtpc.protocol.cli import exit_code
 from vtpc.tools.bench.report import fmt, markdown, to_csv
 from vtpc.tools.bench.rss import RssSampler
 from vtpc.tools.bench.scale_tables import MODES
@@ -167,6 +168,8 @@ def _n_list(text: str) -> list[int]:
 
 def configure(p: argparse.ArgumentParser) -> None:
     """The arguments of ``vtpc-bench scale``."""
+    from vtpc.agents.catalog import planner_help
+
     p.add_argument(
         "--out",
         type=Path,
@@ -212,7 +215,10 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="sim-time limit per run [s] (default: 8R / v + 60 s; --world-only "
         f"{WORLD_ONLY_TIME:g} s)",
     )
-    p.add_argument("--planner", help="planner for every robot (default: the scenario's, vtpc)")
+    p.add_argument(
+        "--planner",
+        help=planner_help("every robot's planner (default: the scenario's, vtpc)"),
+    )
     p.add_argument("--seed", type=int, default=1, help="clutter seed (default 1)")
     p.add_argument(
         "--sonar-model",
@@ -257,7 +263,7 @@ def _scale(args: argparse.Namespace, stop: threading.Event) -> int:
     for n in ns:
         if stop.is_set():
             print("vtpc-bench scale: interrupted", file=sys.stderr)
-            return 130
+            return exit_code(stop)
         text = swaps.text(
             n,
             cluttered=args.cluttered,

@@ -130,9 +130,11 @@ def cmd_soak(args: argparse.Namespace) -> int:
 
 def configure(p: argparse.ArgumentParser) -> None:
     """The arguments of ``vtpc-bench soak``."""
-    p.add_argument("--minutes", type=float, default=5.0)
-    p.add_argument("--scenario", default="fig13_crossing")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument(
+        "--minutes", type=float, default=5.0, metavar="M", help="how long to go on [min]"
+    )
+    p.add_argument("--scenario", default="fig13_crossing", help="built-in name or TOML file")
+    p.add_argument("--seed", type=int, default=1, help="seed of the kill schedule")
     p.add_argument(
         "--kill-every",
         type=float,
@@ -140,4 +142,10 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="mean seconds between agent kills (default 1.5)",
     )
-    p.add_argument("--out", type=Path, default=Path("runs/soak"))
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/soak"),
+        metavar="DIR",
+        help="one run folder per run, and soak.json",
+    )

@@ -87,7 +87,13 @@ def family_list(text: str) -> list[str]:
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help=__doc__.split("\n")[0])
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="writes scenarios/, suite.md, suite.csv, suite_runs.csv and suite.png",
+    )
     p.add_argument(
         "--families",
         type=family_list,
@@ -245,7 +251,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     if stop.is_set() or not complete:
-        return EXIT_INTERRUPTED
+        return stop.exit_code(EXIT_INTERRUPTED)
     errors = any(r.get("error") for r in runs)
     return EXIT_OK if dist_ok and not errors else EXIT_FAILED
 

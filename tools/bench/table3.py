@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from vtpc.protocol.cli import CommaList, exit_code
 from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.world.scenario import ScenarioError, load, with_robot_fields
@@ -233,14 +234,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--figures",
         type=Path,
         metavar="DIR",
-        help="write the figures here instead of --out (e.g. docs/)",
+        help="write the figures here instead of --out, e.g. docs/ (default: --out)",
     )
     p.add_argument(
         "--scenarios",
-        nargs="+",
+        action=CommaList,
         default=list(PAPER_TABLE3),
-        metavar="NAME",
-        help="default: the four of Table III",
+        metavar="NAME,...",
+        help="scenarios, comma-separated (default: the four of Table III)",
     )
     p.add_argument(
         "--planners",
@@ -263,7 +264,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="MODEL,...",
         help="sonar models: ray (one exact ray per sonar), cone (30° beam); default ray,cone",
     )
-    p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        metavar="S",
+        help="wall-clock limit per run [s] (default: 20 x max_time + 60 s)",
+    )
 
 
 def cmd_table3(args: argparse.Namespace) -> int:
@@ -302,7 +308,7 @@ def _table3(args: argparse.Namespace, todo: list[Variant], stop: threading.Event
         for v in todo:
             if stop.is_set():
                 print("vtpc-bench table3: interrupted", file=sys.stderr)
-                return 130
+                return exit_code(stop)
             got, paths, hits = _table3_run(base, v, out, args.timeout, stop)
             rows += got
             if v == REFERENCE:

@@ -31,6 +31,7 @@ import msgspec
 import numpy as np
 
 from vtpc.agents import planners
+from vtpc.protocol.cli import exit_code
 from vtpc.tools.bench.replay import Replay, obstacle_lines, replay
 from vtpc.tools.bench.report import Column, Row, fmt, markdown, to_csv
 from vtpc.tools.launch.procs import signals_stop
@@ -249,7 +250,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--figures",
         type=Path,
         metavar="DIR",
-        help="write the figures here instead of --out (e.g. docs/)",
+        help="write the figures here instead of --out, e.g. docs/ (default: --out)",
     )
     p.add_argument(
         "--seeds",
@@ -271,7 +272,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         "(30° beam); default ray,cone",
     )
     p.add_argument("--scenario", default=SCENARIO, help=f"default {SCENARIO}")
-    p.add_argument("--timeout", type=float, metavar="S", help="wall-clock limit per run [s]")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        metavar="S",
+        help="wall-clock limit per run [s] (default: 20 x max_time + 60 s)",
+    )
 
 
 def cmd_table4(args: argparse.Namespace) -> int:
@@ -335,7 +341,7 @@ def _table4(
         for seed in seeds:
             if stop.is_set():
                 print("vtpc-bench table4: interrupted", file=sys.stderr)
-                return 130
+                return exit_code(stop)
             path, sc = scen[(sonar, seed)]
             run_dir = out / f"{name}-{sonar}-s{seed}"
             t0 = time.monotonic()

@@ -33,9 +33,11 @@ from pathlib import Path
 
 import zenoh
 
+from vtpc.protocol.cli import INTERRUPTED, CommaList, parser
 from vtpc.protocol.zenoh_cfg import (
     DEFAULT_ENDPOINT,
     ENV_CONFIG,
+    EXIT_ZENOH,
     close_session,
     config_from_args,
     exit_now,
@@ -62,38 +64,47 @@ def command() -> list[str]:
     return [str(script)] if script.exists() else [str(exe), "-m", "vtpc.tools.launch.router"]
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="vtpc-router", description=__doc__.split("\n\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    p = parser("vtpc-router", __doc__, paragraphs=2)
     p.add_argument(
         "--config",
         "--zenoh-config",
         dest="zenoh_config",
         metavar="FILE.json5",
         default=os.environ.get(ENV_CONFIG),
-        help=f"Zenoh router config (also ${ENV_CONFIG}); without one the router listens on "
-        f"{DEFAULT_ENDPOINT} with multicast scouting off",
+        help=f"Zenoh router config (default: ${ENV_CONFIG}, else none: the router listens on "
+        f"{DEFAULT_ENDPOINT} with multicast scouting off)",
     )
     p.add_argument(
         "--listen",
-        action="append",
+        action=CommaList,
+        nargs=None,
         metavar="ENDPOINT",
-        help="endpoint to listen on (repeatable; replaces the file's)",
+        help="endpoints to listen on, comma-separated or repeated; they replace the file's "
+        "(default: the file's)",
     )
     p.add_argument(
         "--connect",
-        action="append",
+        action=CommaList,
+        nargs=None,
         metavar="ENDPOINT",
-        help="router to connect to (repeatable; replaces the file's)",
+        help="routers to connect to, comma-separated or repeated; they replace the file's "
+        "(default: the file's)",
     )
     p.add_argument(
         "--cfg",
         action="append",
         metavar="KEY:VALUE",
         default=[],
-        help="insert a JSON5 value into the config, e.g. --cfg 'transport/link/tx/lease:3000'",
+        help="insert a JSON5 value into the config, repeatable, e.g. "
+        "--cfg 'transport/link/tx/lease:3000' (default: none)",
     )
-    p.add_argument("-v", "--verbose", action="store_true")
-    args = p.parse_args(argv)
+    p.add_argument("-v", "--verbose", action="store_true", help="add Zenoh's own log at info level")
+    return p
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    args = build_parser().parse_args(argv)
     # the shared flag logic (protocol/zenoh_cfg.py) with the mode fixed to router
     args.mode = "router"
     args._zenoh_role = "listen"
@@ -224,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         stop = stop_on_signals()
         session = open_session(conf, "vtpc-router")
         if session is None:
-            return 1
+            return EXIT_ZENOH
         try:
             _serve(session, conf, stop, acl_log)
         finally:
@@ -234,9 +245,10 @@ def main(argv: list[str] | None = None) -> int:
         if acl_log is not None:
             acl_log.close()
     log.info("stopped")
+    code = stop.exit_code(INTERRUPTED)  # a router runs until a signal: 130 or 143
     if not closed:
-        exit_now(0)
-    return 0
+        exit_now(code)
+    return code
 
 
 if __name__ == "__main__":

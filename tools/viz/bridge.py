@@ -72,13 +72,16 @@ import zenoh
 
 from vtpc.protocol import keys
 from vtpc.protocol import messages as msg
+from vtpc.protocol.cli import CommaList, parser
 from vtpc.protocol.zenoh_cfg import (
+    EXIT_ZENOH,
     add_zenoh_args,
     close_session,
     config_from_args,
     open_session,
     stop_on_signals,
 )
+from vtpc.tools.viz.display import viewer_problem
 from vtpc.tools.viz.paint import Painter, Scene, blueprint, make_scene
 
 log = logging.getLogger("vtpc.viz")
@@ -526,22 +529,30 @@ def _close(
 # --- CLI ---------------------------------------------------------------------------------
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(
-        prog="vtpc-viz",
-        description=__doc__.split("\n\n")[0],
-        epilog="With no sink given, --spawn is assumed.",
+def build_parser() -> argparse.ArgumentParser:
+    p = parser(
+        "vtpc-viz",
+        __doc__,
+        epilog="With no sink given, --spawn is assumed; where no viewer can open (no "
+        "display), --spawn is dropped with one line.",
     )
-    p.add_argument("--world", default="default", help="world name (default: default)")
+    p.add_argument("--world", default="default", help="world name in every key")
     g = p.add_argument_group("Rerun sinks (any combination)")
-    g.add_argument("--save", type=Path, metavar="FILE.rrd", help="write a recording file")
+    g.add_argument(
+        "--out",
+        dest="save",
+        type=Path,
+        metavar="FILE.rrd",
+        help="write a recording file (default: none)",
+    )
+    g.add_argument("--save", dest="save", type=Path, help=argparse.SUPPRESS)  # its old name
     g.add_argument("--spawn", action="store_true", help="start a local Rerun viewer")
     g.add_argument(
         "--spawn-port",
         type=int,
         default=9876,
         metavar="PORT",
-        help="port of the spawned viewer (default 9876)",
+        help="port of the spawned viewer",
     )
     g.add_argument(
         "--serve",
@@ -549,26 +560,32 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         nargs="?",
         const=9876,
         metavar="PORT",
-        help="host a gRPC server for remote viewers (default port 9876) and print "
-        "its URL; keeps serving after the run until Ctrl-C",
+        help="host a gRPC server for remote viewers on PORT (9876 if none is given) and "
+        "print its URL; keeps serving after the run until Ctrl-C (default: no server)",
     )
     g.add_argument(
         "--connect-viewer",
-        action="append",
+        action=CommaList,
+        nargs=None,
         default=[],
         metavar="URL",
-        help="stream to a running viewer, e.g. rerun+http://HOST:9876/proxy "
-        "(--connect is the Zenoh endpoint)",
+        help="stream to running viewers, comma-separated or repeated, e.g. "
+        "rerun+http://HOST:9876/proxy (--connect is the Zenoh endpoint)",
     )
     p.add_argument(
         "--world-timeout",
         type=float,
         default=10.0,
         metavar="S",
-        help="exit when the world's token has been gone this long [s] (default 10)",
+        help="exit when the world's token has been gone this long [s]",
     )
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
     add_zenoh_args(p, role="connect")
+    return p
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = build_parser()
     args = p.parse_args(argv)
     for ep in args.connect or []:
         if ep.startswith("rerun"):
@@ -595,16 +612,22 @@ def main(argv: list[str] | None = None) -> int:
     try:
         keys.check_world(args.world)
         conf = config_from_args(args)
+        if args.spawn and (why := viewer_problem()) is not None:
+            if not (args.save or args.serve is not None or args.connect_viewer):
+                raise ValueError(f"--spawn: {why}; --out FILE.rrd or --serve watch it elsewhere")
+            print(f"vtpc-viz: --spawn: {why}; going on without a viewer", file=sys.stderr)
+            args.spawn = False
     except ValueError as e:
         print(f"vtpc-viz: {e}", file=sys.stderr)
         return 2
     stop = stop_on_signals()
     session = open_session(conf, "vtpc-viz")
     if session is None:
-        return 1
+        return EXIT_ZENOH
     code, clean = 1, True
     try:
         code, clean = run(session, args, stop)
+        code = stop.exit_code(code)
     finally:
         clean = close_session(session, "viz") and clean
     if not clean:  # Rerun's atexit would wait for the stuck sink: exit now, within 2 s
