@@ -40,6 +40,7 @@ def _admit(
     lockstep: bool = True,
     answered: frozenset[int] = frozenset(),
     newest: dict[int, msg.Command] | None = None,
+    resent: dict[int, set[int]] | None = None,
 ) -> Accept | Reject:
     return admit(
         key,
@@ -52,6 +53,7 @@ def _admit(
         answered=answered,
         newest=newest or {},
         now=1.0,
+        resent=resent,
     )
 
 
@@ -134,3 +136,19 @@ def test_duplicate_in_lockstep() -> None:
     assert isinstance(_admit(b, cmd), Accept)
     # the same command again (a replay: the binding takes it as old, it joins nothing)
     assert _admit(b, cmd, answered=frozenset({1})) == Reject("duplicate", "robot 5 tick 3")
+
+
+def test_a_second_answer_to_a_scan_sent_again_is_an_echo() -> None:
+    """Lockstep re-sent robot 5's (index 1) scan of tick 3, or of tick 2, and the agent
+    answered each copy: the later answer is still dropped, marked as the expected echo."""
+    b, mac = _bound()
+    cmd = _cmd(mac, 3)
+    assert isinstance(_admit(b, cmd), Accept)
+    again = _admit(b, cmd, answered=frozenset({1}), resent={3: {1}})
+    assert again == Reject("duplicate", "robot 5 tick 3", echo=True)
+    late = _admit(b, _cmd(mac, 2), resent={2: {1}})  # tick 2's answer, at world tick 3
+    assert late == Reject("stale_tick", "robot 5 tick 2 at 3", echo=True)
+    # a scan sent once (or another robot's sent again): a duplicate is not an echo
+    assert _admit(b, cmd, answered=frozenset({1}), resent={3: {0}}) == Reject(
+        "duplicate", "robot 5 tick 3"
+    )

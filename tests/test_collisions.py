@@ -14,7 +14,7 @@ from PIL import Image
 
 from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import script
-from vtpc.tools.launch.run import finish_text, table
+from vtpc.tools.launch.table import finish_text, table
 from vtpc.tools.viz.plot import collision_points
 from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from vtpc.world.scenario import loads
@@ -142,7 +142,7 @@ def test_finish_line_and_table_name_the_collisions() -> None:
     assert row0.split()[2] == "NO" and row0.endswith("robot 2, at fault")
     assert row2.endswith("robot 0, hit")
     assert row3.split()[2] == "yes" and row3.endswith("-")
-    assert rest[0].startswith("legend: reached:") and "at fault" in " ".join(rest)
+    assert rest[0].startswith("legend: robot: its id; planner:") and "at fault" in " ".join(rest)
     assert "(all_done, 2 collisions (1 at fault))" in rest[-1]
     clean = _fake([])
     assert finish_text(clean) == "all_done"

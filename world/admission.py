@@ -17,6 +17,13 @@ checks run in this order, each with its reject kind (metrics.json ``rejected``):
 A command that passes the tag check refreshes its binding even when a later check drops
 it; if it made the binding live (``JOINED``), the verdict says so (``joined``), accepted or
 not, and the shell announces the agent.
+
+An *echo* is expected, not an attack: lockstep re-sends a scan whose command is late
+(``clocks.RESEND_S``), and the agent answers the repeated scan with the command it already
+computed, so the first answer, once it arrives, makes the second a ``duplicate`` (or a
+``stale_tick`` once the world has moved on). A duplicate or stale command that answers a
+scan the world sent more than once (``resent``) is rejected as before, with ``echo`` set:
+the shell counts it but does not warn.
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ class Reject:
     kind: str
     detail: str
     joined: int | None = None  # robot index whose binding this (tagged) command made live
+    echo: bool = False  # a second answer to a scan sent again (see the module docstring)
 
 
 def admit(
@@ -59,11 +67,13 @@ def admit(
     answered: Container[int],
     newest: Mapping[int, msg.Command],
     now: float,
+    resent: Mapping[int, Container[int]] | None = None,
 ) -> Accept | Reject:
     """The verdict on ``data`` (``size`` bytes on the wire; ``data`` is empty when oversized)
     received on ``key``. ``index``: robot id -> index; ``tick``: the world's; ``answered``:
     indices with a command for this tick already (lockstep); ``newest``: index -> the newest
-    command kept (realtime); ``now``: monotonic seconds, for the binding's liveliness."""
+    command kept (realtime); ``now``: monotonic seconds, for the binding's liveliness;
+    ``resent``: tick -> indices whose scan of that tick was sent more than once."""
     rid = keys.robot_of(key)
     i = index.get(rid) if rid is not None else None
     if i is None or rid is None:
@@ -83,10 +93,11 @@ def admit(
     if c.tick > tick:
         return Reject("future_tick", f"robot {rid} tick {c.tick} at world tick {tick}", joined)
     if lockstep:
+        echo = resent is not None and i in resent.get(c.tick, ())
         if c.tick != tick:
-            return Reject("stale_tick", f"robot {rid} tick {c.tick} at {tick}", joined)
+            return Reject("stale_tick", f"robot {rid} tick {c.tick} at {tick}", joined, echo)
         if i in answered:
-            return Reject("duplicate", f"robot {rid} tick {c.tick}", joined)
+            return Reject("duplicate", f"robot {rid} tick {c.tick}", joined, echo)
     else:  # realtime: the newest command per robot wins
         prev = newest.get(i)
         if prev is not None and c.tick <= prev.tick:

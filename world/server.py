@@ -94,6 +94,9 @@ class WorldServer:
         self.started = False  # tick 0 (or the resumed tick) has begun
         self.bus: WorldBus | None = None  # run() declares it on its session
         self._pub_times: dict[int, float] = {}  # tick -> perf_counter when its scans went out
+        self._sent: dict[int, set[int]] = {}  # tick -> robot indices sent its scan
+        self._resent: dict[int, set[int]] = {}  # tick -> those sent it more than once
+        self._logged: set[tuple[str, bool]] = set()  # (reject kind, echo) logged once
 
     # --- wiring --------------------------------------------------------------------------
 
@@ -141,8 +144,20 @@ class WorldServer:
             except queue.Empty:
                 return
 
-    def _reject(self, kind: str, detail: str) -> None:
-        if self.metrics.reject(kind):
+    def _reject(self, kind: str, detail: str, echo: bool = False) -> None:
+        """Count a dropped message; log the first of each kind (an echo: at info level,
+        expected by design, see world/admission.py)."""
+        self.metrics.reject(kind)
+        if (kind, echo) in self._logged:
+            return
+        self._logged.add((kind, echo))
+        if echo:
+            log.info(
+                "%s (%s): the answer to a scan sent again; expected, further ones are only counted",
+                kind,
+                detail,
+            )
+        else:
             log.warning(
                 "dropped a message: %s (%s); further ones of this kind are only counted",
                 kind,
@@ -162,14 +177,15 @@ class WorldServer:
             answered=cmds,
             newest=self.clock.newest,
             now=time.monotonic(),
+            resent=self._resent,
         )
         if verdict.joined is not None:
             log.info("agent %d is up", w.ids[verdict.joined])
             if self.started:
                 self._event(msg.AgentJoined(w.tick, w.t, w.ids[verdict.joined]))
         match verdict:
-            case Reject(kind=kind, detail=detail):
-                self._reject(kind, detail)
+            case Reject(kind=kind, detail=detail, echo=echo):
+                self._reject(kind, detail, echo)
             case Accept(index=i, cmd=c):
                 cmds[i] = c
                 self.clock.accepted(i, c, ev.t_recv)
@@ -254,13 +270,18 @@ class WorldServer:
         b = self.bindings.get(i)
         if b is not None:
             assert self.bus is not None, "run() declares the bus"
+            sent = self._sent.setdefault(self.world.tick, set())
+            if i in sent:
+                self._resent.setdefault(self.world.tick, set()).add(i)
+            sent.add(i)
             self.bus.scan(i, self.views.scan(i, b.mac))
 
     def _publish_scans(self, driving: np.ndarray, answered: dict[int, msg.Command]) -> None:
         w = self.world
         self.views.ranges()
         self._pub_times[w.tick] = time.perf_counter()
-        self._pub_times.pop(w.tick - 256, None)
+        for kept in (self._pub_times, self._sent, self._resent):
+            kept.pop(w.tick - 256, None)
         for i in self.bindings.bound(driving.tolist()):
             if i not in answered:  # (tick 0: those that answered it before the start)
                 self.send_scan(i)

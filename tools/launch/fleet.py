@@ -6,7 +6,7 @@ processes through a ``Fleet``::
 
     with Fleet(FleetSpec(logs, members)) as fleet:
         fleet.start()                          # in order; a ready line is waited for
-        ended = fleet.wait(limit, stop, on_poll)   # "exited", "stopped" or "limit"
+        ended = fleet.wait(limit, stop, on_poll)   # "exited", "stopped", "limit" or "failed"
         code = fleet.end(grace)                # the leads' exit code
     # leaving the block stops every process started, the last started first
 
@@ -14,6 +14,13 @@ Every process starts in its own session (``procs.Proc``) and is stopped through 
 group, so the launcher ends what it started and nothing else. The *leads* are the processes
 whose end is the run's end: the world if the fleet has one, else its agents (a host of
 agents only), else none (a host of routers runs until it is stopped).
+
+Failing fast (``wait(fail_fast=True)``, what ``vtpc-run`` does): any other process that exits
+with a non-zero code while the leads still run ends the wait at once ("failed"; ``failed``
+is that process, ``explain`` its last log lines), so an agent that could not start is seen
+in a second, not after the world's 30 s ``--agent-timeout``. A member marked ``optional``
+(a viewer) may fail without ending the run: ``early_exits`` names it for the caller to say
+so.
 """
 
 from __future__ import annotations
@@ -30,7 +37,8 @@ from typing import Literal
 
 from vtpc.tools.launch.procs import Proc, program
 
-Ended = Literal["exited", "stopped", "limit"]
+Ended = Literal["exited", "stopped", "limit", "failed"]
+TAIL_LINES = 8  # lines of a failed process's log that ``explain`` shows
 
 
 def agent_name(ids: Sequence[int]) -> str:
@@ -46,13 +54,15 @@ class Member:
     ``procs.program``), and optionally a line its log prints once it is up, which ``start``
     waits for (``ready_s`` [s] at most) before it starts the next member. ``role`` (world,
     agent, router, viz: see the module docstring) defaults to the program's name without
-    its ``vtpc-``."""
+    its ``vtpc-``. An ``optional`` member's exit never fails the fleet (see the module
+    docstring), nor does its not getting ready."""
 
     name: str
     argv: tuple[str, ...]
     ready: str | None = None
     ready_s: float = 60.0
     role: str = ""
+    optional: bool = False
 
     def __post_init__(self) -> None:
         if not self.role:
@@ -65,6 +75,13 @@ class FleetSpec:
 
     logs: Path
     members: tuple[Member, ...] = ()
+
+
+def _tail(pr: Proc, lines: int = TAIL_LINES) -> str:
+    """``:`` and the last ``lines`` lines of ``pr``'s log, one per line, indented; ``""``
+    for an empty log."""
+    tail = pr.tail(lines)
+    return ":\n" + "\n".join(f"    {ln}" for ln in tail) if tail else ""
 
 
 class NotReady(RuntimeError):
@@ -80,11 +97,13 @@ class Fleet:
         self.spec = spec
         self.on_start = on_start
         self.procs: list[Proc] = []  # every process started, in order (restarts included)
-        self._roles: dict[Proc, str] = {}
+        self._members: dict[Proc, Member] = {}
+        self.failed: Proc | None = None  # what ended a fail-fast wait ("failed")
 
     def start(self) -> Fleet:
         """Start every member in order; raises ``NotReady`` if one with a ready line exits,
-        sees a lead exit, or is not ready within its ``ready_s`` (``stop`` ends them all)."""
+        sees a lead exit, or is not ready within its ``ready_s`` (``stop`` ends them all);
+        an optional member that does so is left behind (``early_exits`` names it)."""
         for m in self.spec.members:
             pr = self.launch(m)
             if m.ready is not None:
@@ -96,7 +115,7 @@ class Fleet:
         self.spec.logs.mkdir(parents=True, exist_ok=True)
         pr = Proc(m.name, [*program(m.argv[0]), *m.argv[1:]], self.spec.logs / f"{m.name}.log")
         self.procs.append(pr)
-        self._roles[pr] = m.role
+        self._members[pr] = m
         if self.on_start is not None:
             self.on_start(m, pr)
         return pr
@@ -108,12 +127,18 @@ class Fleet:
         while m.ready not in pr.log.read_text(errors="replace"):
             gone = pr.poll() is not None or any(p.poll() is not None for p in leads)
             if gone or time.monotonic() > deadline:
-                raise NotReady(f"{m.argv[0]} did not get ready; see {pr.log}")
+                if m.optional and pr.poll() is not None:
+                    return
+                raise NotReady(f"{m.argv[0]} did not get ready; see {pr.log}{_tail(pr)}")
             time.sleep(0.05)
+
+    def member(self, pr: Proc) -> Member:
+        """The member process ``pr`` was started as."""
+        return self._members[pr]
 
     def role(self, role: str) -> list[Proc]:
         """The processes started in ``role`` (see ``Member.role``), in order."""
-        return [p for p in self.procs if self._roles.get(p) == role]
+        return [p for p in self.procs if self._members[p].role == role]
 
     def leads(self) -> list[Proc]:
         """The world if there is one, else the agents (see the module docstring)."""
@@ -132,10 +157,13 @@ class Fleet:
         stop: threading.Event | None = None,
         on_poll: Callable[[], None] | None = None,
         every: float = 0.05,
+        fail_fast: bool = False,
     ) -> Ended:
         """Poll every ``every`` [s] until every lead has exited ("exited"), ``stop`` is set
-        ("stopped") or ``limit`` [s] has passed ("limit"), calling ``on_poll`` each time
-        round (a benchmark's sampling, the soak's faults). Signals nothing: see ``end``."""
+        ("stopped"), ``limit`` [s] has passed ("limit") or, with ``fail_fast``, a member
+        that is not optional exited early ("failed": ``self.failed``), calling ``on_poll``
+        each time round (a benchmark's sampling, the soak's faults). Signals nothing: see
+        ``end``."""
         t0 = time.monotonic()
         leads = self.leads()
         while not leads or any(p.poll() is None for p in leads):
@@ -143,10 +171,30 @@ class Fleet:
                 return "stopped"
             if limit is not None and time.monotonic() - t0 > limit:
                 return "limit"
+            if fail_fast:
+                bad = [p for p in self.early_exits() if not self._members[p].optional]
+                if bad:
+                    self.failed = bad[0]
+                    return "failed"
             if on_poll is not None:
                 on_poll()
             time.sleep(every)
         return "exited"
+
+    def early_exits(self) -> list[Proc]:
+        """The processes, leads aside, that have exited with a non-zero code (or a signal)
+        while a lead still runs, in the order they were started."""
+        leads = self.leads()
+        if leads and all(p.poll() is not None for p in leads):
+            return []
+        return [p for p in self.procs if p not in leads and p.poll() not in (None, 0)]
+
+    def explain(self, pr: Proc, lines: int = TAIL_LINES) -> str:
+        """``pr``'s exit and the last ``lines`` lines of its log, for a console:
+        ``agent-0 exited with 2; see LOG:`` then those lines, indented."""
+        code = pr.poll()
+        state = "is still running" if code is None else f"exited with {code}"
+        return f"{pr.name} {state}; see {pr.log}{_tail(pr, lines)}"
 
     def end(self, grace: float) -> int:
         """The leads' exit code (the highest; 0 without leads). Leads still running (an

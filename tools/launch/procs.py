@@ -10,11 +10,12 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO
+
+from vtpc.protocol.cli import Stop, stop_on
 
 
 def free_port() -> int:
@@ -43,6 +44,9 @@ def program(name: str) -> list[str]:
     return [name] if "/" in name else [script(name)]
 
 
+TAIL_BYTES = 16_384  # ``Proc.tail`` reads at most this much of the end of a log
+
+
 class Proc:
     """A started command; ``stop`` sends SIGTERM to its group, then SIGKILL after ``grace``."""
 
@@ -67,6 +71,16 @@ class Proc:
 
     def poll(self) -> int | None:
         return self.p.poll()
+
+    def tail(self, lines: int = 10) -> list[str]:
+        """The last ``lines`` lines of its log (empty without one), each without its end."""
+        if self.log is None or not self.log.exists():
+            return []
+        with self.log.open("rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - TAIL_BYTES))
+            text = f.read().decode(errors="replace")
+        return [ln.rstrip() for ln in text.splitlines() if ln.strip()][-lines:]
 
     def wait(self, timeout: float | None = None) -> int:
         return self.p.wait(timeout)
@@ -113,13 +127,16 @@ def wait_all(procs: Sequence[Proc], timeout: float) -> bool:
 
 
 @contextlib.contextmanager
-def signals_stop() -> Iterator[threading.Event]:
+def signals_stop() -> Iterator[Stop]:
     """An event set by SIGINT/SIGTERM while the block runs (a benchmark ends its current run
-    cleanly and starts no other); the previous handlers come back afterwards."""
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    cleanly and starts no other; ``stop.exit_code()`` is then its exit code, 130 or 143);
+    the previous handlers come back afterwards."""
+    stop = Stop()
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop_on(stop)
     try:
         yield stop
     finally:
         for s, h in old.items():
-            signal.signal(s, h)
+            if h is not None:  # None: a handler not set from Python, nothing to put back
+                signal.signal(s, h)

@@ -1,13 +1,19 @@
-"""``vtpc-run SCENARIO``: one world and one agent process per robot on this machine.
+"""vtpc-run SCENARIO: one world and one agent process per robot on this machine.
 
-Starts ``vtpc-world`` listening on a free loopback port and a ``vtpc-agent`` process per
-robot connected to it, waits for the world to finish, prints the per-robot table (the
-paper's Table IV columns plus reached, time to goal, clearance, collisions) and writes
-``paths.png`` in the run folder. Exits non-zero if any robot did not reach its goal.
+Starts vtpc-world listening on a free loopback port and a vtpc-agent process per robot
+connected to it, waits for the world to finish, prints the per-robot table (the paper's
+Table IV columns plus reached, time to goal, clearance, collisions; a legend below it says
+what each column is) and writes paths.png in the run folder. On a terminal a status line
+shows the sim time, the robots reached and the ticks per second while it runs.
 
-The run is a one-host launch manifest built in memory (``one_host``), started by
-``fleet.Fleet`` from the same ``manifest.members`` as one host's share of a manifest file
-(``vtpc-run --manifest FILE --host H``).
+Exit codes: 0 every robot reached its goal without a collision, 1 not (or a process of the
+run failed: its last log lines are printed and the others stopped at once), 2 a bad flag,
+scenario or planner (one line, before anything starts), 130 / 143 stopped by SIGINT /
+SIGTERM.
+
+The run is a one-host launch manifest built in memory (one_host), started by fleet.Fleet
+from the same manifest.members as one host's share of a manifest file (vtpc-run --manifest
+FILE --host H).
 """
 
 from __future__ import annotations
@@ -15,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import textwrap
 import threading
 from collections.abc import Callable, Sequence
 from datetime import datetime
@@ -27,10 +32,21 @@ from vtpc.protocol.ids import format_ids
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.manifest import AgentSpec, Manifest, WorldSpec, members
+from vtpc.tools.launch.preflight import planner_problems
 from vtpc.tools.launch.procs import free_port
-from vtpc.world.scenario import ScenarioError, load
+from vtpc.tools.launch.progress import Progress
+from vtpc.tools.launch.run_flags import build_parser, world_flags
+from vtpc.tools.launch.table import finish_text, table
+from vtpc.world.scenario import ScenarioError, load, with_run_fields
+from vtpc.world.scenario_types import Scenario
 
 HOST = "local"  # the one host of a one-host manifest
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class RunFailed(RuntimeError):
+    """A process of the run exited while the world still ran; the message says which and
+    shows its last log lines."""
 
 
 def one_host(
@@ -99,13 +115,15 @@ def run_scenario(
     """Run one scenario through the distributed runtime on this host (``one_host``, through
     ``fleet.Fleet``); returns metrics.json as a dict. Raises RuntimeError if the world failed
     or did not finish within ``timeout`` [s] (default: 20 times the scenario's ``max_time``
-    plus a minute). Every process started is ended on return.
+    plus a minute), and ``RunFailed`` at once when an agent process exits while the world
+    runs (an unknown planner, a refused id). Every process started is ended on return.
 
     ``rrd`` (save a Rerun recording) and ``viz`` (spawn a viewer) add a ``vtpc-viz`` bridge,
     started after the world and before the agents: it is subscribed before tick 0 because
-    tick 0 waits for the agents, and the world never waits for it. ``on_poll(fleet)`` is
-    called every ``every`` [s] while the run goes and once when the world has ended, before
-    anything else is waited for (a benchmark's sampling)."""
+    tick 0 waits for the agents, and the world never waits for it; if it fails, that is one
+    line on stderr and the run goes on without it. ``on_poll(fleet)`` is called every
+    ``every`` [s] while the run goes and once when the world has ended, before anything else
+    is waited for (a benchmark's sampling)."""
     sc = load(scenario)
     out.mkdir(parents=True, exist_ok=True)
     ep = f"tcp/127.0.0.1:{free_port()}"
@@ -129,9 +147,19 @@ def run_scenario(
     limit = timeout if timeout is not None else sc.max_time * 20 + 60
     with Fleet(FleetSpec(logs, tuple(cast))) as fleet:
         fleet.start()
-        poll = (lambda: on_poll(fleet)) if on_poll is not None else None
-        if fleet.wait(limit, stop, poll, every) == "limit":
+        told: set[str] = set()
+
+        def poll() -> None:
+            _tell_viz_failure(fleet, told)
+            if on_poll is not None:
+                on_poll(fleet)
+
+        ended = fleet.wait(limit, stop, poll, every, fail_fast=True)
+        if ended == "limit":
             raise RuntimeError(f"{sc.name}: the world did not finish within {limit:.0f} s")
+        if ended == "failed":
+            assert fleet.failed is not None
+            raise RunFailed(f"{sc.name}: {fleet.explain(fleet.failed)}")
         code = fleet.end(10.0)
         if on_poll is not None:
             on_poll(fleet)
@@ -147,6 +175,8 @@ def run_scenario(
                 f"(the recording keeps what it logged; see {logs}/viz.log)",
                 file=sys.stderr,
             )
+        if code != 0 and not (out / "metrics.json").exists():
+            raise RuntimeError(f"{sc.name}: {fleet.explain(fleet['world'])}")
         metrics = read_metrics(out, sc.name, code, logs)
         metrics["_world_exit"] = code
         if fleet.role("viz"):
@@ -172,6 +202,21 @@ def read_metrics(out: Path, name: str, code: int, logs: Path) -> dict[str, Any]:
     return metrics
 
 
+def _tell_viz_failure(fleet: Fleet, told: set[str]) -> None:
+    """One line on stderr, once, for a viewer bridge that has exited early: the run goes
+    on without it."""
+    for p in fleet.early_exits():
+        if fleet.member(p).optional and p.name not in told:
+            told.add(p.name)
+            last = p.tail(1)
+            why = f": {last[0]}" if last else ""
+            print(
+                f"vtpc-run: {p.name} exited with {p.poll()}{why}; the run goes on without a "
+                f"viewer (see {p.log})",
+                file=sys.stderr,
+            )
+
+
 VIZ_READY_S = 30.0  # [s] longest wait for the bridge's ready line (a spawned viewer is slow)
 VIZ_DRAIN_S = 30.0  # [s] after the world exits, the bridge may drain its queue this long
 
@@ -184,102 +229,36 @@ def _viz_member(world: str, ep: str, rrd: Path | None, spawn: bool) -> Member:
 
     args = ["vtpc-viz", "--world", world, "--connect", ep]
     if rrd is not None:
-        args += ["--save", str(rrd.resolve())]
+        args += ["--out", str(rrd.resolve())]
     if spawn:
         args += ["--spawn"]
-    return Member("viz", tuple(args), ready=READY, ready_s=VIZ_READY_S)
+    return Member("viz", tuple(args), ready=READY, ready_s=VIZ_READY_S, optional=True)
 
 
-def finish_text(metrics: dict[str, Any]) -> str:
-    """The finish reason and, if any robot collided, how many collisions and how many at
-    fault: "all_done", "all_done, 2 collisions (1 at fault)"."""
-    events = metrics.get("collision_events", [])
-    n = len(events)
-    if not n:
-        return str(metrics["finish_reason"])
-    fault = sum(1 for e in events if e["at_fault"])
-    return f"{metrics['finish_reason']}, {n} collision{'s' if n != 1 else ''} ({fault} at fault)"
+def _checked(args: argparse.Namespace) -> tuple[Scenario, list[str]]:
+    """The scenario as it will run (``--seed`` and ``--max-time`` applied) and every
+    problem found before anything starts; ``ScenarioError``/``InvalidName`` for the first
+    kind."""
+    keys.check_world(args.world)
+    sc = with_run_fields(load(args.scenario), seed=args.seed, max_time=args.max_time)
+    problems = planner_problems(sc, args.planner)
+    if args.hosts_per_process < 1:
+        problems.append("--hosts-per-process must be >= 1")
+    for flag, v in (("--timeout", args.timeout), ("--step-timeout", args.step_timeout)):
+        if v is not None and not v > 0:
+            problems.append(f"{flag} must be positive, got {v}")
+    if args.fleet_key_file is not None:
+        from vtpc.protocol.auth import FleetKey
 
-
-def _collided(events: list[dict[str, Any]]) -> str:
-    """A robot's collisions as a table cell: "robot 2, at fault", "static, hit", "-"."""
-    if not events:
-        return "-"
-    return "; ".join(f"{e['other']}, {'at fault' if e['at_fault'] else 'hit'}" for e in events)
-
-
-LEGEND = (
-    "reached: within the goal tolerance; path: driven length; CT / PT: planner + controller "
-    "time, sum and mean per pulse (Table III), PT p50 / p99 its percentiles; goal: time to "
-    "goal; clear: smallest gap to anything; coll: collisions; miss: ticks without a command; "
-    "collided: the other party and whether this robot was driving into it (at fault) or was "
-    "hit (hit)"
-)
-
-
-def table(metrics: dict[str, Any]) -> str:
-    head = (
-        f"{'robot':>5} {'planner':>7} {'reached':>7} {'path[m]':>8} {'CT[s]':>7} {'PT[ms]':>7} "
-        f"{'PT p50':>7} {'PT p99':>7} {'goal[s]':>8} {'clear[m]':>8} {'coll':>4} {'miss':>4} "
-        f"collided"
-    )
-    lines = [head, "-" * len(head)]
-    by_robot: dict[int, list[dict[str, Any]]] = {}
-    for e in metrics.get("collision_events", []):
-        by_robot.setdefault(e["robot"], []).append(e)
-    for r in metrics["robots"]:
-        ttg = r["time_to_goal_s"]
-        clear = r["min_clearance_m"]
-        lines.append(
-            f"{r['id']:>5} {r['planner']:>7} {'yes' if r['reached'] else 'NO':>7} "
-            f"{r['path_length_m']:>8.3f} {r['computational_time_s']:>7.4f} "
-            f"{r['pulse_time_ms']:>7.4f} {r['pulse_time_p50_ms']:>7.4f} "
-            f"{r['pulse_time_p99_ms']:>7.4f} "
-            f"{(f'{ttg:.2f}' if ttg is not None else '-'):>8} "
-            f"{(f'{clear:.3f}' if clear is not None else '-'):>8} "
-            f"{r['collisions']:>4} {r['missed_ticks']:>4} {_collided(by_robot.get(r['id'], []))}"
-        )
-    lat = metrics["loop_latency_ms"]
-    lines += textwrap.wrap(LEGEND, 100, initial_indent="legend: ", subsequent_indent="  ")
-    lines.append(
-        f"{metrics['scenario']}: {metrics['ticks']} ticks, {metrics['sim_time_s']:.2f} s sim in "
-        f"{metrics['wall_time_s']:.2f} s wall ({finish_text(metrics)}); "
-        f"loop latency scan->cmd p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms"
-    )
-    return "\n".join(lines)
+        try:
+            FleetKey.from_file(args.fleet_key_file)  # one line here, not one per process
+        except ValueError as e:
+            problems.append(str(e))
+    return sc, problems
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="vtpc-run", description=__doc__)
-    p.add_argument("scenario", nargs="?", help="built-in name or TOML file")
-    p.add_argument("--out", type=Path, help="run folder (default runs/NAME-YYYYmmdd-HHMMSS)")
-    p.add_argument("--planner", help="planner for every robot (default: the scenario's)")
-    p.add_argument("--world", default="default")
-    p.add_argument(
-        "--hosts-per-process",
-        type=int,
-        default=1,
-        metavar="K",
-        help="robots hosted per agent process (default 1: one process per robot)",
-    )
-    p.add_argument("--timeout", type=float, help="wall-clock limit for the run [s]")
-    p.add_argument("--viz", action="store_true", help="watch the run in a Rerun viewer")
-    p.add_argument("--rrd", type=Path, metavar="FILE", help="save a Rerun recording of the run")
-    p.add_argument(
-        "--fleet-key-file",
-        type=Path,
-        metavar="PATH",
-        help="pre-shared fleet key (mode 0600) for the world and every agent",
-    )
-    p.add_argument(
-        "--manifest",
-        type=Path,
-        metavar="FILE",
-        help="a multi-host launch manifest (deployments/fleet.toml): print every "
-        "host's commands, or run --host H's share here",
-    )
-    p.add_argument("--host", metavar="NAME", help="with --manifest: the host to run")
-    p.add_argument("--print", action="store_true", help="with --manifest: only print")
+    p = build_parser()
     args = p.parse_args(argv)
     if args.manifest is not None:
         from vtpc.tools.launch.manifest import main_manifest
@@ -293,40 +272,45 @@ def main(argv: list[str] | None = None) -> int:
     if args.scenario is None:
         p.error("a scenario (or --manifest FILE) is required")
     try:
-        keys.check_world(args.world)
-        sc = load(args.scenario)
+        sc, problems = _checked(args)
     except (ScenarioError, keys.InvalidName) as e:
-        print(f"vtpc-run: {e}", file=sys.stderr)
-        return 2
-    if args.hosts_per_process < 1:
-        print("vtpc-run: --hosts-per-process must be >= 1", file=sys.stderr)
-        return 2
-    if args.fleet_key_file is not None:
-        from vtpc.protocol.auth import FleetKey
+        problems = str(e).splitlines()
+    for line in problems:
+        print(f"vtpc-run: {line}", file=sys.stderr)
+    if problems:
+        return EXIT_USAGE
+    viz = args.viz
+    if viz:
+        from vtpc.tools.viz.display import viewer_problem
 
-        try:
-            FleetKey.from_file(args.fleet_key_file)  # one line here, not one per process
-        except ValueError as e:
-            print(f"vtpc-run: {e}", file=sys.stderr)
-            return 2
+        why = viewer_problem()
+        if why is not None:
+            keep = " (--rrd still records)" if args.rrd else "; --rrd FILE records the run"
+            print(f"vtpc-run: --viz: {why}: running without a viewer{keep}", file=sys.stderr)
+            viz = False
     out = args.out or Path("runs") / f"{sc.name}-{datetime.now():%Y%m%d-%H%M%S}"
     stop = stop_on_signals()
+    progress = Progress(out / "trajectory.jsonl", sc.max_time, sys.stderr)
     try:
         metrics = run_scenario(
             args.scenario,
             out,
             planner=args.planner,
             world=args.world,
-            timeout=args.timeout,
+            timeout=args.timeout if args.timeout is not None else sc.max_time * 20 + 60,
             hosts_per_process=args.hosts_per_process,
             stop=stop,
+            extra_world_args=world_flags(args),
             rrd=args.rrd,
-            viz=args.viz,
+            viz=viz,
             fleet_key_file=args.fleet_key_file,
+            on_poll=progress,
         )
     except (RuntimeError, ScenarioError, FileNotFoundError) as e:
+        progress.close()
         print(f"vtpc-run: {e}", file=sys.stderr)
-        return 1
+        return stop.exit_code() if stop.is_set() else EXIT_FAILED
+    progress.close()
     from vtpc.tools.viz.plot import draw_run
 
     png = draw_run(sc, out, out / "paths.png", title=f"{sc.name} ({finish_text(metrics)})")
@@ -339,9 +323,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.rrd})"
         )
     if stop.is_set():
-        return 130
+        return stop.exit_code()
     ok = all(r["reached"] and r["collisions"] == 0 for r in metrics["robots"])
-    return 0 if ok else 1
+    return EXIT_OK if ok else EXIT_FAILED
 
 
 if __name__ == "__main__":
