@@ -235,3 +235,23 @@ def test_progress_shows_sim_time_robots_reached_and_ticks_per_second(tmp_path: P
     quiet()
     quiet.close()
     assert piped.getvalue() == ""
+
+
+def test_a_manifest_world_that_cannot_bind_its_port_says_why_on_the_console(
+    tmp_path: Path,
+) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        ep = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+        man = tmp_path / "fleet.toml"
+        man.write_text(
+            f'[world]\nhost = "w"\nscenario = "fig13_crossing"\nlisten = ["{ep}"]\n'
+            f'[[agents]]\nhost = "a"\nids = "0-1"\nconnect = ["{ep}"]\n'
+        )
+        r = _run("vtpc-run", "--manifest", str(man), "--host", "w", "--out", str(tmp_path / "w"))
+    assert r.returncode == 2, r.stderr  # the world's own exit code
+    assert f"vtpc-run: w: world exited with 2; see {tmp_path / 'w' / 'world.log'}:" in r.stderr
+    assert f"    vtpc-world: cannot open the Zenoh session on {ep}: the address is in use" in (
+        r.stderr
+    )

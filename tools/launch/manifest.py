@@ -30,6 +30,7 @@ from typing import Literal
 import msgspec
 
 from vtpc.protocol import keys
+from vtpc.protocol.cli import exit_code
 from vtpc.protocol.ids import format_ids, parse_ids
 from vtpc.protocol.zenoh_cfg import stop_on_signals
 from vtpc.tools.launch import router
@@ -273,11 +274,20 @@ def run_host(man: Manifest, host: str, out: Path, stop: threading.Event) -> int:
         except NotReady as e:
             print(f"vtpc-run: {host}: {e}", file=sys.stderr)
             return 1
-        if fleet.wait(stop=stop, every=0.1) == "stopped":
-            return 130 if fleet.leads() else 0  # a routers-only host's normal end is a signal
+        ended = fleet.wait(stop=stop, every=0.1, fail_fast=True)
+        if ended == "stopped":  # a routers-only host's normal end is a signal
+            return exit_code(stop) if fleet.leads() else 0
+        if ended == "failed":  # a router or agent of this host gave up: stop the rest now
+            assert fleet.failed is not None
+            print(f"vtpc-run: {host}: {fleet.explain(fleet.failed)}", file=sys.stderr)
+            return 1
         for p in fleet.drain("agent", 10.0):
             print(f"vtpc-run: {host}: {p.name} still running; stopping it", file=sys.stderr)
-        return fleet.end(0.0)
+        code = fleet.end(0.0)
+        for p in fleet.leads():
+            if p.poll() not in (None, 0):  # the world (or an agent) failed: say why, here
+                print(f"vtpc-run: {host}: {fleet.explain(p)}", file=sys.stderr)
+        return code
 
 
 def main_manifest(
@@ -285,7 +295,8 @@ def main_manifest(
 ) -> int:
     """``vtpc-run --manifest FILE [--host H] [--print]``: print every host's commands (or
     H's), or with ``run`` start H's share here and wait. Exit codes: 0 done, 1 a process
-    failed, 2 a bad manifest or host, 130 interrupted."""
+    failed (its last log lines are printed), 2 a bad manifest or host, 130 / 143 interrupted by
+    SIGINT / SIGTERM."""
     try:
         man = load(path)
     except ManifestError as e:
