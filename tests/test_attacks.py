@@ -574,7 +574,8 @@ def test_a_fake_world_token_makes_no_agent_give_up_early(launcher: Launcher, tmp
 def test_the_world_timeout_is_the_whole_wait_in_peer_and_client_mode(launcher: Launcher):
     """Nothing listens. A peer agent waits --world-timeout for the world's token; a client
     agent with deployments/agent-client.json5 (which would retry for 30 s) waits the same
-    --world-timeout for its router. Both exit 1 with one line after it, not before."""
+    --world-timeout for its router. Both exit with one line after it, not before: 1 (no
+    world) and 2 (a Zenoh session that cannot open)."""
     deploy = Path(__file__).resolve().parents[1] / "deployments"
     t0 = time.monotonic()
     peer = launcher.agent("0", "--world-timeout", "2")
@@ -587,12 +588,13 @@ def test_the_world_timeout_is_the_whole_wait_in_peer_and_client_mode(launcher: L
         "--zenoh-config",
         str(deploy / "agent-client.json5"),
     )
-    for pr in (peer, client):
-        assert pr.wait(20) == 1
+    for pr, code in ((peer, 1), (client, 2)):
+        assert pr.wait(20) == code
         took = time.monotonic() - t0  # when this one had exited, or later
         assert 2.0 <= took < 8.0, (pr.name, took)
     assert "no world 'default' seen within 2.0 s" in launcher.log("agent-0")
     assert "cannot open the Zenoh session" in launcher.log("agent-1")
+    assert "no router or peer answered; hint:" in launcher.log("agent-1")
 
 
 FROZEN = """

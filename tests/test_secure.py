@@ -708,7 +708,7 @@ def test_sessions_without_a_certificate_of_our_ca_are_refused(
         "--cfg",
         "connect/timeout_ms:0",
     )
-    assert pr.wait(60) == 1
+    assert pr.wait(60) == 2  # a Zenoh session that cannot open: one line with a hint, exit 2
     assert "cannot open the Zenoh session" in launcher.log("anon")
 
 
