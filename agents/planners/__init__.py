@@ -2,16 +2,25 @@
 
 A planner sees only what the agent knows — its ``Task`` (start, goal, robot and sonar
 parameters) and each ``Scan`` — and returns wheel speeds plus a ``PlanResult`` for the
-trace. ``register`` refuses duplicate names (the registry is the only module-level
-mutable state, as in ir-sim's behaviour registry).
+trace (the protocol: docs/planners.md). ``register`` refuses duplicate names (the registry
+is the only module-level mutable state, as in ir-sim's behaviour registry).
+
+A name is looked up in three places, in this order (``resolve``): the registry (the
+built-ins, and any ``@register`` of code already imported); ``package.module:Class``,
+imported; the entry points of group ``vtpc.planners`` (a plug-in package's pyproject.toml:
+``[project.entry-points."vtpc.planners"] NAME = "package.module:Class"``). So
+``--planner`` of ``vtpc-agent``, ``vtpc-run`` and the benchmarks, a scenario's ``planner``
+and ``vtpc.run(planner=...)`` take any of them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 from collections.abc import Callable
-from typing import Protocol
+from importlib.metadata import entry_points
+from typing import Protocol, cast
 
 import numpy as np
 
@@ -21,10 +30,15 @@ from vtpc.protocol.messages import Task
 
 
 class Planner(Protocol):
-    name: str
+    """One robot's planner, built from its ``Task`` by its factory (the class itself) and
+    stepped once a control pulse (``task.dt`` [s]); docs/planners.md says it all."""
+
+    name: str  # in traces and logs
 
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
-        """pose (3,) x y theta; ranges (S,) [m] -> (v_right [m/s], v_left [m/s], trace)."""
+        """pose (3,) x [m], y [m], theta [rad] in the world frame; ranges (S,) [m], one per
+        ``task.sonar_poses``, ``task.sonar_range`` meaning no echo -> (v_right [m/s], v_left
+        [m/s], the pulse's trace)."""
         ...
 
 
@@ -42,16 +56,79 @@ def register(name: str) -> Callable[[Factory], Factory]:
     return deco
 
 
-def make(name: str, task: Task) -> Planner:
-    """The planner `name` for `task`, behind the safety governor (agents/nav/governor.py)
-    unless the task switches it off."""
+GROUP = "vtpc.planners"  # the entry-point group of plug-in planners
+
+
+def names() -> list[str]:
+    """Every planner name ``resolve`` knows without an import path: the registered ones and
+    the installed plug-ins' entry points."""
+    return sorted(set(REGISTRY) | {ep.name for ep in entry_points(group=GROUP)})
+
+
+def _unknown(name: str) -> ValueError:
+    return ValueError(
+        f"unknown planner {name!r}; known planners: {', '.join(names())} (or package.module:Class)"
+    )
+
+
+def _load(name: str, target: str, load: Callable[[], object]) -> Factory:
+    """The factory ``load()`` imports for planner ``name`` (``target``: what it imports)."""
     try:
-        factory = REGISTRY[name]
-    except KeyError:
+        obj = load()
+    # a plug-in's module is user code: whatever its import raises is one line here
+    except Exception as e:
         raise ValueError(
-            f"unknown planner {name!r}; known planners: {', '.join(sorted(REGISTRY))}"
+            f"planner {name!r}: cannot import {target}: {type(e).__name__}: {e}"
         ) from None
-    planner = factory(task)
+    if not callable(obj):
+        raise ValueError(f"planner {name!r}: {target} is not a class or a factory of a Task")
+    return cast(Factory, obj)  # called with a Task; ``make`` checks what it builds
+
+
+def _import(spec: str) -> object:
+    """``package.module:Class`` (or ``:Outer.Inner``) imported."""
+    module, _, attr = spec.partition(":")
+    obj: object = importlib.import_module(module)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def resolve(name: str) -> Factory:
+    """The factory of planner ``name``: registered, ``package.module:Class`` or an entry
+    point of group ``vtpc.planners`` (the module docstring). ValueError, one line, if there
+    is none or it cannot be imported: the unknown name and the known ones."""
+    if name in REGISTRY:
+        return REGISTRY[name]
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        if not (module and attr):
+            raise _unknown(name)
+        return _load(name, name, lambda: _import(name))
+    for ep in entry_points(group=GROUP, name=name):
+        return _load(name, f"{ep.value} (entry point {GROUP})", ep.load)
+    raise _unknown(name)
+
+
+def known(name: str) -> bool:
+    """Whether ``resolve(name)`` finds a planner (a scenario's check: a plug-in counts)."""
+    try:
+        resolve(name)
+    except ValueError:
+        return False
+    return True
+
+
+def make(name: str, task: Task) -> Planner:
+    """The planner `name` (``resolve``) for `task`, behind the safety governor
+    (agents/nav/governor.py) unless the task or the planner (``governed = False``) switches
+    it off."""
+    planner = resolve(name)(task)
+    missing = [a for a in ("name", "step") if not hasattr(planner, a)]
+    if missing:
+        raise ValueError(
+            f"planner {name!r} has no {' and no '.join(missing)}: see docs/planners.md"
+        )
     if not (getattr(planner, "governed", True) and task.params.governor):
         return planner
     return governor.Governed(
@@ -63,6 +140,15 @@ def make(name: str, task: Task) -> Planner:
         task.sonar_poses,
         task.sonar_range,
     )
+
+
+def plain_result(waypoint: np.ndarray, points: np.ndarray | None = None) -> vtpc.PlanResult:
+    """The trace of a planner without VTPC's forces: its way-point (2,) [m] and, if given,
+    the echo points (E, 2) [m] it saw (world frame); forces zero, no echo marked relevant."""
+    pts = np.zeros((0, 2)) if points is None else np.asarray(points, dtype=float).reshape(-1, 2)
+    zero = np.zeros(2)
+    wp = np.asarray(waypoint, dtype=float).reshape(2)
+    return vtpc.PlanResult(wp, zero, zero, zero, pts, np.zeros(len(pts), dtype=bool))
 
 
 def vtpc_params(task: Task, target_circle: bool = True) -> vtpc.VtpcParams:
