@@ -4,6 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= runs/demo
+LINTED := vtpc protocol world agents tools tests docs/examples
 
 .PHONY: demo test test-slow lint bench freeze clean
 
@@ -25,10 +26,12 @@ test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check protocol world agents tools tests
-	$(BIN)/ruff format --check protocol world agents tools tests
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 	@mkdir -p build/typecheck/vtpc
+	@find build/typecheck/vtpc -maxdepth 1 -xtype l -delete  # links to files since removed
 	@for d in protocol world agents tools; do ln -sfn ../../../$$d build/typecheck/vtpc/$$d; done
+	@for f in vtpc/*.py; do ln -sfn ../../../$$f build/typecheck/$$f; done
 	$(BIN)/mypy
 
 freeze: $(STAMP)

@@ -27,7 +27,8 @@ def run(
     """Run ``sc`` to its end (every robot reached or collided, or ``max_time``); returns
     reached / collided counts (``collisions_at_fault``: those whose robot was driving into
     the contact), ticks, sim and wall time, and per-robot path lengths [m]; ``robots``: one
-    row per robot (``RunMetrics.outcomes``: metrics.json's names, plus ``collided_with``)."""
+    row per robot (``RunMetrics.outcomes``: metrics.json's names, plus ``collided_with``);
+    ``collision_events``: metrics.json's, one per collision."""
     t0 = time.perf_counter()
     w = World(sc)
     robots = [
@@ -66,4 +67,5 @@ def run(
         if w.n
         else 0.0,
         "robots": rows,
+        "collision_events": list(metrics.collision_events),
     }
