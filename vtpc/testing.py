@@ -73,6 +73,11 @@ def fleet(request: pytest.FixtureRequest, tmp_path: Path) -> Fleet:
 # --- assertions ------------------------------------------------------------------------------
 
 
+def _n(count: int, noun: str) -> str:
+    """``1 robot``, ``2 robots``."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
 def _fail(res: RunResult, what: str, lines: list[str]) -> None:
     where = f" (run folder {res.run_dir})" if res.run_dir is not None else ""
     head = f"{res.scenario} seed {res.seed}, {res.finish_reason} at {res.sim_time_s:g} s{where}"
@@ -86,10 +91,10 @@ def assert_all_reached(res: RunResult) -> None:
     if late:
         _fail(
             res,
-            f"{len(late)} of {len(res.robots)} robots did not reach their goal",
+            f"{len(late)} of {_n(len(res.robots), 'robot')} did not reach their goal",
             [
                 f"robot {r.id} ({r.planner}): drove {r.path_length_m:.2f} m of "
-                f"{r.straight_line_m:.2f} m straight, {r.collisions} collisions"
+                f"{r.straight_line_m:.2f} m straight, {_n(r.collisions, 'collision')}"
                 for r in late
             ],
         )
@@ -102,7 +107,7 @@ def assert_no_collision_at_fault(res: RunResult) -> None:
     if fault:
         _fail(
             res,
-            f"{len(fault)} collisions at fault",
+            f"{_n(len(fault), 'collision')} at fault",
             [f"robot {c.robot} drove into {c.other} at t = {c.t:g} s" for c in fault],
         )
 
@@ -114,7 +119,7 @@ def assert_clearance_at_least(res: RunResult, gap_m: float) -> None:
     if close:
         _fail(
             res,
-            f"{len(close)} robots came closer than {gap_m:g} m to something",
+            f"{_n(len(close), 'robot')} came closer than {gap_m:g} m to something",
             [f"robot {r.id}: smallest gap {r.min_clearance_m} m" for r in close],
         )
 
@@ -126,7 +131,7 @@ def assert_time_to_goal_at_most(res: RunResult, limit_s: float) -> None:
     if slow:
         _fail(
             res,
-            f"{len(slow)} robots took longer than {limit_s:g} s to reach their goal",
+            f"{_n(len(slow), 'robot')} took longer than {limit_s:g} s to reach the goal",
             [
                 f"robot {r.id}: "
                 + (f"{r.time_to_goal_s:g} s" if r.time_to_goal_s is not None else "not reached")
