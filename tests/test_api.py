@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -62,7 +63,8 @@ def test_an_override_has_one_dotted_form_spelt_two_ways() -> None:
     dotted = vtpc.apply_overrides(sc, {"robot.max_wheel_speed": "0.3", "max_time": 30})
     assert [r.max_wheel_speed for r in dotted.robots] == [0.3, 0.3]  # text, as from --set
     assert dotted.max_time == 30.0
-    a = vtpc.run(sc, **{"robot.max_wheel_speed": 0.3, "max_time": 30.0})
+    dotted_kw: dict[str, Any] = {"robot.max_wheel_speed": 0.3, "max_time": 30.0}
+    a = vtpc.run(sc, **dotted_kw)
     b = vtpc.run(sc, robot__max_wheel_speed=0.3, max_time=30.0)
     assert a.robots == b.robots
     # 0.3 m/s cannot drive ~22 m in 30 s

@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -52,9 +53,9 @@ RES = RunResult(
 HEAD = "crossing seed 7, all_done at 45 s (run folder /runs/x): "
 
 
-def _message(check: object, *args: float) -> str:
+def _message(check: Callable[..., None], *args: float) -> str:
     with pytest.raises(AssertionError) as err:
-        check(RES, *args)  # type: ignore[operator]  # each helper takes (result, ...)
+        check(RES, *args)
     return str(err.value)
 
 
@@ -85,7 +86,7 @@ def test_the_helpers_pass_a_run_that_meets_them() -> None:
     assert_time_to_goal_at_most(ok, 40.0)  # robot 0 reached at 40 s
 
 
-SCRATCH = '''
+SCRATCH = """
 from vtpc.testing import (
     assert_all_reached, assert_clearance_at_least, assert_no_collision_at_fault,
     assert_time_to_goal_at_most,
@@ -104,7 +105,7 @@ def test_crossing_across_processes(fleet, tmp_path):
 
 def test_crossing_keeps_its_distance(fleet):
     assert_clearance_at_least(fleet("fig13_crossing"), 0.1)
-'''
+"""
 
 
 def test_a_scratch_project_uses_the_fleet_fixture(tmp_path: Path) -> None:
