@@ -45,8 +45,8 @@ def run(
     sc = scenario if isinstance(scenario, Scenario) else load(str(scenario))
     changes = dict(overrides) if seed is None else {**overrides, "seed": seed}
     ran = apply_overrides(sc, changes)
-    for name in {planner} if planner else {r.planner for r in ran.robots}:
-        planners.resolve(name)
+    for name in sorted({planner} if planner else {r.planner for r in ran.robots}):
+        planners.resolve(name)  # an unknown one fails here, before anything starts
     if not distributed:
         if out is not None:
             raise ValueError("out= is a distributed run's folder; an in-process run writes none")

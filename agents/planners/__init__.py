@@ -9,8 +9,8 @@ A name is looked up in three places, in this order (``resolve``): the registry (
 built-ins, and any ``@register`` of code already imported); ``package.module:Class``,
 imported; the entry points of group ``vtpc.planners`` (a plug-in package's pyproject.toml:
 ``[project.entry-points."vtpc.planners"] NAME = "package.module:Class"``). So
-``--planner`` of ``vtpc-agent``, ``vtpc-run`` and the benchmarks, a scenario's ``planner``
-and ``vtpc.run(planner=...)`` take any of them.
+``--planner`` of ``vtpc-agent`` and ``vtpc-run``, a scenario's ``planner``,
+``vtpc.run(planner=...)`` and ``vtpc-bench suite`` take any of them.
 """
 
 from __future__ import annotations
