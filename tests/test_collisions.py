@@ -15,7 +15,7 @@ from PIL import Image
 from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import script
 from vtpc.tools.launch.run import finish_text, table
-from vtpc.tools.viz.plot import collision_points
+from vtpc.tools.viz.plot import MapFrame, collision_points
 from vtpc.world.metrics import RobotMetrics, RunMetrics, from_state, to_state
 from vtpc.world.scenario import loads
 from vtpc.world.sim import COLLIDED, World
@@ -182,7 +182,9 @@ def test_vtpc_run_reports_a_collision_with_a_wall(tmp_path: Path) -> None:
     last = json.loads((out / "trajectory.jsonl").read_text().splitlines()[-1])
     assert (x, y) == tuple(last["robots"][0]["pose"][:2])
     img = Image.open(out / "paths.png").convert("RGB")
-    h = 4 * 40 + 2 * 50  # the map's height: 4 m at 40 px/m plus two 50 px margins
-    assert img.size == (10 * 40 + 2 * 50 + 150, h)  # the legend panel right of the map
-    centre = (round(50 + x * 40), round(h - 50 - y * 40))
-    assert img.getpixel(centre) == (220, 0, 0)
+    frame = MapFrame(loads(INTO_THE_WALL).bounds)  # where draw put the map (test_figures.py)
+    # a 10 x 4 m map at 40 px/m, two 50 px margins, the 150 px legend panel right of it
+    assert img.size == frame.size == (10 * 40 + 2 * 50 + 150, 4 * 40 + 2 * 50)
+    col, row = frame.pixel(x, y)
+    assert img.getpixel((int(col), int(row))) == (220, 0, 0)  # the X's red, palette.RED
+    assert (out / "paths.pdf").read_bytes()[:5] == b"%PDF-"  # and the vector copy beside it

@@ -17,6 +17,7 @@ from PIL import Image
 
 from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main
+from vtpc.tools.viz.plot import MapFrame
 from vtpc.world import generate, shapes
 from vtpc.world.scenario import ScenarioFile, builtin_names, load, loads
 
@@ -139,7 +140,8 @@ def test_plot_a_file_and_a_run(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["plot", "fig12_dynamic3", "-o", str(tmp_path / "map.png")]) == 0
     with Image.open(tmp_path / "map.png") as im:
         # 40 px/m, a 50 px margin, and the 150 px legend right of the map
-        assert im.size == (12 * 40 + 100 + 150, 10 * 40 + 100)
+        assert im.size == MapFrame(load("fig12_dynamic3").bounds).size == (12 * 40 + 250, 500)
+    assert (tmp_path / "map.pdf").exists()
     # a run folder as vtpc-run writes it: the scenario, one line per tick
     run = tmp_path / "run"
     run.mkdir()
@@ -162,9 +164,11 @@ def test_plot_a_file_and_a_run(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["plot", "--run", str(run), "-o", str(out)]) == 0
     with Image.open(out) as im:
         rgb = im.convert("RGB")
-        # the robot's path (first colour, green) is drawn along y = 1.5 between x = 1 and 2.9
-        px = rgb.getpixel((50 + int(2.0 * 40), 10 * 40 + 50 - int(1.5 * 40)))
-        assert px == (0, 160, 0)
+        # the robot's path (first colour, the paper's green) runs along y = 1.5 from x = 1 to
+        # 2.9: at (2.0, 1.5) m, pixel (50 + 2 * 40, 500 - 50 - 1.5 * 40) = (130, 390)
+        col, row = MapFrame(sc.bounds).pixel(2.0, 1.5)
+        assert (col, row) == (130.0, 390.0)
+        assert rgb.getpixel((int(col), int(row))) == (0, 160, 0)
     capsys.readouterr()
     assert main(["plot", "-o", str(out)]) == 2  # neither FILE nor --run
     assert main(["plot", "--run", str(tmp_path), "-o", str(out)]) == 2  # not a run folder

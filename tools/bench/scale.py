@@ -39,7 +39,7 @@ from vtpc.tools.launch import inproc
 from vtpc.tools.launch.fleet import Fleet, agent_name
 from vtpc.tools.launch.procs import signals_stop
 from vtpc.tools.launch.run import agent_groups, run_scenario
-from vtpc.tools.viz.plot import chart
+from vtpc.tools.viz.charts import chart
 from vtpc.world import swaps
 from vtpc.world.scenario import Scenario, load, loads
 from vtpc.world.swaps import circle_radius

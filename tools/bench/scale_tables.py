@@ -1,5 +1,5 @@
 """The tables of ``vtpc-bench scale``, one per mode: its columns (markdown and CSV), the
-panels of its figure (``viz.plot.chart``), the notes under it and its files' stem.
+panels of its figure (``viz.charts.chart``), the notes under it and its files' stem.
 
 - ``distributed``: the runtime, one ``vtpc-world`` and agent processes over Zenoh;
 - ``world``: ``--world-only``, the pure ``World`` under the stand-in controller;

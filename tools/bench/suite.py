@@ -258,7 +258,7 @@ def write_report(
     wall_note: str,
     dist_lines: Sequence[str],
 ) -> None:
-    from vtpc.tools.viz.plot import bars
+    from vtpc.tools.viz.charts import bars
 
     seeds = ",".join(map(str, args.seeds))
     scenarios = len({r["scenario"] for r in runs})

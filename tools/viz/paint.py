@@ -100,9 +100,9 @@ def segments_arrow(segs: FloatArray) -> Any:
 
 
 def palette(n: int) -> np.ndarray:
-    """(n, 3) uint8 colours: the first eight as tools/viz/plot.py's paths.png, then golden-ratio
+    """(n, 3) uint8 colours: the first eight as paths.png (tools/viz/palette.py), then golden-ratio
     hues."""
-    from vtpc.tools.viz.plot import ROBOT_COLOURS
+    from vtpc.tools.viz.palette import ROBOT_COLOURS
 
     out = [ROBOT_COLOURS[i] if i < len(ROBOT_COLOURS) else None for i in range(n)]
     for i in range(len(ROBOT_COLOURS), n):

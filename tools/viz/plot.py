@@ -1,34 +1,42 @@
-"""Run figures in the paper's style (§V): start orange, goal green, static obstacles black,
-movers' trajectories red, each robot's path in its own colour (the first green, as in the
-paper), every collision a red X at the robot's position when it happened, and a legend
-beside the map. Drawn with Pillow so the figure needs nothing beyond what rerun-sdk brings.
-Also the small-multiple line charts of ``vtpc-bench scale`` (``chart``)."""
+"""Run figures in the paper's style (§V), drawn with matplotlib: start orange, goal green,
+static obstacles black, movers' trajectories red, each robot's path in its own colour (the
+first green, the second blue, as in the paper), every collision a red X at the robot's
+position when it happened, axes in metres and a legend beside the map. Each figure is a PNG
+and a PDF beside it (``figure.save``).
+
+The map's place in the figure is fixed, not left to matplotlib's layout: ``MapFrame`` puts
+it at ``px_per_m`` with a ``margin`` on every side (and the legend's panel right of it), so
+``MapFrame.pixel`` says which pixel of the PNG shows a point of the world.
+"""
 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Polygon
+from matplotlib.ticker import MultipleLocator
 
-from vtpc.world import shapes
+from vtpc.tools.viz.figure import PX, figure, save
+from vtpc.tools.viz.palette import (
+    BLACK,
+    GREEN,
+    GRID,
+    ORANGE,
+    OVERLAY_COLOURS,
+    RED,
+    RGB,
+    ROBOT_COLOURS,
+    mpl,
+)
+from vtpc.world.families import static_map
 from vtpc.world.scenario import Scenario
-
-ROBOT_COLOURS = [
-    (0, 160, 0),
-    (30, 80, 230),
-    (200, 0, 200),
-    (0, 170, 190),
-    (150, 90, 0),
-    (90, 90, 90),
-    (240, 120, 0),
-    (120, 0, 240),
-]
-ORANGE, GREEN, BLACK, RED = (255, 140, 0), (0, 200, 0), (0, 0, 0), (220, 0, 0)
 
 
 def read_paths(run_dir: Path) -> tuple[dict[int, np.ndarray], list[np.ndarray]]:
@@ -72,6 +80,131 @@ def collision_points(run_dir: Path, dt: float) -> list[tuple[float, float]]:
 
 LEGEND_W = 150  # [px] the legend's panel right of the map
 LEGEND_ROBOTS = 8  # robots listed by name in the legend; more are summed up
+PATH_W, TRACK_W = 3, 2  # [px] a robot's path, a mover's track
+CROSS = 12  # [px] a collision's X, across
+
+
+@dataclass(frozen=True)
+class MapFrame:
+    """Where the map of ``bounds`` (xmin ymin xmax ymax [m]) sits in its figure: ``px_per_m``
+    pixels per metre, ``margin`` [px] on each side (ticks, labels, title) and, if ``legend``,
+    the legend's ``LEGEND_W`` px panel right of it."""
+
+    bounds: tuple[float, float, float, float]
+    px_per_m: float = 40.0
+    margin: int = 50
+    legend: bool = True
+
+    @property
+    def map_px(self) -> tuple[int, int]:
+        """The map's width and height [px] (the bounds at ``px_per_m``)."""
+        x0, y0, x1, y1 = self.bounds
+        return int((x1 - x0) * self.px_per_m), int((y1 - y0) * self.px_per_m)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """The figure's width and height [px]."""
+        w, h = self.map_px
+        return w + 2 * self.margin + (LEGEND_W if self.legend else 0), h + 2 * self.margin
+
+    def pixel(self, x: float, y: float) -> tuple[float, float]:
+        """The PNG's (column, row) [px] of the world point (x, y) [m]; row 0 is the top, the
+        world's y points up."""
+        x0, y0, _, _ = self.bounds
+        return (
+            self.margin + (x - x0) * self.px_per_m,
+            self.size[1] - self.margin - (y - y0) * self.px_per_m,
+        )
+
+    def axes_box(self) -> tuple[float, float, float, float]:
+        """The map's axes as figure fractions (left, bottom, width, height)."""
+        (w, h), (fw, fh) = self.map_px, self.size
+        return (self.margin / fw, self.margin / fh, w / fw, h / fh)
+
+
+def _map_axes(fig_axes: Axes, sc: Scenario, title: str) -> None:
+    """The static map of ``sc`` in ``fig_axes``: a grid every metre, ticks labelled every 2
+    m (5 m past 30 m wide), the boundary wall, rectangles, thick walls, bare segments and
+    circles in black, the movers' starts as red rings."""
+    ax = fig_axes
+    x0, y0, x1, y1 = sc.bounds
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    step = 2 if (x1 - x0) <= 30 else 5
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MultipleLocator(step))
+        axis.set_minor_locator(MultipleLocator(1))
+    ax.grid(which="both", color=mpl(GRID), linewidth=PX, zorder=0)
+    ax.set_axisbelow(True)
+    for spine in ax.spines.values():
+        spine.set_linewidth(3 * PX)
+    ax.set_xlabel("x [m]", labelpad=2)
+    ax.set_ylabel("y [m]", labelpad=2)
+    ax.set_title(title or sc.name, loc="left")
+    smap = static_map(sc)
+    black = mpl(BLACK)
+    for poly in smap.polygons:
+        ax.add_patch(Polygon(poly, closed=True, facecolor=black, edgecolor=black, zorder=2))
+    for sx0, sy0, sx1, sy1 in smap.segments.tolist():  # zero-thickness walls live only here
+        ax.plot([sx0, sx1], [sy0, sy1], color=black, linewidth=3 * PX, zorder=2)
+    for cx, cy, r in smap.circles.tolist():
+        ax.add_patch(Circle((cx, cy), r, facecolor=black, edgecolor=black, zorder=2))
+    for mv in sc.movers:
+        ring = Circle(mv.start, mv.radius, fill=False, edgecolor=mpl(RED), linewidth=2 * PX)
+        ring.set_zorder(4)
+        ax.add_patch(ring)
+
+
+def _ends(ax: Axes, sc: Scenario, colours: Sequence[RGB] | None) -> None:
+    """Each robot's start (orange) and goal (green) discs of its radius and, given
+    ``colours`` (one per robot), its name beside the start in its path's colour."""
+    for k, rob in enumerate(sc.robots):
+        for centre, fill in ((rob.start[:2], ORANGE), (rob.goal, GREEN)):
+            disc = Circle(centre, rob.radius, facecolor=mpl(fill), edgecolor=mpl(BLACK))
+            disc.set_linewidth(PX)
+            disc.set_zorder(6)
+            ax.add_patch(disc)
+        if colours is not None:
+            ax.annotate(
+                f"R{rob.id}",
+                rob.start[:2],
+                xytext=(10 * PX, 8 * PX),
+                textcoords="offset points",
+                color=mpl(colours[k]),
+                zorder=7,
+            )
+
+
+def _collisions(ax: Axes, collisions: Sequence[tuple[float, float]]) -> None:
+    """A red X (filled, ``CROSS`` px across) at each (x, y) [m], above everything."""
+    if collisions:
+        xy = np.array(collisions)
+        ax.plot(
+            *xy.T, linestyle="none", marker="X", markersize=CROSS * PX, color=mpl(RED), zorder=8
+        )
+
+
+def _proxy(
+    colour: RGB,
+    marker: str = "None",
+    line: bool = False,
+    ring: bool = False,
+    edge: RGB | None = None,
+) -> Line2D:
+    """A legend entry's symbol: a line of ``colour`` and/or a ``marker``, filled (edged in
+    ``edge``, else ``colour``) or a ``ring``."""
+    c = mpl(colour)
+    return Line2D(
+        [],
+        [],
+        color=c,
+        linestyle="-" if line else "none",
+        linewidth=PATH_W * PX,
+        marker=marker,
+        markersize=8,
+        markerfacecolor="none" if ring else c,
+        markeredgecolor=mpl(edge) if edge else c,
+    )
 
 
 def draw(
@@ -85,103 +218,63 @@ def draw(
     legend: bool = True,
 ) -> Path:
     """The map of ``sc`` with robot ``paths`` (id -> (T, 2) [m]), ``mover_tracks`` ((T, 2)
-    each), ``collisions`` ((x, y) [m] each, a red X) and, if ``legend``, a legend panel
-    right of the map (the map keeps its 50 px margin and ``px_per_m`` scale either way)."""
-    x0, y0, x1, y1 = sc.bounds
-    margin = 50
-    map_w = int((x1 - x0) * px_per_m) + 2 * margin
-    w = map_w + (LEGEND_W if legend else 0)
-    h = int((y1 - y0) * px_per_m) + 2 * margin
-    img = Image.new("RGB", (w, h), "white")
-    d = ImageDraw.Draw(img)
-    font = ImageFont.load_default()
-
-    def px(x: float, y: float) -> tuple[float, float]:  # y up, as in the paper's figures
-        return (margin + (x - x0) * px_per_m, h - margin - (y - y0) * px_per_m)
-
-    # grid and axis ticks every metre (labels every 2 or 5 m)
-    step = 2 if (x1 - x0) <= 30 else 5
-    for gx in range(math.ceil(x0), math.floor(x1) + 1):
-        d.line([px(gx, y0), px(gx, y1)], fill=(235, 235, 235))
-        if gx % step == 0:
-            d.text((px(gx, y0)[0] - 4, h - margin + 6), str(gx), fill=BLACK, font=font)
-    for gy in range(math.ceil(y0), math.floor(y1) + 1):
-        d.line([px(x0, gy), px(x1, gy)], fill=(235, 235, 235))
-        if gy % step == 0:
-            d.text((margin - 24, px(x0, gy)[1] - 6), str(gy), fill=BLACK, font=font)
-    d.rectangle([px(x0, y1), px(x1, y0)], outline=BLACK, width=3)
-    smap = shapes.build_static_map(
-        sc.bounds,
-        [(r.center, r.size, r.angle) for r in sc.rects],
-        [(wl.points, wl.thickness) for wl in sc.walls],
-        [(c.center, c.radius) for c in sc.circles],
-    )
-    for poly in smap.polygons:
-        d.polygon([px(float(a), float(b)) for a, b in poly], fill=BLACK, outline=BLACK)
-    for sx0, sy0, sx1, sy1 in smap.segments:  # zero-thickness walls live only here
-        d.line([px(float(sx0), float(sy0)), px(float(sx1), float(sy1))], fill=BLACK, width=3)
-    for cx, cy, r in smap.circles:
-        d.ellipse([px(cx - r, cy + r), px(cx + r, cy - r)], fill=BLACK)
-    for track in mover_tracks:
-        if len(track) > 1:
-            d.line([px(*p) for p in track.tolist()], fill=RED, width=2)
-    for mv in sc.movers:
-        cx, cy = mv.start
-        r = mv.radius
-        d.ellipse([px(cx - r, cy + r), px(cx + r, cy - r)], outline=RED, width=2)
-    for k, rob in enumerate(sc.robots):
-        colour = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
-        if paths and rob.id in paths and len(paths[rob.id]) > 1:
-            d.line([px(*p) for p in paths[rob.id].tolist()], fill=colour, width=3)
-        rr = rob.radius
-        sx, sy = rob.start[0], rob.start[1]
-        ox, oy = rob.goal
-        d.ellipse([px(sx - rr, sy + rr), px(sx + rr, sy - rr)], fill=ORANGE, outline=BLACK)
-        d.ellipse([px(ox - rr, oy + rr), px(ox + rr, oy - rr)], fill=GREEN, outline=BLACK)
-        d.text((px(sx, sy)[0] + 10, px(sx, sy)[1] - 16), f"R{rob.id}", fill=colour, font=font)
-    cross = max(6.0, 0.3 * px_per_m)  # [px] half the X's size
-    for cx, cy in collisions:
-        qx, qy = px(cx, cy)
-        d.line([(qx - cross, qy - cross), (qx + cross, qy + cross)], fill=RED, width=4)
-        d.line([(qx - cross, qy + cross), (qx + cross, qy - cross)], fill=RED, width=4)
-    if legend:
-        _legend(d, font, map_w, margin, [r.id for r in sc.robots])
-    d.text((margin, 15), title or sc.name, fill=BLACK, font=font)
-    d.text((map_w // 2 - 20, h - 20), "x [m]", fill=BLACK, font=font)
-    d.text((5, 25), "y [m]", fill=BLACK, font=font)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    img.save(out)
-    return out
+    each), ``collisions`` ((x, y) [m] each, a red X) and, if ``legend``, a legend right of
+    the map: ``out`` (PNG, ``MapFrame(sc.bounds, px_per_m, legend=legend)``'s size) and its
+    PDF."""
+    frame = MapFrame(sc.bounds, px_per_m, legend=legend)
+    colours = [ROBOT_COLOURS[k % len(ROBOT_COLOURS)] for k in range(len(sc.robots))]
+    with figure(*frame.size) as fig:
+        ax = fig.add_axes(frame.axes_box())
+        _map_axes(ax, sc, title)
+        for track in mover_tracks:
+            if len(track) > 1:
+                ax.plot(*track.T, color=mpl(RED), linewidth=TRACK_W * PX, zorder=3)
+        for k, rob in enumerate(sc.robots):
+            if paths and rob.id in paths and len(paths[rob.id]) > 1:
+                p = paths[rob.id]
+                ax.plot(p[:, 0], p[:, 1], color=mpl(colours[k]), linewidth=PATH_W * PX, zorder=5)
+        _ends(ax, sc, colours)
+        _collisions(ax, collisions)
+        if legend:
+            _legend_panel(fig, frame, [r.id for r in sc.robots], colours)
+        return save(fig, out)
 
 
-def _legend(d: ImageDraw.ImageDraw, font: Any, left: int, top: int, ids: list[int]) -> None:
-    """The legend panel from x = ``left`` [px]: start, goal, a path per robot (its colour;
-    the first ``LEGEND_ROBOTS`` by id), static obstacles, movers, collision."""
-    x, y, row = left + 8, top, 16
-
-    def label(text: str) -> None:
-        nonlocal y
-        d.text((x + 30, y), text, fill=BLACK, font=font)
-        y += row
-
-    d.ellipse([x + 8, y, x + 20, y + 12], fill=ORANGE, outline=BLACK)
-    label("start")
-    d.ellipse([x + 8, y, x + 20, y + 12], fill=GREEN, outline=BLACK)
-    label("goal")
-    for k, rid in enumerate(ids[:LEGEND_ROBOTS]):
-        colour = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
-        d.line([(x, y + 6), (x + 24, y + 6)], fill=colour, width=3)
-        label(f"path of robot {rid}")
+def legend_entries(ids: Sequence[int], colours: Sequence[RGB]) -> list[tuple[Line2D, str]]:
+    """The legend's symbols and words: start, goal, the path of each robot of ``ids`` (in
+    ``colours``; the first ``LEGEND_ROBOTS``, then how many more), static obstacle, mover,
+    collision."""
+    entries = [
+        (_proxy(ORANGE, "o", edge=BLACK), "start"),
+        (_proxy(GREEN, "o", edge=BLACK), "goal"),
+    ]
+    entries += [
+        (_proxy(colours[k], line=True), f"path of robot {rid}")
+        for k, rid in enumerate(ids[:LEGEND_ROBOTS])
+    ]
     if len(ids) > LEGEND_ROBOTS:
-        label(f"... {len(ids) - LEGEND_ROBOTS} more robots")
-    d.rectangle([x + 6, y + 1, x + 22, y + 11], fill=BLACK)
-    label("static obstacle")
-    d.ellipse([x + 8, y, x + 20, y + 12], outline=RED, width=2)
-    d.line([(x + 20, y + 6), (x + 28, y + 6)], fill=RED, width=2)
-    label("mover (start, track)")
-    d.line([(x + 8, y), (x + 20, y + 12)], fill=RED, width=3)
-    d.line([(x + 8, y + 12), (x + 20, y)], fill=RED, width=3)
-    label("collision")
+        entries.append((Line2D([], [], linestyle="none"), f"... {len(ids) - LEGEND_ROBOTS} more"))
+    return [
+        *entries,
+        (_proxy(BLACK, "s"), "static obstacle"),
+        (_proxy(RED, "o", line=True, ring=True), "mover (start, track)"),
+        (_proxy(RED, "X"), "collision"),
+    ]
+
+
+def _legend_panel(fig: Figure, frame: MapFrame, ids: list[int], colours: list[RGB]) -> None:
+    """``legend_entries`` in the panel right of the map, level with its top."""
+    entries = legend_entries(ids, colours)
+    (fw, fh), (mw, _) = frame.size, frame.map_px
+    fig.legend(
+        [h for h, _ in entries],
+        [t for _, t in entries],
+        loc="upper left",
+        bbox_to_anchor=((frame.margin + mw + 12) / fw, 1 - frame.margin / fh),
+        frameon=False,
+        handlelength=2.2,
+        borderaxespad=0.0,
+    )
 
 
 def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
@@ -193,194 +286,38 @@ def draw_run(sc: Scenario, run_dir: Path, out: Path, title: str = "") -> Path:
 
 # --- several runs on one map (vtpc-bench table3, table4) ------------------------------------
 
-OVERLAY_COLOURS = [
-    (0, 150, 0),
-    (230, 120, 0),
-    (30, 80, 230),
-    (200, 0, 200),
-    (120, 120, 120),
-    (0, 170, 190),
-    (150, 90, 0),
-    (120, 0, 240),
-]
-
 
 def overlay(
     sc: Scenario,
     runs: dict[str, dict[int, np.ndarray]],
     out: Path,
     title: str,
-    colours: dict[str, tuple[int, int, int]] | None = None,
+    colours: dict[str, RGB] | None = None,
     collisions: Sequence[tuple[float, float]] = (),
 ) -> Path:
     """Several runs' robot paths over the map of ``sc`` in one figure: ``runs`` maps a label
     (a planner, a variant) to its paths (robot id -> (T, 2) [m]), each label in one colour
     (``colours``, else ``OVERLAY_COLOURS`` in order), with a legend inside the bottom-right
-    corner of the map; ``collisions`` ((x, y) [m]) are red Xs. The map is ``draw``'s; the
-    paths go on top with its transform (50 px margin, 40 px/m, y up)."""
-    px_per_m, margin = 40.0, 50
-    draw(sc, out, None, title=title, px_per_m=px_per_m, legend=False, collisions=collisions)
-    img = Image.open(out).convert("RGB")
-    d = ImageDraw.Draw(img)
-    font = ImageFont.load_default()
-    x0, y0, _, _ = sc.bounds
-    h = img.height
-
-    def px(x: float, y: float) -> tuple[float, float]:
-        return (margin + (x - x0) * px_per_m, h - margin - (y - y0) * px_per_m)
-
+    corner of the map; ``collisions`` ((x, y) [m]) are red Xs. The frame is ``draw``'s
+    without the legend panel (``MapFrame(sc.bounds, legend=False)``)."""
+    frame = MapFrame(sc.bounds, legend=False)
     pick = {
         label: (colours or {}).get(label, OVERLAY_COLOURS[k % len(OVERLAY_COLOURS)])
         for k, label in enumerate(runs)
     }
-    for label, robots in runs.items():
-        for path in robots.values():
-            if len(path) > 1:
-                d.line(
-                    [px(float(a), float(b)) for a, b in path.tolist()], fill=pick[label], width=2
-                )
-    labels = list(runs) + (["collision"] if collisions else [])
-    box_w = 44 + 6 * max((len(s) for s in labels), default=0)
-    box_h = 8 + 14 * len(labels)
-    lx, ly = img.width - margin - box_w - 8, h - margin - 8 - box_h
-    d.rectangle([lx, ly, lx + box_w, ly + box_h], fill="white", outline=BLACK)
-    for k, label in enumerate(labels):
-        y = ly + 5 + 14 * k
-        if label in pick:
-            d.line([(lx + 6, y + 6), (lx + 30, y + 6)], fill=pick[label], width=3)
-        else:
-            d.line([(lx + 12, y), (lx + 24, y + 12)], fill=RED, width=3)
-            d.line([(lx + 12, y + 12), (lx + 24, y)], fill=RED, width=3)
-        d.text((lx + 36, y), label, fill=BLACK, font=font)
-    img.save(out)
-    return out
-
-
-# --- line charts against N (vtpc-bench scale) ----------------------------------------------
-
-CHART_COLOURS = [(30, 80, 230), (220, 60, 0), (0, 150, 60), (150, 0, 170), (120, 120, 120)]
-
-
-def chart(
-    rows: Sequence[dict[str, Any]],
-    panels: Sequence[tuple[str, list[tuple[str, str]]]],
-    out: Path,
-    title: str,
-) -> Path:
-    """Small multiples: one line chart per panel ``(title, [(row key, legend)])``, x = the
-    rows' ``n`` (log scale), y from 0 (``vtpc-bench scale``'s figures)."""
-    cols = 2 if len(panels) > 1 else 1
-    nrows = math.ceil(len(panels) / cols)
-    pw, ph = 460, 260
-    img = Image.new("RGB", (cols * pw, nrows * ph + 30), "white")
-    d = ImageDraw.Draw(img)
-    font = ImageFont.load_default()
-    d.text((10, 8), title, fill=(0, 0, 0), font=font)
-    ns = [float(r["n"]) for r in rows]
-    for k, (ptitle, series) in enumerate(panels):
-        x0, y0 = (k % cols) * pw, 30 + (k // cols) * ph
-        _panel(
-            d,
-            font,
-            (x0, y0, x0 + pw, y0 + ph),
-            ptitle,
-            ns,
-            [(label, [float(r.get(key) or 0.0) for r in rows]) for key, label in series],
-        )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    img.save(out)
-    return out
-
-
-def _panel(
-    d: ImageDraw.ImageDraw,
-    font: Any,
-    box: tuple[int, int, int, int],
-    title: str,
-    ns: Sequence[float],
-    series: Sequence[tuple[str, Sequence[float]]],
-) -> None:
-    left, top, right, bottom = box[0] + 55, box[1] + 22, box[2] - 15, box[3] - 35
-    d.text((box[0] + 55, box[1] + 4), title, fill=(0, 0, 0), font=font)
-    d.rectangle((left, top, right, bottom), outline=(0, 0, 0))
-    ymax = _nice(max([v for _, ys in series for v in ys] + [0.0]))
-    lx = [math.log2(max(n, 1.0)) for n in ns]
-    xlo, xhi = (min(lx), max(lx)) if lx else (0.0, 1.0)
-    xspan = (xhi - xlo) or 1.0
-
-    def px(i: int, v: float) -> tuple[float, float]:
-        return (left + (lx[i] - xlo) / xspan * (right - left), bottom - v / ymax * (bottom - top))
-
-    for f in (0.0, 0.5, 1.0):
-        y = bottom - f * (bottom - top)
-        d.line((left, y, right, y), fill=(225, 225, 225))
-        v = f * ymax
-        d.text(
-            (box[0] + 4, y - 6), f"{v:.0f}" if v >= 10 else f"{v:.3g}", fill=(0, 0, 0), font=font
-        )
-    for i, n in enumerate(ns):
-        x, _ = px(i, 0.0)
-        d.line((x, bottom, x, bottom + 4), fill=(0, 0, 0))
-        d.text((x - 8, bottom + 6), f"{n:g}", fill=(0, 0, 0), font=font)
-    d.text((right - 60, bottom + 20), "N (log)", fill=(0, 0, 0), font=font)
-    for s, (label, ys) in enumerate(series):
-        colour = CHART_COLOURS[s % len(CHART_COLOURS)]
-        pts = [px(i, v) for i, v in enumerate(ys)]
-        if len(pts) > 1:
-            d.line(pts, fill=colour, width=2)
-        for x, y in pts:
-            d.ellipse((x - 3, y - 3, x + 3, y + 3), fill=colour)
-        d.text((left + 190 + 85 * s, box[1] + 4), label, fill=colour, font=font)
-
-
-def _nice(v: float) -> float:
-    """The smallest of 1, 2, 5 x 10^k at or above v (1 for v <= 0)."""
-    if v <= 0:
-        return 1.0
-    e = 10.0 ** math.floor(math.log10(v))
-    return next(m * e for m in (1.0, 2.0, 5.0, 10.0) if m * e >= v * (1 - 1e-12))
-
-
-# --- grouped bars per category (vtpc-bench suite) ------------------------------------------
-
-
-def bars(
-    groups: Sequence[str],
-    series: Sequence[tuple[str, Sequence[float]]],
-    out: Path,
-    title: str,
-    ymax: float = 1.0,
-) -> Path:
-    """One group of bars per category of ``groups``, one bar per ``(legend, values)`` series
-    (values in group order, y from 0 to ``ymax``). ``chart`` draws lines against a numeric,
-    log-scaled N; categories such as scenario families need bars."""
-    bar, pad = 14, 18  # [px] one bar's width, the space between groups
-    left, top, bottom = 55, 50, 70
-    plot_w = max(300, len(groups) * (len(series) * bar + pad))
-    w, h = left + plot_w + 20, top + 240 + bottom
-    img = Image.new("RGB", (w, h), "white")
-    d = ImageDraw.Draw(img)
-    font = ImageFont.load_default()
-    d.text((10, 8), title, fill=BLACK, font=font)
-    y0, y1 = h - bottom, top
-    for f in (0.0, 0.25, 0.5, 0.75, 1.0):
-        y = y0 - f * (y0 - y1)
-        d.line((left, y, left + plot_w, y), fill=(225, 225, 225))
-        d.text((8, y - 6), f"{f * ymax:.2g}", fill=BLACK, font=font)
-    d.rectangle((left, y1, left + plot_w, y0), outline=BLACK)
-    group_w = plot_w / max(1, len(groups))
-    for g, name in enumerate(groups):
-        x = left + g * group_w + (group_w - len(series) * bar) / 2
-        for s, (_, values) in enumerate(series):
-            v = min(max(float(values[g]), 0.0), ymax)
-            colour = CHART_COLOURS[s % len(CHART_COLOURS)]
-            d.rectangle((x + s * bar, y0 - v / ymax * (y0 - y1), x + (s + 1) * bar - 2, y0), colour)
-        d.text((left + g * group_w + 4, y0 + 6 + 12 * (g % 2)), name, fill=BLACK, font=font)
-    for s, (label, _) in enumerate(series):
-        colour = CHART_COLOURS[s % len(CHART_COLOURS)]
-        lx = left + 110 * s
-        d.rectangle((lx, 28, lx + 10, 38), colour)
-        d.text((lx + 14, 27), label, fill=BLACK, font=font)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    img.save(out)
-    return out
+    with figure(*frame.size) as fig:
+        ax = fig.add_axes(frame.axes_box())
+        _map_axes(ax, sc, title)
+        _ends(ax, sc, None)
+        for label, robots in runs.items():
+            for path in robots.values():
+                if len(path) > 1:
+                    ax.plot(*path.T, color=mpl(pick[label]), linewidth=2 * PX, zorder=7)
+        _collisions(ax, collisions)
+        handles = [_proxy(pick[label], line=True) for label in runs]
+        labels = list(runs)
+        if collisions:
+            handles.append(_proxy(RED, "X"))
+            labels.append("collision")
+        ax.legend(handles, labels, loc="lower right", facecolor="white", framealpha=1.0)
+        return save(fig, out)
