@@ -1,30 +1,34 @@
-"""The runs of ``vtpc-bench suite``: one job per (family, seed, planner), each run whole in
-one worker of a process pool (``launch.inproc``: world and planners in lockstep without
-Zenoh, so the same trajectories as a distributed run), the longest first."""
+"""The batch runs of ``vtpc-bench suite`` and ``sweep``: one job per (scenario, planner), each
+run whole by one worker (``launch.inproc``: world and planners in lockstep without Zenoh, so
+the same trajectories as a distributed run), the longest first, on a local process pool or,
+given a scheduler address, on a Dask cluster (``dask_jobs``). Progress: ``progress``."""
 
 from __future__ import annotations
 
 import multiprocessing
 import signal
-import sys
 import threading
-import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from vtpc.tools.bench.progress import Progress
 from vtpc.world import families
 from vtpc.world.scenario import loads
+
+Result = dict[str, Any]  # inproc.run's, or {"error": ..., "robots": [], "n": N}
+OnResult = Callable[[int, Result], None]  # (index into the jobs, its result), as each ends
 
 
 @dataclass(frozen=True)
 class Job:
-    family: str
+    family: str  # the suite's family; the sweep's scenario argument
     seed: int
     name: str
-    planner: str
-    text: str  # the scenario's TOML
+    planner: str  # "" = each robot's own (the scenario's)
+    text: str  # the scenario's TOML: exactly what runs
     cost: float  # robots x max_time: longest first keeps the pool busy to the end
+    note: str = ""  # more words for the progress line (a sweep's settings)
 
 
 def make_jobs(fams: Sequence[str], seeds: Sequence[int], planner_names: Sequence[str]) -> list[Job]:
@@ -39,7 +43,7 @@ def make_jobs(fams: Sequence[str], seeds: Sequence[int], planner_names: Sequence
     return jobs
 
 
-def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
+def run_job(job: Job, stop: threading.Event | None = None) -> Result:
     """One in-process run; a planner that raises gives ``{"error": ...}``, never a crash."""
     from vtpc.tools.launch import inproc
 
@@ -50,7 +54,19 @@ def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
         return {"error": f"{type(e).__name__}: {e}", "robots": [], "n": len(sc.robots)}
 
 
-def _work(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:
+def outcome(res: Result) -> str:
+    """A run's result in a few words, for the progress line."""
+    if "error" in res:
+        return f"ERROR {res['error']}"
+    robots = res["robots"]
+    return (
+        f"{sum(r['reached'] for r in robots)}/{len(robots)} reached, "
+        f"{sum(r['collisions'] for r in robots)} collided "
+        f"({sum(r['collisions_at_fault'] for r in robots)} at fault), {res['wall_s']:.1f} s"
+    )
+
+
+def _work(item: tuple[int, Job]) -> tuple[int, Result]:
     return item[0], run_job(item[1])
 
 
@@ -60,50 +76,72 @@ def _ignore_sigint() -> None:
 
 
 def run_all(
-    jobs: Sequence[Job], n_workers: int, stop: threading.Event
-) -> tuple[list[dict[str, Any] | None], bool]:
-    """Every job's result (None where it never ran) and whether all of them ran; progress
-    (done/total) on stderr."""
-    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    jobs: Sequence[Job],
+    n_workers: int,
+    stop: threading.Event,
+    *,
+    label: str = "suite",
+    skipped: int = 0,
+    total: int | None = None,
+    on_result: OnResult | None = None,
+    scheduler: str | None = None,
+) -> tuple[list[Result | None], bool]:
+    """Every job's result (None where it never ran) and whether all of them ran. Each
+    result goes to ``on_result`` as it arrives (a sweep journals it there); progress
+    (``LABEL: done/total``; ``skipped`` runs done before, of ``total``, by default all of
+    them and these) on stderr. ``scheduler``
+    (``tcp://HOST:8786``): on that Dask cluster instead of ``n_workers`` local processes."""
+    results: list[Result | None] = [None] * len(jobs)
+    if not jobs:
+        return results, True
     order = sorted(range(len(jobs)), key=lambda i: -jobs[i].cost)
-    t0 = time.monotonic()
+    with Progress(label, total or skipped + len(jobs), initial=skipped) as bar:
 
-    def report(i: int, res: dict[str, Any], done: int) -> None:
-        results[i] = res
-        j = jobs[i]
-        robots = res["robots"]
-        what = (
-            f"ERROR {res['error']}"
-            if "error" in res
-            else f"{sum(r['reached'] for r in robots)}/{len(robots)} reached, "
-            f"{sum(r['collisions'] for r in robots)} collided "
-            f"({sum(r['collisions_at_fault'] for r in robots)} at fault), {res['wall_s']:.1f} s"
-        )
-        print(
-            f"suite: {done}/{len(jobs)} {j.name} {j.planner}: {what} "
-            f"[{time.monotonic() - t0:.0f} s]",
-            file=sys.stderr,
-            flush=True,
-        )
+        def done(i: int, res: Result) -> None:
+            results[i] = res
+            j = jobs[i]
+            bar.advance(" ".join(w for w in (j.name, j.note, j.planner) if w) + ": " + outcome(res))
+            if on_result is not None:
+                on_result(i, res)
 
-    if n_workers <= 1:
-        for done, i in enumerate(order, 1):
-            if stop.is_set():
-                return results, False
-            report(i, run_job(jobs[i], stop), done)
-        return results, not stop.is_set()
+        if scheduler is not None:
+            from vtpc.tools.bench import dask_jobs
+
+            complete = dask_jobs.run_all(scheduler, jobs, order, stop, done)
+        elif n_workers <= 1:
+            complete = _serial(jobs, order, stop, done)
+        else:
+            complete = _pool(jobs, order, n_workers, stop, done)
+    return results, complete
+
+
+def _serial(
+    jobs: Sequence[Job], order: Sequence[int], stop: threading.Event, done: OnResult
+) -> bool:
+    for i in order:
+        if stop.is_set():
+            return False
+        res = run_job(jobs[i], stop)
+        if stop.is_set():  # cut short: not this run's result
+            return False
+        done(i, res)
+    return True
+
+
+def _pool(
+    jobs: Sequence[Job], order: Sequence[int], n_workers: int, stop: threading.Event, done: OnResult
+) -> bool:
     ctx = multiprocessing.get_context("spawn")  # nothing inherited from this process's state
     with ctx.Pool(min(n_workers, len(jobs)), initializer=_ignore_sigint) as pool:
         it = pool.imap_unordered(_work, [(i, jobs[i]) for i in order])
-        done = 0
-        while done < len(jobs):
-            try:
-                i, res = it.next(timeout=0.5)
-            except multiprocessing.TimeoutError:
-                if stop.is_set():
-                    pool.terminate()
-                    return results, False
-                continue
-            done += 1
-            report(i, res, done)
-    return results, True
+        for _ in order:
+            while True:
+                try:
+                    i, res = it.next(timeout=0.5)
+                    break
+                except multiprocessing.TimeoutError:
+                    if stop.is_set():
+                        pool.terminate()
+                        return False
+            done(i, res)
+    return True

@@ -51,44 +51,46 @@ def run_rows(jobs: Sequence[Job], results: Sequence[dict[str, Any] | None]) -> l
     """One row per (scenario, planner, robot) that ran."""
     rows = []
     for job, res in zip(jobs, results, strict=True):
-        if res is None:
-            continue
-        base = {
-            "family": job.family,
-            "seed": job.seed,
-            "scenario": job.name,
-            "planner": job.planner,
-        }
-        if "error" in res:
-            sc = loads(job.text, job.name)
-            rows += [
-                {**base, "robot": r.id, "reached": False, "error": res["error"]} for r in sc.robots
-            ]
-            continue
-        for r in res["robots"]:
-            ratio = r["path_length_m"] / r["straight_line_m"] if r["straight_line_m"] > 0 else None
-            rows.append(
-                {
-                    **base,
-                    "robot": r["id"],
-                    **{k: r[k] for k in ("reached", "time_to_goal_s", "path_length_m")},
-                    **{k: r[k] for k in ("straight_line_m", "collisions", "collisions_at_fault")},
-                    "path_ratio": round(ratio, 4) if ratio is not None else None,
-                    "collided_with": ";".join(r["collided_with"]),
-                    "min_clearance_m": r["min_clearance_m"],
-                    "finish": res["finish"],
-                    "sim_time_s": res["sim_time_s"],
-                    "wall_s": res["wall_s"],
-                }
-            )
+        if res is not None:
+            base = {"family": job.family, "seed": job.seed, "scenario": job.name}
+            rows += robot_rows({**base, "planner": job.planner}, job, res)
     return rows
 
 
-def summarise(family: str, planner: str, rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """A family x planner row from its per-robot rows."""
-    by_run: dict[str, list[dict[str, Any]]] = {}
+def robot_rows(base: dict[str, Any], job: Job, res: dict[str, Any]) -> list[dict[str, Any]]:
+    """``base`` (the columns that name the run) and each robot's outcome in ``res``, the
+    job's result; a run that raised gives each robot of the scenario its error."""
+    if "error" in res:
+        sc = loads(job.text, job.name)
+        return [{**base, "robot": r.id, "reached": False, "error": res["error"]} for r in sc.robots]
+    rows = []
+    for r in res["robots"]:
+        ratio = r["path_length_m"] / r["straight_line_m"] if r["straight_line_m"] > 0 else None
+        rows.append(
+            {
+                **base,
+                "robot": r["id"],
+                **{k: r[k] for k in ("reached", "time_to_goal_s", "path_length_m")},
+                **{k: r[k] for k in ("straight_line_m", "collisions", "collisions_at_fault")},
+                "path_ratio": round(ratio, 4) if ratio is not None else None,
+                "collided_with": ";".join(r["collided_with"]),
+                "min_clearance_m": r["min_clearance_m"],
+                "finish": res["finish"],
+                "sim_time_s": res["sim_time_s"],
+                "wall_s": res["wall_s"],
+            }
+        )
+    return rows
+
+
+def outcomes(rows: Sequence[dict[str, Any]], run: str = "scenario") -> dict[str, Any]:
+    """What a group of per-robot rows adds up to; a run is the rows sharing the ``run`` key:
+    how many runs, the fraction in which every robot reached, the robots reached, the
+    collisions at fault and not, the means over the robots that reached (path / straight,
+    path length, time to goal), the runs that raised, their wall time summed."""
+    by_run: dict[Any, list[dict[str, Any]]] = {}
     for r in rows:
-        by_run.setdefault(r["scenario"], []).append(r)
+        by_run.setdefault(r[run], []).append(r)
     arrived = [r for r in rows if r["reached"]]
 
     def mean(key: str) -> float | None:
@@ -97,9 +99,7 @@ def summarise(family: str, planner: str, rows: Sequence[dict[str, Any]]) -> dict
 
     fault = sum(int(r.get("collisions_at_fault") or 0) for r in rows)
     return {
-        "family": family,
-        "planner": planner,
-        "scenarios": len(by_run),
+        "runs": len(by_run),
         "success": round(
             sum(all(r["reached"] for r in rs) for rs in by_run.values()) / len(by_run), 4
         )
@@ -110,10 +110,17 @@ def summarise(family: str, planner: str, rows: Sequence[dict[str, Any]]) -> dict
         "collisions_at_fault": fault,
         "collisions_other": sum(int(r.get("collisions") or 0) for r in rows) - fault,
         "path_ratio": mean("path_ratio"),
+        "path_length_m": mean("path_length_m"),
         "time_to_goal_s": mean("time_to_goal_s"),
-        "errors": len({r["scenario"] for r in rows if r.get("error")}),
-        "wall_s": round(sum({r["scenario"]: r.get("wall_s") or 0.0 for r in rows}.values()), 1),
+        "errors": len({r[run] for r in rows if r.get("error")}),
+        "wall_s": round(sum({r[run]: r.get("wall_s") or 0.0 for r in rows}.values()), 1),
     }
+
+
+def summarise(family: str, planner: str, rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """A family x planner row from its per-robot rows (a run: a scenario)."""
+    o = outcomes(rows)
+    return {"family": family, "planner": planner, "scenarios": o.pop("runs"), **o}
 
 
 def family_rows(

@@ -129,8 +129,8 @@ def sweep(
     robot reached, as bars; and the distribution of path length / straight line over the
     robots that reached, as box plots (median, quartiles, whiskers at 1.5 IQR, outliers)."""
     longest = max((len(line) for g in groups for line in g.splitlines()), default=0)
-    # [px] each panel: 22 px a planner's bar or box and 24 a gap, or 6 px a label's character
-    plot_w = max(260, len(groups) * max(len(planners) * 22 + 24, 6 * longest))
+    # [px] each panel: 22 px a planner's bar or box and 24 a gap, or 7 px a label's character
+    plot_w = max(260, len(groups) * max(len(planners) * 22 + 24, 7 * longest))
     w = 2 * plot_w + 150
     with figure(w, 380) as fig:
         fig.suptitle(title, x=0.01, ha="left")
