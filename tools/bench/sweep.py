@@ -69,7 +69,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="SCENARIO",
         help="a TOML file, a built-in name or family:NAME (a suite family)",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="where it all goes")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="output folder: sweep.jsonl (the journal), runs.csv, sweep.md/.csv/.png",
+    )
     p.add_argument(
         "--planners",
         type=_names,

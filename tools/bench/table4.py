@@ -241,7 +241,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         type=Path,
         required=True,
         metavar="DIR",
-        help="writes table4.md, table4.csv, table4-SONAR.png (every planner's paths, one "
+        help="writes table4.md, table4.csv, table4-SONAR.png and .pdf (every planner's paths, one "
         "figure per sonar model) and one run folder per run",
     )
     p.add_argument(
