@@ -18,19 +18,8 @@ from typing import Any, TypeVar, cast
 import msgspec
 
 from vtpc.overrides import apply_overrides
-from vtpc.world.scenario import (
-    Circle,
-    Mover,
-    Rect,
-    Robot,
-    Scenario,
-    ScenarioError,
-    Wall,
-    builtin_names,
-    load,
-    loads,
-    validate,
-)
+from vtpc.world.scenario import ScenarioError, builtin_names, load, loads, validate
+from vtpc.world.scenario_types import Circle, Mover, Rect, Robot, Scenario, Wall
 
 __all__ = [
     "Circle",

@@ -35,8 +35,8 @@ from vtpc.tools.viz.palette import (
     ROBOT_COLOURS,
     mpl,
 )
-from vtpc.world.shapes import StaticMap
 from vtpc.world.scenario_types import Scenario
+from vtpc.world.shapes import StaticMap
 
 
 def read_paths(run_dir: Path) -> tuple[dict[int, np.ndarray], list[np.ndarray]]:
