@@ -3,6 +3,7 @@ worked out by hand, then the composed planner on maps a reactive planner cannot 
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -222,3 +223,127 @@ def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     assert no_traffic["path_length_m"] != full["path_length_m"]
     assert isinstance(planners.make("vtpc-nav", task_for(sc, 0)), Governed)
     assert not isinstance(planners.make("vtpc-nav-no-governor", task_for(sc, 0)), Governed)
+
+
+CONE = math.radians(30)
+
+
+def _scan_from(route_update, smap, poses, width: float = 0.0) -> None:
+    """Feed `route_update` the scans taken at each of `poses` ((3,) each) in `smap`."""
+    from vtpc.world import sonar
+
+    for pose in poses:
+        p = np.asarray(pose, dtype=float)
+        r = sonar.scan(
+            p[None], np.array([0.25]), P3DX_SONAR, smap, np.zeros((0, 3)), 4.0, beam_width=width
+        )[0]
+        route_update(p, r)
+
+
+def test_the_fence_keeps_every_route_cell_inside_the_site() -> None:
+    """A wall from the top edge of a 10 x 6 m site down to y = 1.5 leaves one way round: the
+    gap below it. With the site's bounds as the fence the route crosses x = 5 in that gap
+    (not round the top, outside the site, where no beam looks), and every cell of it has
+    its centre at least the robot radius (0.25 m) inside the bounds."""
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (0.0, 0.0, 10.0, 6.0)
+    smap = shapes.build_static_map(bounds, [], [([(5.0, 1.5), (5.0, 6.0)], 0.1)], [])
+    route = SonarRoute((2, 4, 0), (8.0, 4.0), 0.25, P3DX_SONAR, 4.0, bounds=bounds)
+    _scan_from(route.update, smap, [(2.0, 4.0, k * math.pi / 4) for k in range(8)])
+    path = [route._centre(c) for c in route.ds.path()]
+    assert path[-1] == route._centre(route.ds.goal)
+    assert all(0.25 <= x <= 9.75 and 0.25 <= y <= 5.75 for x, y in path), path
+    crossing = [y for (x0, y), (x1, _) in itertools.pairwise(path) if x0 < 5.0 <= x1]
+    assert len(crossing) == 1 and crossing[0] < 1.5, crossing
+
+
+def test_a_transient_cell_that_stays_turns_into_a_wall() -> None:
+    """Space the cones saw empty, then an echo there: the cell is transient (entering its
+    disc costs TRANSIENT_WEIGHT, not ∞); after `transient_hold` more scans with it still
+    there it is a wall (∞)."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.agents.nav.route import TRANSIENT_WEIGHT, SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-5.0, -5.0, 5.0, 5.0)
+    empty = shapes.build_static_map(bounds)
+    post = shapes.build_static_map(bounds, circles=[((2.0, 0.0), 0.5)])
+    route = SonarRoute(
+        (0, 0, 0), (4.0, 4.0), 0.25, P3DX_SONAR, 4.0, transient_scans=50, transient_hold=10
+    )
+    _scan_from(route.update, empty, [(0.0, 0.0, 0.0)] * 3)
+    _scan_from(route.update, post, [(0.0, 0.0, 0.0)])
+    # the front rays (±10°, from sonars at y = ±0.13 m) meet the post (radius 0.5 m at
+    # x = 2) at x ≈ 1.5, y ≈ 0.2 and -0.3: cells (7, 1) and (7, -2) of the 0.2 m grid
+    c = (7 - route.i0) * route.ny + (1 - route.j0)
+    assert route.occupied.reshape(-1)[c] and route.transient.reshape(-1)[c]
+    assert route.ds.weight[c] == TRANSIENT_WEIGHT
+    _scan_from(route.update, post, [(0.0, 0.0, 0.0)] * 10)
+    assert not route.transient.reshape(-1)[c] and route.ds.weight[c] == INF
+
+
+def test_space_no_beam_reached_costs_more_until_a_beam_does() -> None:
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    route = SonarRoute((0, 0, 0), (3.0, 0.0), 0.25, P3DX_SONAR, 4.0, unknown_weight=2.0)
+    c = (5 - route.i0) * route.ny + (0 - route.j0)  # the cell at x = 1.0-1.2 m, ahead
+    assert route.ds.weight[c] == 2.0
+    _scan_from(route.update, shapes.build_static_map((-5.0, -5.0, 5.0, 5.0)), [(0, 0, 0)])
+    assert route.ds.weight[c] == 1.0
+
+
+def test_with_no_way_out_young_walls_out_of_reach_are_forgotten() -> None:
+    """A 1.6 m wide channel (the site itself) closed 1 m ahead of the robot by something
+    that then leaves while the robot is back 3.5 m, looking the other way: its cells stay
+    occupied, since no beam sees them again. Without forgetting the route stays closed;
+    with it, those walls (young, farther than 1.5 m) go back to unknown once the window has
+    stopped growing, and the way is open again."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -0.8, 10.0, 0.8)
+    blocked = shapes.build_static_map(bounds, walls=[([(3.0, -0.8), (3.0, 0.8)], 0.1)])
+    clear = shapes.build_static_map(bounds)
+    costs = []
+    for forget in (0, 100):
+        route = SonarRoute(
+            (2.0, 0, 0),
+            (8.0, 0.0),
+            0.25,
+            P3DX_SONAR,
+            4.0,
+            CONE,
+            bounds=bounds,
+            forget_young=forget,
+            sure_range=1.2,
+        )
+        # no way: these two pulses double the window (which cannot grow past the fence) ...
+        _scan_from(route.update, blocked, [(2.0, 0.0, 0.0)] * 2, CONE)
+        assert route.ds.cost() == INF and route.margin == 16.0
+        # ... and the next one, 3.5 m back, forgets
+        _scan_from(route.update, clear, [(-1.5, 0.0, math.pi)], CONE)
+        costs.append(route.ds.cost())
+    assert costs[0] == INF and costs[1] < INF, costs
+
+
+def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
+    """A channel 0.76 m wide (faces at y = ±0.38, ideal rays): a robot of radius 0.25 fits
+    on the cells whose centres are at y = ±0.1 (0.28 m from each face). Discs drawn round
+    the wall cells' centres (y = ±0.3) cover those cells and close the channel; discs drawn
+    round where the echoes lay (y = ±0.38) leave it open."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -0.38, 10.0, 0.38)
+    smap = shapes.build_static_map(bounds)
+    costs = []
+    for exact in (False, True):
+        route = SonarRoute((0, 0, 0), (8.0, 0.0), 0.25, P3DX_SONAR, 4.0, bounds=bounds, exact=exact)
+        _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(30)])
+        costs.append(route.ds.cost())
+    assert costs[0] == INF and costs[1] < INF, costs

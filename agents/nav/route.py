@@ -113,7 +113,9 @@ class SonarRoute:
         forget_young: int = 0,  # [scans] with no way out, forget walls this young (0: never)
         forget_near: float = 1.5,  # [m] ... that lie farther than this from the robot
         exact: bool = False,  # draw a wall cell's discs round where its echo lay
+        sure_range: float = 0.0,  # [m] a cone echo farther than this only confirms walls
     ) -> None:
+        self.sure_range = float(sure_range)
         self.exact = exact
         self.forget_young, self.forget_near = forget_young, float(forget_near)
         self._forgot = -(1 << 40)
@@ -451,6 +453,8 @@ class SonarRoute:
         out = [flat[known][occ[known]]]
         fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
         cand = ok & ~fresh & ~known[:, None]
+        if self.sure_range > 0.0:  # a far echo's arc is too wide to place a new wall on
+            cand &= (r <= self.sure_range)[:, None]
         first = np.argmax(cand, axis=1)  # the candidate nearest the axis
         some = cand.any(axis=1)
         rows = np.flatnonzero(some)

@@ -57,6 +57,7 @@ class NavPlanner:
     unknown_weight = 2.0  # [-] a route through space no beam has reached costs this much more
     forget_young_s = 30.0  # [s] with no way out, walls this young and out of reach go
     exact_walls = True  # a wall cell blocks round where its echo lay, not round its centre
+    sure_range = 0.0  # [m] cone echoes farther than this only confirm walls (0: off)
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -82,6 +83,7 @@ class NavPlanner:
             unknown_weight=self.unknown_weight,
             forget_young=round(self.forget_young_s / (task.dt * self.map_every)),
             exact=self.exact_walls,
+            sure_range=self.sure_range,
         )
 
         self.tracker = tracks.EchoTracker(task.dt)
