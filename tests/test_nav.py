@@ -347,3 +347,25 @@ def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
         _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(30)])
         costs.append(route.ds.cost())
     assert costs[0] == INF and costs[1] < INF, costs
+
+
+def test_far_cone_echoes_put_no_wall_across_a_corridor() -> None:
+    """In a 1.6 m corridor the front cones' nearest echo is the side walls at the cone's
+    edge, 1.9 m ahead. Credited to the arc cell nearest the axis it is a wall across the
+    corridor's middle (|y| < 0.5 m); with `sure_range` = 1.2 m a far echo places no new
+    wall, and the middle stays clear."""
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -0.8, 10.0, 0.8)
+    smap = shapes.build_static_map(bounds)
+    middle = []
+    for sure in (0.0, 1.2):
+        route = SonarRoute(
+            (0, 0, 0), (8.0, 0.0), 0.25, P3DX_SONAR, 4.0, CONE, bounds=bounds, sure_range=sure
+        )
+        _scan_from(route.update, smap, [(0.0, 0.0, 0.0)] * 3, CONE)
+        _, j = np.nonzero(route.occupied)
+        y = (j + route.j0 + 0.5) * route.res
+        middle.append(int(np.sum(np.abs(y) < 0.5)))
+    assert middle[0] > 0 and middle[1] == 0, middle

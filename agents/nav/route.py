@@ -43,6 +43,12 @@ What we chose:
 - Unknown space (`unknown_weight` > 1, `vtpc-nav`): entering a cell no beam has carved or
   hit costs that much more, so of two ways the route takes the one the sonar has seen
   open — back through a door it saw, rather than round a wall end it never looked behind.
+- Far echoes (`sure_range` > 0, `vtpc-nav`): a cone echo farther than `sure_range` only
+  confirms cells already occupied on its arc and places no new wall. A far arc is wide
+  (0.63 m at 1.2 m for 30°), and in a corridor the front cones' echo is the side walls at
+  the cone's edge, 1.9 m ahead in a 1.6 m corridor: put on the axis, it was a wall across
+  the corridor, a step ahead of the robot at every pulse. Walls are placed as the robot
+  comes within `sure_range` of them, where the arc is narrow.
 - Forgetting (`forget_young` > 0, `vtpc-nav`): with no way out on the largest window,
   walls younger than `forget_young` scans and farther than `forget_near` from the robot
   go back to unknown (once per `forget_young` scans). In a site where every goal can be

@@ -57,7 +57,10 @@ class NavPlanner:
     unknown_weight = 2.0  # [-] a route through space no beam has reached costs this much more
     forget_young_s = 30.0  # [s] with no way out, walls this young and out of reach go
     exact_walls = True  # a wall cell blocks round where its echo lay, not round its centre
-    sure_range = 0.0  # [m] cone echoes farther than this only confirm walls (0: off)
+    # [m] a cone echo farther than this only confirms walls already on the grid: its arc
+    # (0.63 m at 1.2 m) is too wide to place a new one (a corridor's walls, met at the
+    # cone's edge 1.9 m ahead, were put on its axis, across the corridor)
+    sure_range = 1.2
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
