@@ -39,7 +39,7 @@ SECRET_FILES = (
 )
 
 
-def _get(conf: dict, key: str) -> object:
+def _get(conf: dict[str, object], key: str) -> object:
     v: object = conf
     for part in key.split("/"):
         if not isinstance(v, dict):
@@ -48,14 +48,14 @@ def _get(conf: dict, key: str) -> object:
     return v
 
 
-def is_secure(conf: dict) -> bool:
+def is_secure(conf: dict[str, object]) -> bool:
     """A config with access control or user/password authentication on."""
     return bool(_get(conf, "access_control/enabled")) or bool(
         _get(conf, "transport/auth/usrpwd/dictionary_file")
     )
 
 
-def endpoints(conf: dict, which: str, mode: str = "router") -> list[str]:
+def endpoints(conf: dict[str, object], which: str, mode: str = "router") -> list[str]:
     """``listen`` or ``connect`` endpoints, a plain list or the per-mode dict Zenoh keeps
     when the config sets none (the router default listens on ``tcp/[::]:7447``)."""
     v = _get(conf, f"{which}/endpoints")
@@ -64,7 +64,7 @@ def endpoints(conf: dict, which: str, mode: str = "router") -> list[str]:
     return [str(e) for e in v] if isinstance(v, list) else []
 
 
-def refusal(conf: dict) -> str | None:
+def refusal(conf: dict[str, object]) -> str | None:
     """Why this router config must not start (one line), or None."""
     if is_secure(conf):
         for which, verb in (("listen", "listen on"), ("connect", "connect to")):
