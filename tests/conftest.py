@@ -1,17 +1,39 @@
 """Shared fixtures: real processes in their own sessions (the launcher's ``Fleet``), always
-stopped by group."""
+stopped by group; and ``wait_for``, the one way a test waits for something to happen."""
 
 from __future__ import annotations
 
 import os
 import random
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 import pytest
 
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.procs import Proc, free_port
+
+T = TypeVar("T")
+
+
+def wait_for(
+    predicate: Callable[[], T],
+    timeout: float,  # [s]
+    what: str | Callable[[], str] = "the condition",
+    poll: float = 0.01,  # [s]
+) -> T:
+    """Poll ``predicate`` until it returns a truthy value, and return that value; fail the
+    test after ``timeout`` naming ``what`` (a callable is read then, e.g. a process's log).
+    Tests wait on an outcome, never for a fixed time; an assertion inside ``predicate``
+    (a process that died) ends the wait at once."""
+    deadline = time.monotonic() + timeout
+    while not (value := predicate()):
+        if time.monotonic() > deadline:
+            pytest.fail(f"not within {timeout} s: {what() if callable(what) else what}")
+        time.sleep(poll)  # the poll interval, not a synchronisation
+    return value
 
 
 @pytest.fixture

@@ -20,13 +20,14 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import msgspec
-import psutil
+import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 import pytest
 import zenoh
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 
 W = "default"
 SCENARIO = """\
@@ -72,6 +73,7 @@ def k_task(r: int) -> str:
 
 
 K_EVENTS = f"vtpc/@v1/{W}/events"
+K_SCENARIO = f"vtpc/@v1/{W}/srv/scenario"
 
 
 class Cmd(msgspec.Struct, array_like=True):
@@ -128,7 +130,7 @@ def _session(ep: str, *, listen: bool = False, mode: str = "peer") -> zenoh.Sess
     return zenoh.open(c)
 
 
-def _sub(s: zenoh.Session, key: str) -> zenoh.Subscriber:
+def _sub(s: zenoh.Session, key: str) -> zenoh.Subscriber[zenoh.handlers.Handler[zenoh.Sample]]:
     """Sniff ``key`` (others' messages only; newest 1024 kept: a slow attacker never holds
     up its own session)."""
     return s.declare_subscriber(
@@ -136,8 +138,29 @@ def _sub(s: zenoh.Session, key: str) -> zenoh.Subscriber:
     )
 
 
-def _pub(s: zenoh.Session, key: str, **qos: object) -> zenoh.Publisher:
-    return s.declare_publisher(key, allowed_destination=zenoh.Locality.REMOTE, **qos)  # type: ignore[arg-type]
+def _pub(
+    s: zenoh.Session,
+    key: str,
+    *,
+    express: bool | None = None,
+    priority: zenoh.Priority | None = None,
+    congestion_control: zenoh.CongestionControl | None = None,
+) -> zenoh.Publisher:
+    """A publisher to others only (None: Zenoh's default)."""
+    return s.declare_publisher(
+        key,
+        allowed_destination=zenoh.Locality.REMOTE,
+        express=express,
+        priority=priority,
+        congestion_control=congestion_control,
+    )
+
+
+def _round_trip(s: zenoh.Session) -> None:
+    """Ask the world for its scenario and wait for the answer: whatever this session sent
+    or declared before the query (on the same link, at no lower priority) has then
+    reached the world."""
+    wait_for(lambda: list(s.get(K_SCENARIO, timeout=1.0)), 10, "the world's scenario reply")
 
 
 def _ask(s: zenoh.Session, rid: int) -> list[tuple[str, object]]:
@@ -163,7 +186,10 @@ def _cmd_tag(key: bytes, rid: int, c: Cmd) -> bytes:
 # --- the harness --------------------------------------------------------------------------
 
 
-def _poses(out: Path) -> list[tuple[int, list[list[float]]]]:
+Poses = list[tuple[int, list[list[float]]]]  # per tick: (tick, each robot's pose)
+
+
+def _poses(out: Path) -> Poses:
     lines = (out / "trajectory.jsonl").read_text().splitlines()
     return [(t["tick"], [r["pose"] for r in t["robots"]]) for t in map(json.loads, lines)]
 
@@ -173,20 +199,13 @@ def _lines(out: Path) -> int:
     return p.read_text().count("\n") if p.exists() else 0
 
 
-def _wait(cond, what: str, timeout: float = 30.0) -> None:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.01)
-
-
 def _up(la: Launcher) -> bool:
     return "world 'default' up" in la.log("world")
 
 
-def _metrics(out: Path) -> dict:
-    return json.loads((out / "metrics.json").read_text())
+def _metrics(out: Path) -> dict[str, Any]:
+    m: dict[str, Any] = json.loads((out / "metrics.json").read_text())
+    return m
 
 
 @pytest.fixture(scope="module")
@@ -197,7 +216,7 @@ def scen(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def clean(scen: Path, tmp_path_factory: pytest.TempPathFactory) -> list:
+def clean(scen: Path, tmp_path_factory: pytest.TempPathFactory) -> Poses:
     """The reference: the same run with nobody attacking."""
     tmp = tmp_path_factory.mktemp("clean")
     la = Launcher(tmp)
@@ -224,7 +243,9 @@ def fleet_key(tmp_path: Path) -> Path:
 # --- commands -------------------------------------------------------------------------------
 
 
-def test_sniffed_tags_forge_no_command(launcher: Launcher, scen: Path, clean: list, tmp_path):
+def test_sniffed_tags_forge_no_command(
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path
+) -> None:
     """Robot 1's commands are sniffed; each sniffed tag is sent again for the next three
     ticks, with altered speeds and with another way-point, and every scan of robot 1 is
     answered before its agent does, with the newest sniffed tag. Nothing of it is applied."""
@@ -256,7 +277,7 @@ def test_sniffed_tags_forge_no_command(launcher: Launcher, scen: Path, clean: li
                     sent += 1
                 idle = False
             if idle:
-                time.sleep(0.0005)
+                time.sleep(0.0005)  # nothing to read yet: the attacker yields the core
     assert world.wait(5) == 0, launcher.log("world")
     assert agents.wait(10) == 0
     m = _metrics(out)
@@ -273,8 +294,8 @@ def test_sniffed_tags_forge_no_command(launcher: Launcher, scen: Path, clean: li
 
 
 def test_forged_scans_and_finished_with_sniffed_values_change_nothing(
-    launcher: Launcher, scen: Path, clean: list, tmp_path
-):
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path
+) -> None:
     """Each sniffed scan of robot 1 is sent again for the next tick with every sonar
     echoing at 0.3 m (a blinded robot would swerve), with its sniffed tag; a Finished
     carrying sniffed tags for both robots goes out every 20 ms. No agent ends early, no
@@ -308,7 +329,7 @@ def test_forged_scans_and_finished_with_sniffed_values_change_nothing(
                     assert world.wait(5) == 0
                     break
             if sc is None:
-                time.sleep(0.0005)
+                time.sleep(0.0005)  # nothing to read yet: the attacker yields the core
     assert world.wait(5) == 0
     assert agents.wait(10) == 0  # the world's own Finished ends them
     assert forged_scans > 100 and forged_fin > 20
@@ -322,8 +343,8 @@ def test_forged_scans_and_finished_with_sniffed_values_change_nothing(
 
 
 def test_open_bus_a_session_that_binds_first_owns_the_robot(
-    launcher: Launcher, scen: Path, tmp_path
-):
+    launcher: Launcher, scen: Path, tmp_path: Path
+) -> None:
     """The limit of an open bus without a fleet key, shown: a session that queries robot
     1's task before its agent does gets the binding key and commands robot 1 (here: stand
     still). The real agent is refused loudly — exit 3, "already running" — never silently
@@ -331,9 +352,8 @@ def test_open_bus_a_session_that_binds_first_owns_the_robot(
     out = tmp_path / "run"
     world = launcher.world(str(scen), record=out)
     with _session(launcher.endpoint) as s:
-        _wait(lambda: _up(launcher), "the world")
-        replies: list = []
-        _wait(lambda: bool(replies.extend(_ask(s, 1)) or replies), "a task reply")
+        wait_for(lambda: _up(launcher), 30, "the world")
+        replies = wait_for(lambda: _ask(s, 1), 30, "a task reply")
         kind, task = replies[0]
         assert kind == "ok" and isinstance(task, Task) and len(task.binding_key) == 32
         key = task.binding_key  # in the clear: no fleet key
@@ -345,7 +365,7 @@ def test_open_bus_a_session_that_binds_first_owns_the_robot(
         while a1.poll() is None and time.monotonic() < deadline:
             sc = scans.try_recv()
             if sc is None:
-                time.sleep(0.001)
+                time.sleep(0.001)  # nothing to read yet: the attacker yields the core
                 continue
             tick = msgspec.msgpack.decode(sc.payload.to_bytes(), type=Scan).tick
             c = Cmd(tick, 0.0, 0.0, (1.0, 9.0), 1e-4)
@@ -358,8 +378,8 @@ def test_open_bus_a_session_that_binds_first_owns_the_robot(
 
 
 def test_with_a_fleet_key_a_stranger_binds_nothing(
-    launcher: Launcher, scen: Path, clean: list, tmp_path, fleet_key: Path
-):
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path, fleet_key: Path
+) -> None:
     """Before the agents start and all through the run, a session without the fleet key
     asks for both robots' tasks (and holds their tokens): every answer is a refusal, the
     real agents bind, and the run is the clean one."""
@@ -369,7 +389,7 @@ def test_with_a_fleet_key_a_stranger_binds_nothing(
     answers: list[tuple[str, object]] = []
     with _session(launcher.endpoint) as s:
         tokens = [s.liveliness().declare_token(f"@vtpc/{W}/agent/{r}") for r in (0, 1)]
-        _wait(lambda: bool(answers.extend(_ask(s, 1)) or answers), "the world's answer")
+        answers += wait_for(lambda: _ask(s, 1), 30, "the world's answer")
         agents = launcher.agent("0,1", *fk)
         while world.poll() is None:
             answers += _ask(s, 0) + _ask(s, 1)
@@ -382,8 +402,8 @@ def test_with_a_fleet_key_a_stranger_binds_nothing(
 
 
 def test_after_a_kill_the_binding_is_held_then_the_restarted_agent_takes_over(
-    launcher: Launcher, scen: Path, tmp_path
-):
+    launcher: Launcher, scen: Path, tmp_path: Path
+) -> None:
     """Robot 1's agent is SIGKILLed mid-run; at once a session asks for robot 1's task, 20
     times a second for 3 s: refused every time (the old binding is held 5 s after its last
     valid command). A restarted agent, asking since the kill too, takes robot 1 over when
@@ -392,7 +412,7 @@ def test_after_a_kill_the_binding_is_held_then_the_restarted_agent_takes_over(
     world = launcher.world(str(scen), record=out)
     launcher.agent("0")
     a1 = launcher.agent("1")
-    _wait(lambda: _lines(out) > 60, "60 ticks")
+    wait_for(lambda: _lines(out) > 60, 30, "60 ticks")
     a1.signal(signal.SIGKILL)
     a1.wait(5)
     t_kill = time.monotonic()
@@ -403,7 +423,7 @@ def test_after_a_kill_the_binding_is_held_then_the_restarted_agent_takes_over(
     with _session(launcher.endpoint) as s:
         while time.monotonic() - t_kill < 3.0:
             answers += _ask(s, 1)
-            time.sleep(0.05)
+            time.sleep(0.05)  # the attack's rate: 20 queries a second
     assert len(answers) >= 20
     codes = {(k, getattr(a, "code", None)) for k, a in answers}
     assert codes <= {("err", "held"), ("err", "live")} and ("err", "held") in codes, codes
@@ -424,23 +444,23 @@ def _window_trial(scen: Path, tmp: Path) -> list[tuple[str, object]]:
         # the world is the router (deployments/world-router.json5's topology): every query
         # crosses it, so the attacker sees the agent's at once
         la.world(str(scen), "--mode", "router")
-        _wait(lambda: _up(la), "the world")
+        wait_for(lambda: _up(la), 30, "the world")
         with _session(la.endpoint, mode="client") as s:
             spy = s.declare_queryable(
                 k_task(1), zenoh.handlers.FifoChannel(64), allowed_origin=zenoh.Locality.REMOTE
             )
             la.agent("1", "--mode", "client")
-            _wait(lambda: spy.try_recv() is not None, "the agent's query")
+            wait_for(lambda: spy.try_recv() is not None, 30, "the agent's query")
             t0 = time.monotonic()
             while time.monotonic() - t0 < 1.0:
                 answers += _ask(s, 1)
-        _wait(lambda: "agent 1 is up" in la.log("world"), "agent 1 live", 10)
+        wait_for(lambda: "agent 1 is up" in la.log("world"), 10, "agent 1 live")
     finally:
         la.stop_all()
     return answers
 
 
-def test_start_up_window_the_real_agent_wins_every_trial(scen: Path, tmp_path: Path):
+def test_start_up_window_the_real_agent_wins_every_trial(scen: Path, tmp_path: Path) -> None:
     """The gap between an agent's task query and its first command: a session watches for
     the agent's query (a queryable on its key that never answers) and the moment it sees
     it, hammers the world's queryable with its own queries for 1 s. The agent's binding is
@@ -455,8 +475,8 @@ def test_start_up_window_the_real_agent_wins_every_trial(scen: Path, tmp_path: P
 
 
 def test_with_a_fleet_key_a_rogue_task_queryable_binds_no_agent(
-    launcher: Launcher, scen: Path, clean: list, tmp_path, fleet_key: Path
-):
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path, fleet_key: Path
+) -> None:
     """A queryable on every robot's task key answers each agent's query at once with a
     task of its own (a false goal and a key it knows) and with a forged "already running"
     refusal. The agents, holding the fleet key, take neither: they bind to the world."""
@@ -464,7 +484,7 @@ def test_with_a_fleet_key_a_rogue_task_queryable_binds_no_agent(
     fk = ["--fleet-key-file", str(fleet_key)]
     world = launcher.world(str(scen), "--mode", "router", *fk, record=out)
     seen = 0
-    _wait(lambda: _up(launcher), "the world")
+    wait_for(lambda: _up(launcher), 30, "the world")
     with _session(launcher.endpoint, mode="client") as s:
         rogue = s.declare_queryable(
             f"vtpc/@v1/{W}/srv/task/*",
@@ -475,7 +495,7 @@ def test_with_a_fleet_key_a_rogue_task_queryable_binds_no_agent(
         while world.poll() is None:
             q = rogue.try_recv()
             if q is None:
-                time.sleep(0.001)
+                time.sleep(0.001)  # nothing to read yet: the attacker yields the core
                 continue
             rid = int(str(q.key_expr).rsplit("/", 1)[1])
             fake = {"robot": rid, "goal": [0.0, 0.0], "binding_key": b"\x01" * 32, "auth": b"x"}
@@ -493,8 +513,8 @@ def test_with_a_fleet_key_a_rogue_task_queryable_binds_no_agent(
 
 
 def test_forged_and_wildcard_tokens_neither_lock_out_nor_stall(
-    launcher: Launcher, scen: Path, clean: list, tmp_path
-):
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path
+) -> None:
     """Before the agents start, a session declares robot 1's agent token, the wildcards
     ``@vtpc/default/agent/*`` and ``@vtpc/**``, and a second world token: no agent takes
     itself for a duplicate, the world waits for nobody it should not, the run is clean."""
@@ -512,7 +532,7 @@ def test_forged_and_wildcard_tokens_neither_lock_out_nor_stall(
     assert _poses(out) == clean
 
 
-def test_a_shadow_token_hides_no_dead_agent(launcher: Launcher, tmp_path):
+def test_a_shadow_token_hides_no_dead_agent(launcher: Launcher, tmp_path: Path) -> None:
     """Mid-run a session declares robot 1's token too, then robot 1's agent is SIGKILLed:
     its token never goes down. The world still calls it lost after the lease (1 s here)
     of no valid command — waiting at most --step-timeout a tick until then — and a
@@ -524,15 +544,15 @@ def test_a_shadow_token_hides_no_dead_agent(launcher: Launcher, tmp_path):
     )
     launcher.agent("0")
     a1 = launcher.agent("1")
-    _wait(lambda: _lines(out) > 40, "40 ticks")
+    wait_for(lambda: _lines(out) > 40, 30, "40 ticks")
     with _session(launcher.endpoint) as s:
         shadow = s.liveliness().declare_token(f"@vtpc/{W}/agent/1")
-        time.sleep(0.3)  # the token has reached the world
+        _round_trip(s)  # the token has reached the world
         n_kill = _lines(out)
         a1.signal(signal.SIGKILL)
         a1.wait(5)
         t_kill = time.monotonic()
-        _wait(lambda: "agent 1 lost" in launcher.log("world"), "AgentLost", 10)
+        wait_for(lambda: "agent 1 lost" in launcher.log("world"), 10, "AgentLost")
         t_lost = time.monotonic() - t_kill
         restarted = launcher.start(
             "agent-1b", "vtpc-agent", "--id", "1", "--connect", launcher.endpoint
@@ -551,7 +571,9 @@ def test_a_shadow_token_hides_no_dead_agent(launcher: Launcher, tmp_path):
     assert _metrics(out)["all_reached"]
 
 
-def test_a_fake_world_token_makes_no_agent_give_up_early(launcher: Launcher, tmp_path):
+def test_a_fake_world_token_makes_no_agent_give_up_early(
+    launcher: Launcher, tmp_path: Path
+) -> None:
     """No world runs; a session listening on the world's endpoint declares its token (and
     ``@vtpc/**``). An agent with --world-timeout 2.5 asks for its task until then and
     exits 1 with one line — not after 0.4 s as before."""
@@ -571,7 +593,7 @@ def test_a_fake_world_token_makes_no_agent_give_up_early(launcher: Launcher, tmp
 # --- limits and exits -----------------------------------------------------------------------
 
 
-def test_the_world_timeout_is_the_whole_wait_in_peer_and_client_mode(launcher: Launcher):
+def test_the_world_timeout_is_the_whole_wait_in_peer_and_client_mode(launcher: Launcher) -> None:
     """Nothing listens. A peer agent waits --world-timeout for the world's token; a client
     agent with deployments/agent-client.json5 (which would retry for 30 s) waits the same
     --world-timeout for its router. Both exit 1 with one line after it, not before."""
@@ -603,14 +625,17 @@ c.insert_json5("scouting/multicast/enabled", "false")
 c.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
 with zenoh.open(c) as s:
     sub = s.declare_subscriber("vtpc/@v1/**", zenoh.handlers.FifoChannel(16))
+    # the world answers a query sent after the subscription: it holds the subscription
+    while not list(s.get("vtpc/@v1/default/srv/scenario", timeout=1.0)):
+        time.sleep(0.01)  # the poll interval: the world is not up yet
     print("subscribed", flush=True)
     while True:
-        time.sleep(1)
+        time.sleep(1)  # idle until frozen: the stalled peer under test
 """
 
 
 @pytest.fixture
-def frozen(launcher: Launcher, tmp_path: Path) -> Iterator[subprocess.Popen]:
+def frozen(launcher: Launcher, tmp_path: Path) -> Iterator[subprocess.Popen[str]]:
     """A plain zenoh subscriber to ``vtpc/@v1/**`` on the world's endpoint, frozen with
     SIGSTOP once subscribed: it holds its connections and reads nothing."""
     script = tmp_path / "frozen.py"
@@ -627,18 +652,17 @@ def frozen(launcher: Launcher, tmp_path: Path) -> Iterator[subprocess.Popen]:
         p.stdout.close()
 
 
-def _freeze(p: subprocess.Popen) -> None:
+def _freeze(p: subprocess.Popen[str]) -> None:
     assert p.stdout is not None and p.stdout.readline().strip() == "subscribed"
-    time.sleep(1.0)  # its subscription and its peer links have spread (no event tells)
     p.send_signal(signal.SIGSTOP)
 
 
 def test_a_frozen_subscriber_changes_no_exit_code(
-    launcher: Launcher, scen: Path, clean: list, tmp_path, frozen: subprocess.Popen
-):
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path, frozen: subprocess.Popen[str]
+) -> None:
     out = tmp_path / "run"
     world = launcher.world(str(scen), record=out)
-    _wait(lambda: _up(launcher), "the world")
+    wait_for(lambda: _up(launcher), 30, "the world")
     _freeze(frozen)
     agents = launcher.agent("0,1")
     assert world.wait(60) == 0, launcher.log("world")
@@ -648,16 +672,16 @@ def test_a_frozen_subscriber_changes_no_exit_code(
 
 
 def test_a_frozen_subscriber_changes_no_shutdown_time(
-    launcher: Launcher, tmp_path, frozen: subprocess.Popen
-):
+    launcher: Launcher, tmp_path: Path, frozen: subprocess.Popen[str]
+) -> None:
     """SIGTERM mid-run with the frozen subscriber connected: every process is gone within
     2 s (it took 10.4 s, and each exited 1 on ``close operation timed out``)."""
     out = tmp_path / "run"
     world = launcher.world("fig13_crossing", record=out)
-    _wait(lambda: _up(launcher), "the world")
+    wait_for(lambda: _up(launcher), 30, "the world")
     _freeze(frozen)
     a0, a1 = launcher.agent("0"), launcher.agent("1")
-    _wait(lambda: _lines(out) > 100, "100 ticks")
+    wait_for(lambda: _lines(out) > 100, 30, "100 ticks")
     t0 = time.monotonic()
     for p in (world, a0, a1):
         p.signal(signal.SIGTERM)
@@ -669,8 +693,8 @@ def test_a_frozen_subscriber_changes_no_shutdown_time(
 
 
 def test_ten_megabyte_payloads_leave_memory_bounded(
-    launcher: Launcher, scen: Path, clean: list, tmp_path
-):
+    launcher: Launcher, scen: Path, clean: Poses, tmp_path: Path
+) -> None:
     """While the world waits for robot 1's agent (robot 0's is up), a session sends 10 MB
     payloads to both command keys, an unknown robot's, the events and robot 0's scan key,
     in 4 rounds (200 MB), and a 10 MB task query. Zenoh drops each while it arrives
@@ -680,7 +704,7 @@ def test_ten_megabyte_payloads_leave_memory_bounded(
     out = tmp_path / "run"
     world = launcher.world(str(scen), record=out)
     a0 = launcher.agent("0")
-    _wait(lambda: "agent 0 is up" in launcher.log("world"), "agent 0 live")
+    wait_for(lambda: "agent 0 is up" in launcher.log("world"), 30, "agent 0 live")
     procs = {p.name: psutil.Process(p.pid) for p in (world, a0)}
     rss = {name: [p.memory_info().rss] for name, p in procs.items()}
     big = b"\x00" * (10 << 20)
@@ -695,7 +719,9 @@ def test_ten_megabyte_payloads_leave_memory_bounded(
         for _ in range(4):
             for p in pubs:
                 p.put(big)
-            time.sleep(0.3)  # its last fragments have arrived
+            # the memory is read 0.3 s after each round: the world's answers could tell that
+            # its share has arrived, but nothing an agent sends tells that its share has
+            time.sleep(0.3)
             for name, pr in procs.items():
                 rss[name].append(pr.memory_info().rss)
     grown = {name: [(r - v[0]) >> 20 for r in v[1:]] for name, v in rss.items()}  # [MB]

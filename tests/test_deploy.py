@@ -7,17 +7,18 @@ authentication and access control in test_secure.py.
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
-import time
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import pytest
 import zenoh
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 from vtpc.protocol import keys
 from vtpc.tools.launch import manifest, router
 from vtpc.tools.launch.procs import Proc, free_port
@@ -34,12 +35,12 @@ MODES = {
 }
 
 
-def test_every_config_is_listed():
+def test_every_config_is_listed() -> None:
     assert sorted(str(p.relative_to(DEPLOY)) for p in CONFIGS) == sorted(MODES)
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: str(p.relative_to(DEPLOY)))
-def test_config_parses_with_zenoh(path: Path):
+def test_config_parses_with_zenoh(path: Path) -> None:
     conf = zenoh.Config.from_file(str(path))
 
     def get(key: str) -> object:
@@ -55,12 +56,13 @@ def test_config_parses_with_zenoh(path: Path):
     assert get("transport/link/tx/lease") == 10000
 
 
-def _acl() -> dict:
+def _acl() -> dict[str, Any]:
     conf = zenoh.Config.from_file(str(DEPLOY / "secure" / "router.json5"))
-    return json.loads(conf.get_json("access_control"))
+    acl: dict[str, Any] = json.loads(conf.get_json("access_control"))
+    return acl
 
 
-def _allowed(acl: dict, cn: str, message: str, flow: str, key: str) -> bool:
+def _allowed(acl: dict[str, Any], cn: str, message: str, flow: str, key: str) -> bool:
     """What the secure router's ACL grants the certificate named ``cn`` for ``message`` on
     ``key``, read the way Zenoh reads it: an allow rule of one of its subject's policies, the
     message and flow listed, and a rule key expression that includes the key (default deny,
@@ -82,7 +84,7 @@ def _allowed(acl: dict, cn: str, message: str, flow: str, key: str) -> bool:
     return False
 
 
-def test_secure_acl_grants_each_robot_its_own_keys_only():
+def test_secure_acl_grants_each_robot_its_own_keys_only() -> None:
     acl = _acl()
     assert acl["enabled"] is True and acl["default_permission"] == "deny"
     assert all(r["permission"] == "allow" for r in acl["rules"])
@@ -132,7 +134,7 @@ def test_secure_acl_grants_each_robot_its_own_keys_only():
 # --- the launch manifest --------------------------------------------------------------------
 
 
-def test_fleet_manifest_gives_each_host_its_exact_commands():
+def test_fleet_manifest_gives_each_host_its_exact_commands() -> None:
     cmds = manifest.commands(manifest.load(DEPLOY / "fleet.toml"))
     assert cmds == {
         "world-host": [
@@ -200,7 +202,7 @@ def test_fleet_manifest_gives_each_host_its_exact_commands():
     }
 
 
-def test_manifest_print_lists_every_host_or_one(capsys: pytest.CaptureFixture[str]):
+def test_manifest_print_lists_every_host_or_one(capsys: pytest.CaptureFixture[str]) -> None:
     assert manifest.main_manifest(DEPLOY / "fleet.toml") == 0
     lines = capsys.readouterr().out.splitlines()
     assert [x for x in lines if x.startswith("#")] == [
@@ -244,17 +246,17 @@ connect = ["tcp/127.0.0.1:7447"]
         ("[world\n", "not valid TOML"),
     ],
 )
-def test_bad_manifests_name_the_field(tmp_path: Path, text: str, needle: str):
+def test_bad_manifests_name_the_field(tmp_path: Path, text: str, needle: str) -> None:
     f = tmp_path / "m.toml"
     f.write_text(text)
-    with pytest.raises(manifest.ManifestError) as e:
+    with pytest.raises(manifest.ManifestError, match=re.escape(needle)) as e:
         manifest.load(f)
-    assert str(e.value).startswith(f"{f}: ") and needle in str(e.value)
+    assert str(e.value).startswith(f"{f}: ")
 
 
 def test_manifest_must_host_every_robot_of_the_scenario(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
-):
+) -> None:
     f = tmp_path / "m.toml"
     f.write_text(_BASE)  # fig13 has robots 0 and 1; only 0 has a host
     assert manifest.main_manifest(f) == 2
@@ -270,7 +272,7 @@ def test_manifest_must_host_every_robot_of_the_scenario(
 # --- vtpc-router ----------------------------------------------------------------------------
 
 
-def test_router_runs_until_sigterm_and_bad_configs_are_one_line(tmp_path: Path):
+def test_router_runs_until_sigterm_and_bad_configs_are_one_line(tmp_path: Path) -> None:
     ep = f"tcp/127.0.0.1:{free_port()}"
     pr = Proc(
         "router",
@@ -278,10 +280,12 @@ def test_router_runs_until_sigterm_and_bad_configs_are_one_line(tmp_path: Path):
         tmp_path / "router.log",
     )
     try:
-        deadline = time.monotonic() + 60
-        while "up: zid" not in (tmp_path / "router.log").read_text():
-            assert time.monotonic() < deadline and pr.poll() is None
-            time.sleep(0.05)
+
+        def up() -> bool:
+            assert pr.poll() is None, (tmp_path / "router.log").read_text()
+            return "up: zid" in (tmp_path / "router.log").read_text()
+
+        wait_for(up, 60, "the router's up line", poll=0.05)
         conf = zenoh.Config()
         conf.insert_json5("mode", '"client"')
         conf.insert_json5("connect/endpoints", json.dumps([ep]))
@@ -304,11 +308,11 @@ def test_router_runs_until_sigterm_and_bad_configs_are_one_line(tmp_path: Path):
 # --- a real run through two routers, launched from a manifest ------------------------------
 
 
-def _trajectory(path: Path) -> list[dict]:
+def _trajectory(path: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in path.read_text().splitlines()]
 
 
-def test_manifest_run_fig13_through_two_routers_matches_a_direct_run(tmp_path: Path):
+def test_manifest_run_fig13_through_two_routers_matches_a_direct_run(tmp_path: Path) -> None:
     """One host ("local") running the fleet.toml topology on loopback: vtpc-router A
     (world-router.json5), the world as a client of A, site router B (site-router.json5)
     connected to A, agent 0 a client of A and agent 1 a client of B — every message crosses

@@ -7,14 +7,15 @@ import json
 import signal
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 from vtpc.tools.launch.procs import wait_all
 
 
-def _run_fig13(la: Launcher, out: Path) -> dict:
+def _run_fig13(la: Launcher, out: Path) -> dict[str, Any]:
     world = la.world("fig13_crossing", record=out)
     a0 = la.agent("0")
     a1 = la.agent("1")
@@ -22,14 +23,17 @@ def _run_fig13(la: Launcher, out: Path) -> dict:
     # agents exit by themselves when they see Finished
     assert wait_all([a0, a1], 5.0), "agents did not exit after the world finished"
     assert a0.wait() == 0 and a1.wait() == 0
-    return json.loads((out / "metrics.json").read_text())
+    m: dict[str, Any] = json.loads((out / "metrics.json").read_text())
+    return m
 
 
 def _trajectory(out: Path) -> list[str]:
     return (out / "trajectory.jsonl").read_text().splitlines()
 
 
-def test_fig13_two_agent_processes_reach_without_collision(launcher: Launcher, tmp_path: Path):
+def test_fig13_two_agent_processes_reach_without_collision(
+    launcher: Launcher, tmp_path: Path
+) -> None:
     m = _run_fig13(launcher, tmp_path / "run")
     assert m["all_reached"] and m["collisions"] == 0
     assert m["finish_reason"] == "all_done"
@@ -53,7 +57,7 @@ def test_fig13_two_agent_processes_reach_without_collision(launcher: Launcher, t
     assert (tmp_path / "run" / "scenario.toml").read_text().startswith('name = "fig13_crossing"')
 
 
-def test_lockstep_is_deterministic(tmp_path: Path):
+def test_lockstep_is_deterministic(tmp_path: Path) -> None:
     runs = []
     for k in range(2):
         la = Launcher(tmp_path / f"l{k}")
@@ -73,20 +77,19 @@ def test_lockstep_is_deterministic(tmp_path: Path):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signals_end_every_process_within_2s(launcher: Launcher, tmp_path: Path, sig: int):
+def test_signals_end_every_process_within_2s(launcher: Launcher, tmp_path: Path, sig: int) -> None:
     out = tmp_path / "run"
     world = launcher.world("fig13_crossing", record=out)
     a0 = launcher.agent("0")
     a1 = launcher.agent("1")
     # wait until the run is under way (a tick recorded), not for a fixed time
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        traj = out / "trajectory.jsonl"
-        if traj.exists() and traj.read_text().count("\n") >= 5:
-            break
-        time.sleep(0.02)
-    else:
-        pytest.fail("the run never started:\n" + launcher.log("world"))
+    traj = out / "trajectory.jsonl"
+    wait_for(
+        lambda: traj.exists() and traj.read_text().count("\n") >= 5,
+        30,
+        lambda: "the run under way:\n" + launcher.log("world"),
+        poll=0.02,
+    )
     for pr in (a1, world, a0):
         t0 = time.monotonic()
         pr.signal(sig)
@@ -99,7 +102,7 @@ def test_signals_end_every_process_within_2s(launcher: Launcher, tmp_path: Path,
 
 def test_agents_wait_for_a_late_world_and_a_missing_agent_is_named(
     launcher: Launcher, tmp_path: Path
-):
+) -> None:
     # the agent starts first and waits for the world's token
     a1 = launcher.agent("1")
     world = launcher.world("fig13_crossing", "--agent-timeout", "1.5", record=tmp_path / "r")

@@ -6,31 +6,33 @@ import json
 import signal
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 
 
 def _wait_lines(path: Path, n: int, timeout: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if path.exists() and path.read_text().count("\n") >= n:
-            return
-        time.sleep(0.01)
-    pytest.fail(f"{path} never reached {n} lines")
+    wait_for(
+        lambda: path.exists() and path.read_text().count("\n") >= n,
+        timeout,
+        f"{path} holding {n} lines",
+    )
 
 
 def _wait_log(la: Launcher, name: str, needle: str, timeout: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if needle in la.log(name):
-            return
-        time.sleep(0.02)
-    pytest.fail(f"{needle!r} never appeared in {name}.log:\n{la.log(name)}")
+    wait_for(
+        lambda: needle in la.log(name),
+        timeout,
+        lambda: f"{needle!r} in {name}.log:\n{la.log(name)}",
+        poll=0.02,
+    )
 
 
-def test_killed_agent_stops_its_robot_and_a_restart_rejoins(launcher: Launcher, tmp_path: Path):
+def test_killed_agent_stops_its_robot_and_a_restart_rejoins(
+    launcher: Launcher, tmp_path: Path
+) -> None:
     out = tmp_path / "run"
     world = launcher.world("fig13_crossing", record=out)
     a0 = launcher.agent("0")
@@ -56,7 +58,9 @@ def test_killed_agent_stops_its_robot_and_a_restart_rejoins(launcher: Launcher, 
     assert "agent 0 is up" in launcher.log("world").split("agent 0 lost")[1]
 
 
-def test_duplicate_agent_is_refused_and_the_first_is_untouched(launcher: Launcher, tmp_path: Path):
+def test_duplicate_agent_is_refused_and_the_first_is_untouched(
+    launcher: Launcher, tmp_path: Path
+) -> None:
     out = tmp_path / "run"
     world = launcher.world("fig13_crossing", record=out)
     launcher.agent("0")
@@ -69,7 +73,7 @@ def test_duplicate_agent_is_refused_and_the_first_is_untouched(launcher: Launche
     assert json.loads((out / "metrics.json").read_text())["all_reached"]
 
 
-def test_unknown_id_lists_the_ids_the_scenario_has(launcher: Launcher, tmp_path: Path):
+def test_unknown_id_lists_the_ids_the_scenario_has(launcher: Launcher, tmp_path: Path) -> None:
     launcher.world("fig13_crossing", record=tmp_path / "run")
     bad = launcher.start("bad", "vtpc-agent", "--id", "7", "--connect", launcher.endpoint)
     assert bad.wait(15) == 2
@@ -92,18 +96,18 @@ def test_unknown_id_lists_the_ids_the_scenario_has(launcher: Launcher, tmp_path:
         (["vtpc-run", "fig13_crossing", "--world", "agent"], "is a segment"),
     ],
 )
-def test_bad_flags_give_one_clear_line(launcher: Launcher, argv: list[str], needle: str):
+def test_bad_flags_give_one_clear_line(launcher: Launcher, argv: list[str], needle: str) -> None:
     pr = launcher.start("cli", *argv)
     assert pr.wait(20) == 2
     log = launcher.log("cli")
     assert needle in log and "Traceback" not in log
 
 
-def _ticks(path: Path) -> list[dict]:
+def _ticks(path: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in path.read_text().splitlines()]
 
 
-def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path):
+def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path) -> None:
     # reference: an uninterrupted run
     ref = Launcher(tmp_path / "ref")
     (tmp_path / "ref").mkdir()
@@ -139,8 +143,10 @@ def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path):
     assert "resumed at tick" in la.log("world2")
 
 
-def test_interrupted_vtpc_run_stops_everything_it_started(launcher: Launcher, tmp_path: Path):
-    import psutil
+def test_interrupted_vtpc_run_stops_everything_it_started(
+    launcher: Launcher, tmp_path: Path
+) -> None:
+    import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 
     out = tmp_path / "run"
     run = launcher.start("run", "vtpc-run", "fig13_crossing", "--out", str(out))
@@ -167,7 +173,7 @@ def test_interrupted_vtpc_run_stops_everything_it_started(launcher: Launcher, tm
 )
 def test_malformed_or_unreadable_scenarios_are_one_line(
     launcher: Launcher, tmp_path: Path, content: str | bytes, needle: str
-):
+) -> None:
     f = tmp_path / "bad.toml"
     f.write_bytes(content if isinstance(content, bytes) else content.encode())
     for cmd in ("vtpc-world", "vtpc-run"):
@@ -178,7 +184,9 @@ def test_malformed_or_unreadable_scenarios_are_one_line(
         assert needle in log and str(f) in log and "Traceback" not in log
 
 
-def test_a_fleet_key_file_readable_by_others_is_one_line(launcher: Launcher, tmp_path: Path):
+def test_a_fleet_key_file_readable_by_others_is_one_line(
+    launcher: Launcher, tmp_path: Path
+) -> None:
     key = tmp_path / "fleet.key"
     key.write_text("ab" * 32 + "\n")
     key.chmod(0o644)

@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import zenoh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 from vtpc.protocol import keys
 from vtpc.protocol import messages as msg
 
@@ -76,7 +76,7 @@ def _collect(n_examples: int) -> list[bytes]:
     return out
 
 
-def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
+def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict[str, Any], dict[str, int]]:
     stats = {"sent": 0, "queries": 0}
     junk = _collect(60) if attack else []  # before the run: a lockstep run is over in seconds
     world = la.world("fig13_crossing", record=out)
@@ -108,8 +108,11 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
         with zenoh.open(conf) as session:
             pubs = [session.declare_publisher(k) for k in targets]
             traj = out / "trajectory.jsonl"
-            while not (traj.exists() and traj.read_text().count("\n") > 2):
-                time.sleep(0.01)
+            wait_for(
+                lambda: traj.exists() and traj.read_text().count("\n") > 2,
+                60,
+                lambda: "three ticks recorded:\n" + la.log("world"),
+            )
 
             # one loop, no threads: the attack lasts exactly as long as the run
             qkeys = [keys.task(w, 0), keys.task(w, 1), keys.task(w, 99), keys.scenario(w)]
@@ -133,7 +136,7 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict, dict]:
     return json.loads((out / "metrics.json").read_text()), stats
 
 
-def test_hostile_session_changes_nothing(tmp_path: Path):
+def test_hostile_session_changes_nothing(tmp_path: Path) -> None:
     results = {}
     for name, attack in (("clean", False), ("attacked", True)):
         (tmp_path / name).mkdir()

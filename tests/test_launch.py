@@ -7,12 +7,12 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-import time
 from pathlib import Path
 
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 import pytest
 
+from tests.conftest import wait_for
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member, NotReady
 from vtpc.tools.launch.manifest import members
 from vtpc.tools.launch.run import HOST, one_host
@@ -129,10 +129,8 @@ def test_stop_ends_the_whole_process_group(tmp_path: Path) -> None:
         fleet.start()
         grandchild = psutil.Process(int((tmp_path / "p.log").read_text().split()[0]))
         assert grandchild.is_running()
-    deadline = time.monotonic() + 5.0
-    while _alive(grandchild):  # SIGKILL is sent by the time stop returns, not yet acted on
-        assert time.monotonic() < deadline, "the grandchild outlived the stop of its group"
-        time.sleep(0.01)
+    # SIGKILL is sent by the time stop returns, not yet acted on
+    wait_for(lambda: not _alive(grandchild), 5.0, "the grandchild's end with its group's stop")
 
 
 def test_one_host_run_is_a_manifest_with_the_commands_vtpc_run_starts(tmp_path: Path) -> None:

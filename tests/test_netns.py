@@ -24,9 +24,11 @@ import time
 from collections.abc import Iterator
 from itertools import count, pairwise
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from tests.conftest import wait_for
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.procs import Proc, program, wait_all
 
@@ -214,11 +216,14 @@ def net(tmp_path: Path) -> Iterator[Net]:
 # --- helpers --------------------------------------------------------------------------------
 
 
-def _ticks(path: Path) -> list[dict]:
+Tick = dict[str, Any]  # one line of trajectory.jsonl
+
+
+def _ticks(path: Path) -> list[Tick]:
     if not path.exists():
         return []
     lines = path.read_text().splitlines()
-    out = []
+    out: list[Tick] = []
     for line in lines:
         try:
             out.append(json.loads(line))
@@ -229,44 +234,44 @@ def _ticks(path: Path) -> list[dict]:
 
 def _wait_ticks(path: Path, n: int, timeout: float = 60.0) -> int:
     """Wait until ``path`` holds at least ``n`` ticks; the number it holds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+
+    def ticks() -> int:
         k = len(_ticks(path))
-        if k >= n:
-            return k
-        time.sleep(0.02)
-    pytest.fail(f"{path} never reached {n} ticks")
+        return k if k >= n else 0
+
+    return wait_for(ticks, timeout, f"{path} holding {n} ticks", poll=0.02)
 
 
-def _finish(net: Net, world: Proc, agents: list[Proc], out: Path, timeout: float) -> dict:
+def _finish(net: Net, world: Proc, agents: list[Proc], out: Path, timeout: float) -> dict[str, Any]:
     try:
         code = world.wait(timeout)
     except subprocess.TimeoutExpired:
         pytest.fail(f"the world did not finish in {timeout} s:\n{net.log('world')[-3000:]}")
     assert code == 0, net.log("world")[-3000:]
     assert wait_all(agents, 10.0), "agents did not exit after Finished"
-    return json.loads((out / "metrics.json").read_text())
+    m: dict[str, Any] = json.loads((out / "metrics.json").read_text())
+    return m
 
 
-def _assert_reached(m: dict) -> None:
+def _assert_reached(m: dict[str, Any]) -> None:
     assert m["all_reached"] and m["collisions"] == 0, m
     assert m["finish_reason"] == "all_done"
     for r in m["robots"]:
         assert r["reached"] and r["collisions"] == 0
 
 
-def _robot(tick: dict, rid: int) -> dict:
+def _robot(tick: Tick, rid: int) -> dict[str, Any]:
     return next(r for r in tick["robots"] if r["id"] == rid)
 
 
-def _pose(tick: dict, rid: int) -> tuple[float, ...]:
+def _pose(tick: Tick, rid: int) -> tuple[float, ...]:
     return tuple(_robot(tick, rid)["pose"])
 
 
 # --- tests ----------------------------------------------------------------------------------
 
 
-def test_lockstep_fig13_across_three_namespaces(net: Net, tmp_path: Path):
+def test_lockstep_fig13_across_three_namespaces(net: Net, tmp_path: Path) -> None:
     out = tmp_path / "run"
     world = net.world_router(record=out)
     a0 = net.agent("a", 0)
@@ -277,7 +282,7 @@ def test_lockstep_fig13_across_three_namespaces(net: Net, tmp_path: Path):
     assert a0.wait() == 0 and a1.wait() == 0
 
 
-def _runs(traj: list[dict], rid: int) -> list[tuple[int, int, bool]]:
+def _runs(traj: list[Tick], rid: int) -> list[tuple[int, int, bool]]:
     """Robot ``rid``'s driving ticks grouped into (first, last, had a command) runs."""
     out: list[tuple[int, int, bool]] = []
     for t in traj:
@@ -294,7 +299,7 @@ def _runs(traj: list[dict], rid: int) -> list[tuple[int, int, bool]]:
 
 def test_lockstep_cut_link_holds_the_world_within_step_timeout_then_completes(
     net: Net, tmp_path: Path
-):
+) -> None:
     """B's link goes down for 2 s: every tick in the cut waits --step-timeout (0.25 s) for
     robot 1, counts a missed tick and advances with robot 1 standing still (robot 0 keeps
     its commands); when the link is back the run completes."""
@@ -307,7 +312,7 @@ def test_lockstep_cut_link_holds_the_world_within_step_timeout_then_completes(
     _wait_ticks(traj_path, 100)
     net.link("b", up=False)
     k_cut = len(_ticks(traj_path))  # read after the cut: no earlier than the cut's tick
-    time.sleep(cut)
+    time.sleep(cut)  # the cut under test lasts this long
     k_back = len(_ticks(traj_path))
     net.link("b", up=True)
     m = _finish(net, world, [a0, a1], out, 120)
@@ -337,7 +342,7 @@ def test_lockstep_cut_link_holds_the_world_within_step_timeout_then_completes(
 
 def test_realtime_fig13_cut_link_stops_the_robot_within_the_watchdog_then_completes(
     net: Net, tmp_path: Path
-):
+) -> None:
     """Real time at 100 Hz (5x the 20 Hz pulse), watchdog 0.3 s = 30 ticks, a separate
     vtpc-router on the world host. B's link goes down for 2 s: robot 1's pose stops changing
     within the watchdog plus a tick of the cut, the world keeps its clock (robot 0 drives
@@ -353,7 +358,7 @@ def test_realtime_fig13_cut_link_stops_the_robot_within_the_watchdog_then_comple
     _wait_ticks(traj_path, 150)
     net.link("b", up=False)
     k_cut = len(_ticks(traj_path))
-    time.sleep(cut)
+    time.sleep(cut)  # the cut under test lasts this long
     k_back = len(_ticks(traj_path))
     net.link("b", up=True)
     m = _finish(net, world, [a0, a1], out, 120)
@@ -382,7 +387,7 @@ def test_realtime_fig13_cut_link_stops_the_robot_within_the_watchdog_then_comple
 @pytest.mark.slow
 def test_cut_longer_than_the_lease_loses_the_agent_and_its_reconnection_rejoins(
     net: Net, tmp_path: Path
-):
+) -> None:
     """With a 1 s lease (``--cfg transport/link/tx/lease:1000`` on every process), a cut
     kept until the world reports the agent lost (+1 s) outlives the session: the router
     closes it, agent 1's token goes, the world reports AgentLost and robot 1 stays where it
@@ -397,11 +402,8 @@ def test_cut_longer_than_the_lease_loses_the_agent_and_its_reconnection_rejoins(
     a1 = net.agent("b", 1, *lease)
     _wait_ticks(traj_path, 100)
     net.link("b", up=False)
-    deadline = time.monotonic() + 30
-    while "agent 1 lost" not in net.log("world"):
-        assert time.monotonic() < deadline, net.log("world")
-        time.sleep(0.05)
-    time.sleep(1.0)
+    wait_for(lambda: "agent 1 lost" in net.log("world"), 30, lambda: net.log("world"))
+    time.sleep(1.0)  # the cut under test outlasts the loss by 1 s
     net.link("b", up=True)
     m = _finish(net, world, [a0, a1], out, 120)
     _assert_reached(m)

@@ -22,11 +22,12 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 import zenoh
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 from vtpc.protocol import keys
 from vtpc.protocol import messages as msg
 from vtpc.tools.launch import router, secure_profile
@@ -60,13 +61,13 @@ def other_ca(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
-def tls_flags(certs: Path, name: str, *, listen: bool = False, ca: Path | None = None) -> list:
+def tls_flags(certs: Path, name: str, *, listen: bool = False, ca: Path | None = None) -> list[str]:
     """``--cfg`` flags that point a secure config at ``name``'s certificate and key."""
     paths = {"root_ca_certificate": (ca or certs) / "ca.crt"}
     for side in ("listen", "connect") if listen else ("connect",):
         paths[f"{side}_certificate"] = certs / f"{name}.crt"
         paths[f"{side}_private_key"] = certs / f"{name}.key"
-    out = []
+    out: list[str] = []
     for k, p in paths.items():
         out += ["--cfg", f"transport/link/tls/{k}:{json.dumps(str(p))}"]
     return out
@@ -74,16 +75,19 @@ def tls_flags(certs: Path, name: str, *, listen: bool = False, ca: Path | None =
 
 def _wait_log(la: Launcher, name: str, needle: str, timeout: float = 60.0, n: int = 1) -> None:
     """Wait until ``needle`` occurs ``n`` times in ``name``'s log."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if la.log(name).count(needle) >= n:
-            return
-        time.sleep(0.02)
-    pytest.fail(f"{needle!r} never appeared in {name}.log:\n{la.log(name)[-3000:]}")
+    wait_for(
+        lambda: la.log(name).count(needle) >= n,
+        timeout,
+        lambda: f"{needle!r} in {name}.log:\n{la.log(name)[-3000:]}",
+        poll=0.02,
+    )
 
 
-def _ticks(path: Path) -> list[dict]:
-    out = []
+Tick = dict[str, Any]  # one line of trajectory.jsonl
+
+
+def _ticks(path: Path) -> list[Tick]:
+    out: list[Tick] = []
     for line in path.read_text().splitlines() if path.exists() else []:
         try:
             out.append(json.loads(line))
@@ -92,7 +96,7 @@ def _ticks(path: Path) -> list[dict]:
     return out
 
 
-def _robot(tick: dict, rid: int) -> dict:
+def _robot(tick: Tick, rid: int) -> dict[str, Any]:
     return next(r for r in tick["robots"] if r["id"] == rid)
 
 
@@ -157,7 +161,7 @@ class Secure:
         c.insert_json5("scouting/multicast/enabled", "false")
         c.insert_json5("connect/endpoints", json.dumps([self.ep]))
         c.insert_json5("connect/timeout_ms", "0")
-        tls = {"root_ca_certificate": str((ca or self.certs) / "ca.crt")}
+        tls: dict[str, str | bool] = {"root_ca_certificate": str((ca or self.certs) / "ca.crt")}
         if cert is not None:
             tls |= {
                 "connect_certificate": str(certs / f"{cert}.crt"),
@@ -186,7 +190,7 @@ def _small_scenario(tmp: Path) -> str:
 # --- the certificates -----------------------------------------------------------------------
 
 
-def test_make_certs_keys_are_owner_only_and_no_key_is_tracked(certs: Path, other_ca: Path):
+def test_make_certs_keys_are_owner_only_and_no_key_is_tracked(certs: Path, other_ca: Path) -> None:
     assert certs.stat().st_mode & 0o777 == 0o700
     for name in ("ca", "router", "world", "viz", "robot0", "robot1", "stranger"):
         key = certs / f"{name}.key"
@@ -244,7 +248,9 @@ def _router_stderr(*argv: str) -> tuple[int, list[str]]:
     return r.returncode, r.stderr.splitlines()
 
 
-def test_router_refuses_plain_endpoints_and_key_files_others_can_read(certs: Path, tmp_path: Path):
+def test_router_refuses_plain_endpoints_and_key_files_others_can_read(
+    certs: Path, tmp_path: Path
+) -> None:
     tls = tls_flags(certs, "router", listen=True)
     port = free_port()
     for flag, ep, verb in (
@@ -287,7 +293,7 @@ def test_router_refuses_plain_endpoints_and_key_files_others_can_read(certs: Pat
     ]
 
 
-def test_acl_log_lines_become_one_line_per_denied_kind():
+def test_acl_log_lines_become_one_line_per_denied_kind() -> None:
     """Zenoh's access-control trace, as 1.10 writes it: the decisions it computes while
     caching a key expression are skipped, real denials (cached or not) are counted and the
     first of each kind is logged, with the session's subject once."""
@@ -342,7 +348,9 @@ def _run(la: Launcher, sec: Secure, out: Path, relay_ep: str | None = None) -> P
     return world
 
 
-def test_fleet_reaches_its_goals_over_mutual_tls(launcher: Launcher, certs: Path, tmp_path: Path):
+def test_fleet_reaches_its_goals_over_mutual_tls(
+    launcher: Launcher, certs: Path, tmp_path: Path
+) -> None:
     sec = Secure(launcher, certs)
     world = _run(launcher, sec, tmp_path / "run")
     assert world.wait(120) == 0, launcher.log("world")
@@ -405,8 +413,9 @@ class Relay:
                 with self._lock:
                     self.seen += data
                     if upstream and self.tamper.is_set():
-                        data = bytearray(data)
-                        data[len(data) // 2] ^= 0x04
+                        altered = bytearray(data)
+                        altered[len(altered) // 2] ^= 0x04
+                        data = bytes(altered)
                         self.flipped += 1
                 dst.sendall(data)
         except OSError:
@@ -442,7 +451,7 @@ PLAINTEXT = (b"tlsrun", b"vtpc/@v1", b"@vtpc", b"robot/1/cmd", b"agent/1")
 
 def test_on_path_relay_reads_nothing_and_cannot_rewrite_under_tls(
     launcher: Launcher, certs: Path, tmp_path: Path
-):
+) -> None:
     """Agent 1's link to the router goes through a relay. For the first ~40 ticks it only
     copies (and reads): none of the strings the plain profile shows travels in the clear.
     Then it flips a bit in every chunk from the agent: TLS rejects the altered record and
@@ -460,16 +469,20 @@ def test_on_path_relay_reads_nothing_and_cannot_rewrite_under_tls(
     out = tmp_path / "relayed"
     with relay_to(launcher.port) as relay:
         world = _run(launcher, sec, out, relay_ep=relay.ep_tls)
-        deadline = time.monotonic() + 60
-        while (k_clean := len(_ticks(out / "trajectory.jsonl"))) < 40:
-            assert time.monotonic() < deadline and world.poll() is None, launcher.log("world")
-            time.sleep(0.002)
+
+        def forty_ticks() -> int:
+            assert world.poll() is None, launcher.log("world")
+            k = len(_ticks(out / "trajectory.jsonl"))
+            return k if k >= 40 else 0
+
+        k_clean = wait_for(forty_ticks, 60, "40 ticks", poll=0.002)
         relay.tamper.set()  # the k_clean ticks written so far had only what the agent sent
         _wait_log(launcher, "world", "robot 0 reached its goal")  # robot 1 never will
-        while relay.links < 2:  # agent 1's session has tried to come back through the relay
-            assert time.monotonic() < deadline, launcher.log("agent-1")
-            time.sleep(0.02)
-        time.sleep(0.5)  # had it got through, the held world would be driving robot 1 again
+        # agent 1's session has tried to come back through the relay
+        wait_for(lambda: relay.links >= 2, 60, lambda: launcher.log("agent-1"))
+        # an absence is watched for a time: had it got through, the held world would be
+        # driving robot 1 again within this window
+        time.sleep(0.5)
         world.signal(signal.SIGINT)
         assert world.wait(30) == 130, launcher.log("world")
         seen = bytes(relay.seen)
@@ -490,7 +503,7 @@ def test_on_path_relay_reads_nothing_and_cannot_rewrite_under_tls(
     assert "Traceback" not in launcher.log("world")
 
 
-def test_on_path_relay_reads_every_key_over_plain_tcp(launcher: Launcher, tmp_path: Path):
+def test_on_path_relay_reads_every_key_over_plain_tcp(launcher: Launcher, tmp_path: Path) -> None:
     """The control: the same relay, the same run, the plain profile (a router without TLS,
     deployments/world-router.json5). The relay reads the world's name and robot 1's keys —
     what the TLS test asserts it cannot."""
@@ -530,7 +543,7 @@ def _command(tick: int, mac: bytes) -> bytes:
 
 def test_robot0_certificate_cannot_move_or_watch_robot1(
     launcher: Launcher, certs: Path, tmp_path: Path
-):
+) -> None:
     """Real time (20 Hz). Both agents, each with its own certificate, start the run; agent 1
     is killed, so robot 1 stands "lost" with nobody commanding it — the moment a hijacker
     would use. A session with robot 0's certificate then does what an agent of robot 1
@@ -549,18 +562,20 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
     sec.agent(0, "robot0", "agent-0")
     a1 = sec.agent(1, "robot1", "agent-1")
     _wait_log(launcher, "world", "agent 1 is up")
-    deadline = time.monotonic() + 60
-    while len(_ticks(traj)) < 20:  # the run is under way, both robots driving
-        assert time.monotonic() < deadline, launcher.log("world")
-        time.sleep(0.05)
+    # the run is under way, both robots driving
+    wait_for(lambda: len(_ticks(traj)) >= 20, 60, lambda: launcher.log("world"), poll=0.05)
     a1.signal(signal.SIGKILL)
     a1.wait(5)
     _wait_log(launcher, "world", "agent 1 lost")  # robot 1 stops at once (realtime too)
-    deadline = time.monotonic() + 10
-    while not any(_robot(t, 1)["status"] == "lost" for t in _ticks(traj)[-1:]):
-        assert time.monotonic() < deadline, "robot 1 never recorded as lost"
-        time.sleep(0.02)
-    time.sleep(0.1)  # and a tick or two more, so the attack starts strictly after it
+
+    def lost_at() -> int:
+        """The number of ticks recorded once the last of them has robot 1 lost, else 0."""
+        ticks = _ticks(traj)
+        return len(ticks) if ticks and _robot(ticks[-1], 1)["status"] == "lost" else 0
+
+    n_lost = wait_for(lost_at, 10, "robot 1 recorded as lost")
+    # and two ticks more, so the attack starts strictly after it
+    wait_for(lambda: len(_ticks(traj)) >= n_lost + 2, 10, "two more ticks")
 
     impostor = sec.agent(1, "robot0", "impostor")
     with zenoh.open(sec.session("robot0")) as s:
@@ -574,18 +589,18 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
         query = msg.encode(msg.TaskQuery(nonce))
         replies = list(s.get(keys.task(W, 1), payload=query, timeout=1.0))
         assert replies == []
-        rel = dict(
-            congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
+        block, reliable = zenoh.CongestionControl.BLOCK, zenoh.Reliability.RELIABLE
+        hijack = s.declare_publisher(keys.cmd(W, 1), congestion_control=block, reliability=reliable)
+        own_cmd = s.declare_publisher(
+            keys.cmd(W, 0), congestion_control=block, reliability=reliable
         )
-        hijack = s.declare_publisher(keys.cmd(W, 1), **rel)
-        own_cmd = s.declare_publisher(keys.cmd(W, 0), **rel)
         k_attack = len(_ticks(traj))
         sent = 0
         t_end = time.monotonic() + 2.0
         while time.monotonic() < t_end:
             sample = own_scan.try_recv()
             if sample is None:
-                time.sleep(0.005)
+                time.sleep(0.005)  # nothing to read yet: the attacker yields the core
                 continue
             tick = msg.decode(sample.payload.to_bytes(), msg.Scan).tick
             for k in (tick, tick + 1):
@@ -608,10 +623,7 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
     sec.agent(1, "robot1", "agent-1b")
     _wait_log(launcher, "world", "agent 1 is up", n=2)
     n_back = len(_ticks(traj))
-    deadline = time.monotonic() + 60
-    while len(_ticks(traj)) < n_back + 20:
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
+    wait_for(lambda: len(_ticks(traj)) >= n_back + 20, 60, "20 ticks with robot 1 back")
     world.signal(signal.SIGINT)
     assert world.wait(30) == 130
     metrics = json.loads((out / "metrics.json").read_text())
@@ -644,7 +656,7 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
 
 def test_sessions_without_a_certificate_of_our_ca_are_refused(
     launcher: Launcher, certs: Path, other_ca: Path
-):
+) -> None:
     sec = Secure(launcher, certs)
     refused = {
         "no certificate": sec.session(None),
@@ -652,41 +664,41 @@ def test_sessions_without_a_certificate_of_our_ca_are_refused(
         "a router our CA did not sign": sec.session("robot0", ca=other_ca),
     }
     for what, conf in refused.items():
-        with pytest.raises(zenoh.ZError):
+        with pytest.raises(zenoh.ZError, match="Unable to connect to any of"):
             zenoh.open(conf).close()
             pytest.fail(f"{what}: the session opened")
     plain = zenoh.Config()  # plain TCP to the TLS port
     plain.insert_json5("mode", '"client"')
     plain.insert_json5("connect/endpoints", json.dumps([sec.ep.replace("tls/", "tcp/")]))
     plain.insert_json5("connect/timeout_ms", "0")
-    with pytest.raises(zenoh.ZError):
+    with pytest.raises(zenoh.ZError, match="Unable to connect to any of"):
         zenoh.open(plain).close()
     # the control: our robot0 opens; a `stranger` of our CA opens too, but matches no
     # subject, so everything it sends is dropped (default deny), and the router says so
-    rel = dict(congestion_control=zenoh.CongestionControl.BLOCK)
+    block = zenoh.CongestionControl.BLOCK
     with (
         zenoh.open(sec.session("world")) as world,
         zenoh.open(sec.session("robot0")) as r0,
         zenoh.open(sec.session("stranger")) as stranger,
     ):
         got = world.declare_subscriber(keys.all_cmds(W), zenoh.handlers.FifoChannel(64))
-        own = r0.declare_publisher(keys.cmd(W, 0), **rel)
-        deadline = time.monotonic() + 10
-        while not getattr(own.matching_status, "matching", False):  # the world's subscriber
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
+        own = r0.declare_publisher(keys.cmd(W, 0), congestion_control=block)
+        # the world's subscriber (matching_status is a MatchingStatus; its stub says bool)
+        wait_for(lambda: getattr(own.matching_status, "matching", False), 10, "a matching sub")
         for _ in range(5):
-            stranger.put(keys.cmd(W, 0), b"stranger", **rel)
+            stranger.put(keys.cmd(W, 0), b"stranger", congestion_control=block)
         own.put(b"robot0")
         payloads: list[bytes] = []
-        while b"robot0" not in payloads:
-            assert time.monotonic() < deadline, payloads
-            sample = got.try_recv()
-            payloads += [sample.payload.to_bytes()] if sample is not None else []
-            time.sleep(0.01 if sample is None else 0)
-        time.sleep(0.3)  # a stranger's message let through would be here by now
-        while (sample := got.try_recv()) is not None:
-            payloads.append(sample.payload.to_bytes())
+
+        def drained() -> list[bytes]:
+            while (sample := got.try_recv()) is not None:
+                payloads.append(sample.payload.to_bytes())
+            return payloads
+
+        wait_for(lambda: b"robot0" in drained(), 10, lambda: f"robot0's message in {payloads}")
+        # an absence is watched for a time: a stranger's message let through would be here
+        time.sleep(0.3)
+        drained()
         assert payloads == [b"robot0"]
         _wait_log(
             launcher,
@@ -714,7 +726,7 @@ def test_sessions_without_a_certificate_of_our_ca_are_refused(
 
 def test_a_password_over_tls_when_the_router_asks_for_one(
     launcher: Launcher, certs: Path, tmp_path: Path
-):
+) -> None:
     """The option: user/password on top of the certificates (router `dictionary_file`)."""
     creds = tmp_path / "credentials.txt"
     creds.write_text("robot0:s3cret\n")
@@ -732,11 +744,11 @@ def test_a_password_over_tls_when_the_router_asks_for_one(
             with zenoh.open(conf) as s:
                 assert str(s.info.zid())
         else:
-            with pytest.raises(zenoh.ZError):
+            with pytest.raises(zenoh.ZError, match="Unable to connect to any of"):
                 zenoh.open(conf).close()
 
 
-def test_secure_client_configs_speak_tls_only():
+def test_secure_client_configs_speak_tls_only() -> None:
     """The files themselves: TLS endpoints, TLS the only protocol, mutual authentication
     and name verification on; the ACL matches certificate names, one subject each."""
     for name in ("router", "world", "agent"):
