@@ -98,7 +98,7 @@ def test_lockstep_steps_without_a_late_agent_and_loses_a_silent_one() -> None:
 def test_lockstep_with_no_live_agent_holds_then_gives_up() -> None:
     b, shell, rm = _setup()  # bound, but no agent ever commands
     clock = Lockstep(shell, b, rm, IDS, step_timeout_s=5.0, agent_timeout_s=0.05)
-    with pytest.raises(AgentsLost):
+    with pytest.raises(AgentsLost, match=r"no agent came back within 0\.05 s"):
         clock.collect(np.array([0, 1]), {}, time.perf_counter())
 
 

@@ -139,28 +139,28 @@ def test_scales_with_max_wheel_speed() -> None:
     ("R", "dtheta"), [(-0.1, 0.0), (math.nan, 0.0), (1.0, math.inf), (math.inf, 0.0)]
 )
 def test_rejects_bad_inputs(R: float, dtheta: float) -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="need finite R >= 0 and finite dtheta"):
         CTRL.wheel_speeds(R, dtheta)
 
 
 @pytest.mark.parametrize(
-    "kwargs",
+    ("kwargs", "message"),
     [
-        {"r_slow": 0.0},
-        {"zero_angle": 0.7},  # >= critical_angle
-        {"critical_angle": 4.0},  # > pi
-        {"singletons": (0.0, 0.5, 1.5)},
-        {"samples": 1},
+        ({"r_slow": 0.0}, "r_slow must be > 0 m"),
+        ({"zero_angle": 0.7}, "need 0 < zero_angle < critical_angle"),  # >= critical_angle
+        ({"critical_angle": 4.0}, "need 0 < zero_angle < critical_angle"),  # > pi
+        ({"singletons": (0.0, 0.5, 1.5)}, r"singletons must be 3 fractions in \[0, 1\]"),
+        ({"samples": 1}, "samples must be >= 2"),
     ],
 )
-def test_params_are_validated(kwargs: dict[str, object]) -> None:
-    with pytest.raises(ValueError):
+def test_params_are_validated(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
         FuzzyParams(**kwargs)  # type: ignore[arg-type]  # values are deliberately wrong
 
 
 @pytest.mark.parametrize("vmax", [0.0, -1.0, math.nan])
 def test_max_wheel_speed_is_validated(vmax: float) -> None:
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="max_wheel_speed must be > 0 m/s"):
         FuzzyController(vmax)
 
 

@@ -18,7 +18,7 @@ from vtpc.protocol import messages as msg
 from vtpc.protocol.zenoh_cfg import add_zenoh_args, config_from_args
 
 
-def test_keys_follow_design():
+def test_keys_follow_design() -> None:
     assert keys.scan("default", 3) == "vtpc/@v1/default/robot/3/scan"
     assert keys.cmd("w-1", 0) == "vtpc/@v1/w-1/robot/0/cmd"
     assert keys.trace("w", 12) == "vtpc/@v1/w/robot/12/trace"
@@ -31,18 +31,18 @@ def test_keys_follow_design():
 
 
 @pytest.mark.parametrize("bad", ["*", "**", "a/b", "$x", "", "a b", "w*"])
-def test_world_names_are_never_wildcards(bad: str):
-    with pytest.raises(keys.InvalidName):
+def test_world_names_are_never_wildcards(bad: str) -> None:
+    with pytest.raises(keys.InvalidName, match=f"invalid world name {re.escape(repr(bad))}"):
         keys.scan(bad, 0)
 
 
 @pytest.mark.parametrize("name", ["robot", "task", "agent", "srv", "cmd", "scan", "world"])
-def test_world_names_that_are_key_segments_are_refused_in_one_line(name: str):
+def test_world_names_that_are_key_segments_are_refused_in_one_line(name: str) -> None:
     with pytest.raises(keys.InvalidName, match=f"invalid world name '{name}': it is a segment"):
         keys.check_world(name)
 
 
-def test_robot_of_reads_the_id_at_its_fixed_place():
+def test_robot_of_reads_the_id_at_its_fixed_place() -> None:
     # a world may be called like a leaf ("scan") no more, but any name still parses right
     assert keys.robot_of("vtpc/@v1/Robot/robot/4/cmd") == 4
     assert keys.robot_of("vtpc/@v1/w/srv/task/12") == 12
@@ -56,12 +56,12 @@ def test_robot_of_reads_the_id_at_its_fixed_place():
 
 
 @pytest.mark.parametrize("bad", [-1, True, 1.5, "3"])
-def test_robot_ids_are_validated(bad: object):
-    with pytest.raises(keys.InvalidName):
+def test_robot_ids_are_validated(bad: object) -> None:
+    with pytest.raises(keys.InvalidName, match="must be a non-negative integer"):
         keys.cmd("w", bad)  # type: ignore[arg-type]
 
 
-def test_robot_of_parses_only_digits():
+def test_robot_of_parses_only_digits() -> None:
     assert keys.robot_of("vtpc/@v1/w/robot/42/cmd") == 42
     assert keys.robot_of("vtpc/@v1/w/srv/task/3") == 3
     assert keys.robot_of("@vtpc/w/agent/9") == 9
@@ -70,7 +70,7 @@ def test_robot_of_parses_only_digits():
     assert keys.robot_of("vtpc/@v1/w/state") is None
 
 
-def test_messages_round_trip():
+def test_messages_round_trip() -> None:
     s = msg.Scan(7, 0.35, (1.0, 2.0, 0.5), [4.0] * 16)
     assert msg.decode(msg.encode(s), msg.Scan) == s
     c = msg.Command(7, 0.5, 0.25, (3.0, 4.0), 1e-4, b"\x01" * 16)
@@ -88,16 +88,16 @@ def test_messages_round_trip():
         assert msg.decode(msg.encode(ev), msg.Event) == ev
 
 
-def test_scan_with_numpy_floats_must_be_converted():
+def test_scan_with_numpy_floats_must_be_converted() -> None:
     # msgspec cannot encode numpy arrays: the shells convert with .tolist()
     import numpy as np
 
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match=r"numpy\.ndarray is unsupported"):
         msg.encode(msg.Scan(0, 0.0, (0.0, 0.0, 0.0), np.zeros(16)))  # type: ignore[arg-type]
 
 
 @given(st.binary(max_size=512))
-def test_random_bytes_are_a_bad_message(data: bytes):
+def test_random_bytes_are_a_bad_message(data: bytes) -> None:
     for typ in (msg.Scan, msg.Command, msg.Task, msg.Event):
         try:
             msg.decode(data, typ)
@@ -105,11 +105,13 @@ def test_random_bytes_are_a_bad_message(data: bytes):
             assert e.kind in ("undecodable", "wrong_shape")
 
 
-def test_wrong_shape_and_oversize_kinds():
-    with pytest.raises(msg.BadMessage) as e:
+def test_wrong_shape_and_oversize_kinds() -> None:
+    with pytest.raises(msg.BadMessage, match="Expected `array`, got `object`") as e:
         msg.decode(msgspec.msgpack.encode({"tick": 1}), msg.Command)
     assert e.value.kind == "wrong_shape"
-    with pytest.raises(msg.BadMessage) as e:
+    with pytest.raises(
+        msg.BadMessage, match=f"{msg.MAX_PAYLOAD + 1} bytes > {msg.MAX_PAYLOAD}"
+    ) as e:
         msg.decode(b"\x00" * (msg.MAX_PAYLOAD + 1), msg.Command)
     assert e.value.kind == "oversized"
 
@@ -120,7 +122,7 @@ def _args(role: str, *argv: str) -> argparse.Namespace:
     return p.parse_args(list(argv))
 
 
-def test_zenoh_flags_defaults_and_overrides():
+def test_zenoh_flags_defaults_and_overrides() -> None:
     world = config_from_args(_args("listen"))
     assert world.get_json("listen/endpoints") == '["tcp/127.0.0.1:7447"]'
     assert world.get_json("scouting/multicast/enabled") == "false"
@@ -133,7 +135,7 @@ def test_zenoh_flags_defaults_and_overrides():
         config_from_args(_args("connect", "--cfg", "novalue"))
 
 
-def test_real_time_queue_is_deep_enough_for_a_lockstep_burst(tmp_path: Path):
+def test_real_time_queue_is_deep_enough_for_a_lockstep_burst(tmp_path: Path) -> None:
     q = "transport/link/tx/queue/size/real_time"
     wait = "transport/link/tx/queue/congestion_control/drop/wait_before_drop"
     c = config_from_args(_args("listen"))
@@ -148,15 +150,15 @@ def test_real_time_queue_is_deep_enough_for_a_lockstep_burst(tmp_path: Path):
     assert config_from_args(_args("listen", "--zenoh-config", str(bare))).get_json(q) == "16"
 
 
-def test_a_message_of_the_nonce_protocol_no_longer_decodes():
+def test_a_message_of_the_nonce_protocol_no_longer_decodes() -> None:
     # [tick, v_right, v_left, waypoint, compute_s, nonce]: an int where the tag is due
     old = msgspec.msgpack.encode([7, 0.5, 0.25, [3.0, 4.0], 1e-4, 123456789])
-    with pytest.raises(msg.BadMessage) as e:
+    with pytest.raises(msg.BadMessage, match=r"Expected `bytes`, got `int` - at `\$\[5\]`") as e:
         msg.decode(old, msg.Command)
     assert e.value.kind == "wrong_shape"
 
 
-def test_zenoh_refuses_messages_above_the_largest_legitimate_one(tmp_path: Path):
+def test_zenoh_refuses_messages_above_the_largest_legitimate_one(tmp_path: Path) -> None:
     key = "transport/link/rx/max_message_size"
     limit = (1 << 20) + (64 << 10)  # MAX_PAYLOAD + 64 KiB of key and headers
     assert config_from_args(_args("listen")).get_json(key) == str(limit)  # not Zenoh's 1 GiB
@@ -181,7 +183,7 @@ _QOS_TABLE = [
 ]
 
 
-def test_qos_profiles_are_the_design_table_and_publishers_take_them():
+def test_qos_profiles_are_the_design_table_and_publishers_take_them() -> None:
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", "[]")
@@ -194,7 +196,7 @@ def test_qos_profiles_are_the_design_table_and_publishers_take_them():
     assert qos.EVENTS["reliability"] == zenoh.Reliability.RELIABLE  # Finished must arrive
 
 
-def test_a_status_or_finish_reason_outside_its_literal_is_a_wrong_shape():
+def test_a_status_or_finish_reason_outside_its_literal_is_a_wrong_shape() -> None:
     state = msg.WorldState(1, 0.05, [msg.RobotState(0, (0.0, 0.0, 0.0), 0.0, 0.0, "driving")])
     bad = msg.encode(state).replace(b"driving", b"parking")
     where = re.escape("`$.robots[0][4]`")  # robot 0, field 4 (status) of the array-like struct

@@ -19,14 +19,14 @@ goal = [9.0, 9.0]
 """
 
 
-def test_builtins_load():
+def test_builtins_load() -> None:
     assert "fig13_crossing" in builtin_names()
     for name in builtin_names():
         sc = load(name)
         assert sc.name == name and sc.robots
 
 
-def test_defaults_fill_per_robot_overrides():
+def test_defaults_fill_per_robot_overrides() -> None:
     sc = loads(BASE + "max_wheel_speed = 0.3\n", "x.toml")
     r = sc.robots[0]
     assert r.max_wheel_speed == 0.3 and r.radius == 0.25 and r.goal_tolerance == 0.01
@@ -51,15 +51,15 @@ def test_defaults_fill_per_robot_overrides():
         ("name = [", "not valid TOML"),
     ],
 )
-def test_errors_name_file_field_and_problem(text: str, needle: str):
-    with pytest.raises(ScenarioError) as e:
+def test_errors_name_file_field_and_problem(text: str, needle: str) -> None:
+    with pytest.raises(ScenarioError, match=re.escape(needle)) as e:
         loads(text, "bad.toml")
     msg = str(e.value)
     assert msg.startswith("bad.toml: ")
     assert needle in msg
 
 
-def test_missing_file_lists_builtins(tmp_path: Path):
+def test_missing_file_lists_builtins(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="fig13_crossing"):
         load("no_such_scenario")
     with pytest.raises(ScenarioError, match="cannot read"):
@@ -84,17 +84,16 @@ def test_missing_file_lists_builtins(tmp_path: Path):
         ),
     ],
 )
-def test_mover_errors_name_the_field(mover: str, needle: str):
-    with pytest.raises(ScenarioError) as e:
+def test_mover_errors_name_the_field(mover: str, needle: str) -> None:
+    with pytest.raises(ScenarioError, match=re.escape(needle)) as e:
         loads(BASE + "[[movers]]\n" + mover, "bad.toml")
     assert str(e.value).startswith("bad.toml: ")
-    assert needle in str(e.value)
 
 
 # --- dynamics and sonar fields (issue 12) ---------------------------------------------------
 
 
-def test_p3dx_defaults_and_per_robot_overrides_reach_the_task():
+def test_p3dx_defaults_and_per_robot_overrides_reach_the_task() -> None:
     from vtpc.world.scenario import task_for
 
     two = BASE + (
@@ -129,18 +128,16 @@ def test_p3dx_defaults_and_per_robot_overrides_reach_the_task():
         ('replan = "sometimes"', "$.robots[0].replan"),
     ],
 )
-def test_model_field_errors_name_file_field_and_problem(field: str, needle: str):
-    with pytest.raises(ScenarioError) as e:
+def test_model_field_errors_name_file_field_and_problem(field: str, needle: str) -> None:
+    with pytest.raises(ScenarioError, match=re.escape(needle)) as e:
         loads(BASE + field + "\n", "bad.toml")
     assert str(e.value).startswith("bad.toml: ")
-    assert needle in str(e.value)
     # the same value in the [robot] defaults fails too (named for each robot it reaches)
-    with pytest.raises(ScenarioError) as e:
+    with pytest.raises(ScenarioError, match=re.escape(field.split(" =")[0])):
         loads(BASE.replace("[[robots]]", f"[robot]\n{field}\n[[robots]]"), "bad.toml")
-    assert field.split(" =")[0] in str(e.value)
 
 
-def test_a_ray_ignores_its_beam_width():
+def test_a_ray_ignores_its_beam_width() -> None:
     sc = loads(BASE + 'sonar_model = "ray"\nbeam_width = 0.0\n', "x.toml")
     assert sc.robots[0].sonar_model == "ray"
 
@@ -148,7 +145,7 @@ def test_a_ray_ignores_its_beam_width():
 # --- VTPC's re-planning schedule and run overrides (issue 12, Table III both ways) --------
 
 
-def test_replan_defaults_to_every_pulse_and_reaches_the_task_params():
+def test_replan_defaults_to_every_pulse_and_reaches_the_task_params() -> None:
     from vtpc.world.scenario import task_for
 
     sc = loads(BASE.replace("[[robots]]", '[robot]\nreplan = "waypoint"\n[[robots]]'), "x.toml")
@@ -157,7 +154,7 @@ def test_replan_defaults_to_every_pulse_and_reaches_the_task_params():
     assert task_for(loads(BASE, "x.toml"), 0).params.replan == "pulse"
 
 
-def test_with_robot_fields_overrides_every_robot_checked_as_a_file():
+def test_with_robot_fields_overrides_every_robot_checked_as_a_file() -> None:
     from vtpc.world.scenario import task_for, with_robot_fields
 
     base = load("fig11_dynamic2")  # the figure file: exact rays, re-planned every pulse

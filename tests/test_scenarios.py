@@ -155,7 +155,7 @@ def test_table3_variants_run_every_schedule_only_where_a_planner_reads_it() -> N
     args = cli.build_parser().parse_args(["table3", "--out", "x", "--sonar", "cone"])
     assert (args.planners, args.replan, args.sonar) == ("vtpc,vtpc-nav", ["pulse", "waypoint"],
                                                         ["cone"])  # fmt: skip
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit, match=r"^2$"):  # argparse's exit status for a bad value
         cli.build_parser().parse_args(["table3", "--out", "x", "--sonar", "laser"])
 
 

@@ -44,7 +44,7 @@ def test_p3dx_sonar_table() -> None:
     front, rear = P3DX_SONAR[:8], P3DX_SONAR[8:]
     np.testing.assert_allclose(front[::-1] * [1, -1, -1], front)
     np.testing.assert_allclose(rear[::-1] * [1, -1, -1], rear)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         P3DX_SONAR[0, 0] = 1.0
 
 
@@ -124,7 +124,7 @@ def test_segment_on_the_ray_line() -> None:
 
 def test_zero_max_range() -> None:
     np.testing.assert_array_equal(cast(np.zeros((1, 2)), unit(0.0), [], [], 0.0), [0.0])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"max_range must be >= 0, got -1\.0"):
         cast(np.zeros((1, 2)), unit(0.0), [], [], -1.0)
 
 

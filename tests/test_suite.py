@@ -155,7 +155,7 @@ def test_family_command_writes_a_file_vtpc_run_can_load(
     assert scenario_main(["family", "door", "--seed", "3", "-o", str(out)]) == 0
     assert out.read_text() == families.text("door", 3)
     assert loads(out.read_text()).name == "door_s3"
-    with pytest.raises(SystemExit):  # argparse: not a family
+    with pytest.raises(SystemExit, match=r"^2$"):  # argparse: not a family
         scenario_main(["family", "nope", "--seed", "1"])
     assert "invalid choice" in capsys.readouterr().err
 
@@ -176,7 +176,9 @@ def test_default_planners_start_with_the_scenario_default() -> None:
     assert got[0] == DEFAULT and {"vtpc", "dstar"} <= set(got) and len(got) == len(set(got))
 
 
-def _row(scenario: str, reached: bool, ratio: float, ttg: float, hit: int, fault: int) -> dict:
+def _row(
+    scenario: str, reached: bool, ratio: float, ttg: float, hit: int, fault: int
+) -> dict[str, object]:
     return {
         "family": "f",
         "planner": "p",

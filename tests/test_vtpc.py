@@ -19,6 +19,7 @@ from vtpc.agents.vtpc import (
     relevant_mask,
     repulsive,
 )
+from vtpc.protocol.types import Point, Pose, RepulsionMode
 
 MAX_RANGE = 4.0  # [m]
 ORIGIN = np.array([0.0, 0.0])
@@ -30,11 +31,16 @@ def test_defaults() -> None:
 
 
 @pytest.mark.parametrize(
-    "kwargs",
-    [{"perception_radius": 0.0}, {"k_attr": -1.0}, {"lookahead": 0.0}, {"mode": "mean"}],
+    ("kwargs", "message"),
+    [
+        ({"perception_radius": 0.0}, "perception_radius must be > 0 m"),
+        ({"k_attr": -1.0}, "k_attr must be > 0"),
+        ({"lookahead": 0.0}, "lookahead must be > 0 m"),
+        ({"mode": "mean"}, "mode must be 'sum' or 'closest', got 'mean'"),
+    ],
 )
-def test_params_are_validated(kwargs: dict[str, object]) -> None:
-    with pytest.raises(ValueError):
+def test_params_are_validated(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
         VtpcParams(**kwargs)  # type: ignore[arg-type]  # values are deliberately wrong
 
 
@@ -158,7 +164,7 @@ def test_repulsive_degenerate() -> None:
     # A point at the robot centre has no direction: ignored, the other still counts.
     f = repulsive(np.array([[0.0, 0.0], [2.0, 0.0]]), ORIGIN, "closest")
     assert f == pytest.approx((-0.25, 0.0), abs=1e-12)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="mode must be 'sum' or 'closest', got 'mean'"):
         repulsive(np.array([[2.0, 0.0]]), ORIGIN, "mean")  # type: ignore[arg-type]  # bad mode
 
 
@@ -250,10 +256,12 @@ def test_plan_balanced_forces_step_sideways() -> None:
     ranges=hnp.arrays(np.float64, 16, elements=st.floats(0.05, MAX_RANGE)),
     mode=st.sampled_from(["sum", "closest"]),
 )
-def test_plan_invariants(pose: np.ndarray, goal: np.ndarray, ranges: np.ndarray, mode: str) -> None:
+def test_plan_invariants(
+    pose: np.ndarray, goal: np.ndarray, ranges: np.ndarray, mode: RepulsionMode
+) -> None:
     deg = np.radians([90, 50, 30, 10, -10, -30, -50, -90, -90, -130, -150, -170, 170, 150, 130, 90])
     sonars = np.column_stack([0.2 * np.cos(deg), 0.2 * np.sin(deg), deg])
-    params = VtpcParams(mode=mode)  # type: ignore[arg-type]  # sampled from the two modes
+    params = VtpcParams(mode=mode)
     result = plan(pose, goal, ranges, sonars, MAX_RANGE, params)
     assert np.all(np.isfinite(result.waypoint))
     step = float(np.linalg.norm(result.waypoint - pose[:2]))
@@ -270,7 +278,9 @@ def test_plan_invariants(pose: np.ndarray, goal: np.ndarray, ranges: np.ndarray,
     st.lists(st.floats(0.05, 4.0), min_size=16, max_size=16),
     st.sampled_from(["sum", "closest"]),
 )
-def test_plan_equals_the_vectorised_reference(pose, goal, ranges, mode):
+def test_plan_equals_the_vectorised_reference(
+    pose: Pose, goal: Point, ranges: list[float], mode: RepulsionMode
+) -> None:
     # plan() is a scalar loop for speed; the vectorised functions are the reference
     from vtpc.world.sonar import P3DX_SONAR
 

@@ -127,7 +127,7 @@ class Lockstep:
         # lockstep time only advances with agents: with none live, hold until one is
         if not any(i in self.bindings.live for i in driving):
             if not self._hold(driving, cmds):
-                raise AgentsLost
+                raise AgentsLost(f"no agent came back within {self.agent_timeout_s} s")
             if self.shell.stop.is_set():
                 return None
         self._wait(driving, cmds, t_pub)
