@@ -17,7 +17,7 @@ from vtpc.world.bindings import Bindings, Grant, Refusal, State, Verdict
 KEY = bytes(range(32))
 
 
-def test_command_tag_is_keyed_blake2b_over_the_canonical_encoding():
+def test_command_tag_is_keyed_blake2b_over_the_canonical_encoding() -> None:
     mac = auth.BindingMac(KEY, "w", 3)
     # world "w" (uint16 length 1 + b"w"), robot 3 (uint64), then tick and the five floats
     data = b"\x01\x00w" + struct.pack("<Q", 3) + struct.pack("<q5d", 7, 0.5, 0.25, 1.0, 2.0, 1e-4)
@@ -39,13 +39,13 @@ def test_command_tag_is_keyed_blake2b_over_the_canonical_encoding():
         {"tick": 2**64 - 1},  # cannot even be packed: refused, not raised
     ],
 )
-def test_any_change_to_a_command_fails_its_tag(change: dict):
+def test_any_change_to_a_command_fails_its_tag(change: dict[str, object]) -> None:
     mac = auth.BindingMac(KEY, "w", 3)
     c = mac.sign_command(7, 0.5, 0.25, (1.0, 2.0), 1e-4)
     assert not mac.check_command(msgspec.structs.replace(c, **change))
 
 
-def test_tags_are_bound_to_world_robot_key_and_kind():
+def test_tags_are_bound_to_world_robot_key_and_kind() -> None:
     c = auth.BindingMac(KEY, "w", 3).sign_command(7, 0.5, 0.25, (1.0, 2.0), 1e-4)
     for other in (
         auth.BindingMac(KEY, "w", 4),
@@ -62,7 +62,7 @@ def test_tags_are_bound_to_world_robot_key_and_kind():
     assert s.mac != mac.command(7, 0.35, 1.0, (2.0, 0.5), 4.0)
 
 
-def test_finished_verifies_only_under_the_robots_own_key():
+def test_finished_verifies_only_under_the_robots_own_key() -> None:
     mac0, mac1 = auth.BindingMac(KEY, "w", 0), auth.BindingMac(bytes(32), "w", 1)
     f = msg.Finished(9, 0.45, True, "all_done", {0: mac0.finished(9, 0.45, True, "all_done")})
     assert mac0.check_finished(f, 0)
@@ -71,7 +71,7 @@ def test_finished_verifies_only_under_the_robots_own_key():
     assert not mac0.check_finished(msg.Finished(9, 0.45, True, "all_done"), 0)  # a forged one
 
 
-def test_fleet_key_wraps_and_tags_the_task_exchange(tmp_path: Path):
+def test_fleet_key_wraps_and_tags_the_task_exchange(tmp_path: Path) -> None:
     f = tmp_path / "fleet.key"
     f.write_text("00" * 32 + "\n")
     with pytest.raises(ValueError, match="readable by others"):
@@ -120,7 +120,7 @@ def _cmd(b: Bindings, i: int, tick: int) -> msg.Command:
     return b.table[i].mac.sign_command(tick, 0.5, 0.5, (0.0, 0.0), 1e-4)
 
 
-def test_first_valid_command_makes_a_reservation_live():
+def test_first_valid_command_makes_a_reservation_live() -> None:
     b = _table()
     g = b.request(0, _q(1), now=0.0)
     assert isinstance(g, Grant) and not g.kept and g.binding.state is State.RESERVED
@@ -134,7 +134,7 @@ def test_first_valid_command_makes_a_reservation_live():
     assert b.command(1, _cmd(b, 0, 2), now=0.3) is Verdict.BAD_MAC  # robot 1 is unbound
 
 
-def test_a_reservation_is_its_requesters_for_the_grace_period():
+def test_a_reservation_is_its_requesters_for_the_grace_period() -> None:
     b = _table()
     b.request(0, _q(1), now=0.0)
     r = b.request(0, _q(2), now=4.9)  # the start-up window: someone else asks
@@ -143,7 +143,7 @@ def test_a_reservation_is_its_requesters_for_the_grace_period():
     assert isinstance(g, Grant) and g.binding.key == bytes([2]) * 32
 
 
-def test_a_live_binding_is_never_replaced_and_a_lost_one_is_held():
+def test_a_live_binding_is_never_replaced_and_a_lost_one_is_held() -> None:
     b = _table()
     b.request(0, _q(1), now=0.0)
     first = b.table[0]
@@ -168,7 +168,7 @@ def test_a_live_binding_is_never_replaced_and_a_lost_one_is_held():
     )
 
 
-def test_silence_for_the_lease_loses_a_robot_whatever_its_token():
+def test_silence_for_the_lease_loses_a_robot_whatever_its_token() -> None:
     b = _table()
     b.request(0, _q(1), now=0.0)
     b.command(0, _cmd(b, 0, 0), now=1.0)
@@ -177,7 +177,7 @@ def test_silence_for_the_lease_loses_a_robot_whatever_its_token():
     assert not b.silent(0, now=20.0)  # lost once
 
 
-def test_the_holders_proof_keeps_its_binding():
+def test_the_holders_proof_keeps_its_binding() -> None:
     b = _table()
     b.request(0, _q(1), now=0.0)
     first = b.table[0]
@@ -189,7 +189,7 @@ def test_the_holders_proof_keeps_its_binding():
     assert isinstance(wrong, Refusal) and wrong.code == "live"
 
 
-def test_with_a_fleet_key_only_tagged_queries_bind_and_replays_get_nothing_new():
+def test_with_a_fleet_key_only_tagged_queries_bind_and_replays_get_nothing_new() -> None:
     fleet = auth.FleetKey(b"f" * 32)
     b = _table(fleet)
     nonce = bytes([1]) * 16
@@ -210,7 +210,7 @@ def test_with_a_fleet_key_only_tagged_queries_bind_and_replays_get_nothing_new()
     assert isinstance(r, Refusal) and r.code == "unauthenticated"
 
 
-def test_finished_carries_one_tag_per_bound_robot():
+def test_finished_carries_one_tag_per_bound_robot() -> None:
     b = _table()
     b.request(1, _q(1), now=0.0)
     macs = b.finished_macs(9, 0.45, False, "max_time")
@@ -219,11 +219,12 @@ def test_finished_carries_one_tag_per_bound_robot():
     assert b.table[1].mac.check_finished(f, 1)
 
 
-def test_a_reply_tag_survives_the_trip_through_msgpack():
+def test_a_reply_tag_survives_the_trip_through_msgpack() -> None:
     """The world tags the Task as the agent decodes it: an int where a float is due (1 for
     1.0) would otherwise encode differently on the two sides."""
     fleet = auth.FleetKey(b"f" * 32)
-    sent = msg.Task(1, (0, 0, 0), (5, 5), 1, 1, 1, [], 4, 1, 1, "t", binding_key=KEY)  # type: ignore[arg-type]
+    # ints where floats are due, as a careless world would send them
+    sent = msg.Task(1, (0, 0, 0), (5, 5), 1, 1, 1, [], 4, 1, 1, "t", binding_key=KEY)
     assert msg.encode(sent) != msg.encode(msg.decode(msg.encode(sent), msg.Task))  # the pitfall
     canonical = msg.decode(msg.encode(sent), msg.Task)
     tagged = msgspec.structs.replace(canonical, auth=fleet.reply_tag("w", 1, bytes(16), canonical))

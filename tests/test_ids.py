@@ -19,12 +19,12 @@ RUNS = st.lists(st.tuples(st.integers(0, 500), st.integers(1, 8)), min_size=1, m
 
 
 @given(st.one_of(ID_LISTS, RUNS).map(sorted))
-def test_parse_undoes_format(ids: list[int]):
+def test_parse_undoes_format(ids: list[int]) -> None:
     assert parse_ids(format_ids(ids)) == ids
 
 
 @given(st.one_of(ID_LISTS, RUNS))
-def test_format_is_canonical_whatever_the_order(ids: list[int]):
+def test_format_is_canonical_whatever_the_order(ids: list[int]) -> None:
     text = format_ids(ids)
     assert format_ids(parse_ids(text)) == text
     assert format_ids(reversed(ids)) == text
@@ -42,7 +42,7 @@ def test_format_is_canonical_whatever_the_order(ids: list[int]):
         ({3, 2, 1}, "1-3"),  # a set
     ],
 )
-def test_format(ids: list[int] | set[int], text: str):
+def test_format(ids: list[int] | set[int], text: str) -> None:
     assert format_ids(ids) == text
 
 
@@ -57,12 +57,12 @@ def test_format(ids: list[int] | set[int], text: str):
         ("9,0", [9, 0]),  # the order written: the order an agent process hosts them
     ],
 )
-def test_parse(text: str, ids: list[int]):
+def test_parse(text: str, ids: list[int]) -> None:
     assert parse_ids(text) == ids
 
 
 @pytest.mark.parametrize("bad", ["", "a", "3-1", "-2", "*", "1,", ",1", "1-", "0-3-5", "1.5"])
-def test_a_bad_list_is_one_error_quoting_it(bad: str):
+def test_a_bad_list_is_one_error_quoting_it(bad: str) -> None:
     with pytest.raises(
         InvalidIds, match=f"^robot ids {re.escape(repr(bad))}: expected K, A-B or a comma list"
     ):
@@ -70,14 +70,14 @@ def test_a_bad_list_is_one_error_quoting_it(bad: str):
 
 
 @pytest.mark.parametrize(("bad", "twice"), [("1,1", 1), ("0-3,2", 2), ("5,0-9", 5)])
-def test_an_id_listed_twice_is_named(bad: str, twice: int):
+def test_an_id_listed_twice_is_named(bad: str, twice: int) -> None:
     with pytest.raises(
         InvalidIds, match=f"^robot ids {re.escape(repr(bad))}: robot {twice} is listed twice$"
     ):
         parse_ids(bad)
 
 
-def test_a_list_too_long_for_memory_is_refused_before_it_is_built():
+def test_a_list_too_long_for_memory_is_refused_before_it_is_built() -> None:
     assert len(parse_ids(f"0-{MAX_IDS - 1}")) == MAX_IDS
     with pytest.raises(InvalidIds, match=f"^robot ids '0-9999999999': more than {MAX_IDS} ids$"):
         parse_ids("0-9999999999")  # 10^10 ids: ~300 GB as a list
@@ -86,7 +86,7 @@ def test_a_list_too_long_for_memory_is_refused_before_it_is_built():
 
 
 @given(st.text(alphabet="0123456789-, x", max_size=12))
-def test_any_text_parses_to_distinct_ids_or_raises_invalid_ids(text: str):
+def test_any_text_parses_to_distinct_ids_or_raises_invalid_ids(text: str) -> None:
     try:
         ids = parse_ids(text)
     except InvalidIds as e:

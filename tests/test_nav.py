@@ -123,7 +123,10 @@ def test_tracker_estimates_a_constant_velocity() -> None:
 
 
 def test_clusters_link_near_points_only() -> None:
-    assert tracks.clusters([[0, 0], [0.2, 0], [0.4, 0], [2, 2]], 0.3) == [[0, 1, 2], [3]]
+    assert tracks.clusters([[0.0, 0.0], [0.2, 0.0], [0.4, 0.0], [2.0, 2.0]], 0.3) == [
+        [0, 1, 2],
+        [3],
+    ]
 
 
 # -- escapes ---------------------------------------------------------------------------------
@@ -158,7 +161,7 @@ def test_no_threat_no_change() -> None:
 
 
 def test_echo_points_are_beam_order() -> None:
-    pts = echo_points((0, 0, 0), [1.0, 4.0], [[0, 0, 0], [0, 0, math.pi / 2]], 4.0)
+    pts = echo_points((0, 0, 0), [1.0, 4.0], [[0.0, 0.0, 0.0], [0.0, 0.0, math.pi / 2]], 4.0)
     assert pts.tolist() == [[1.0, 0.0]]
 
 

@@ -10,18 +10,21 @@ import pytest
 from vtpc.agents.loop import AgentCore
 from vtpc.protocol import auth
 from vtpc.protocol import messages as msg
+from vtpc.protocol.types import Point, Pose
 from vtpc.world.sonar import P3DX_SONAR
 
 KEY = bytes(range(32))  # the binding key the world would send in the task reply
 MAC = auth.BindingMac(KEY, "default", 0)
 
 
-def _scan(tick: int, t: float, pose, ranges, mac: auth.BindingMac = MAC) -> msg.Scan:
+def _scan(
+    tick: int, t: float, pose: Pose, ranges: list[float], mac: auth.BindingMac = MAC
+) -> msg.Scan:
     """A scan as the world sends it: tagged under robot 0's binding key."""
     return mac.sign_scan(tick, t, pose, ranges)
 
 
-def _task(goal=(5.0, 0.0), planner="vtpc") -> msg.Task:
+def _task(goal: Point = (5.0, 0.0), planner: str = "vtpc") -> msg.Task:
     return msg.Task(
         robot=0,
         start=(0.0, 0.0, 0.0),
@@ -29,7 +32,7 @@ def _task(goal=(5.0, 0.0), planner="vtpc") -> msg.Task:
         radius=0.25,
         wheel_base=0.33,
         max_wheel_speed=0.5,
-        sonar_poses=[tuple(p) for p in P3DX_SONAR.tolist()],  # type: ignore[misc]
+        sonar_poses=[(x, y, h) for x, y, h in P3DX_SONAR.tolist()],
         sonar_range=4.0,
         dt=0.05,
         goal_tolerance=0.01,
@@ -39,12 +42,12 @@ def _task(goal=(5.0, 0.0), planner="vtpc") -> msg.Task:
     )
 
 
-def test_free_space_drives_straight_at_full_speed():
+def test_free_space_drives_straight_at_full_speed() -> None:
     core = AgentCore(_task())
     out = core.on_scan(_scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16))
     assert out is not None
     cmd, trace = out
-    assert cmd.tick == 0
+    assert cmd.tick == 0 and trace is not None
     # goal dead ahead, no echo: Δθ = 0 and R = 0.6 m (BG): both wheels at max speed
     assert cmd.v_right == pytest.approx(0.5) and cmd.v_left == pytest.approx(0.5)
     # the way-point sits 0.6 m (the lookahead) along +x
@@ -54,7 +57,7 @@ def test_free_space_drives_straight_at_full_speed():
     assert MAC.check_command(cmd)  # tagged under the binding key, as the world checks it
 
 
-def test_no_trace_builds_none_and_commands_the_same():
+def test_no_trace_builds_none_and_commands_the_same() -> None:
     scan = _scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)
     with_trace = AgentCore(_task()).on_scan(scan)
     without = AgentCore(_task(), trace=False).on_scan(scan)
@@ -73,13 +76,13 @@ def test_no_trace_builds_none_and_commands_the_same():
     )
 
 
-def test_goal_to_the_left_turns_left():
+def test_goal_to_the_left_turns_left() -> None:
     core = AgentCore(_task(goal=(0.0, 5.0)))
     cmd, _ = core.on_scan(_scan(0, 0.0, (0.0, 0.0, 0.0), [4.0] * 16)) or (None, None)
     assert cmd is not None and cmd.v_right > cmd.v_left  # counter-clockwise turn
 
 
-def test_repeated_stale_foreign_and_malformed_scans():
+def test_repeated_stale_foreign_and_malformed_scans() -> None:
     core = AgentCore(_task())
     first = core.on_scan(_scan(3, 0.15, (0.0, 0.0, 0.0), [4.0] * 16))
     assert first is not None
@@ -100,7 +103,7 @@ def test_repeated_stale_foreign_and_malformed_scans():
     assert core.on_scan(_scan(5, 0.25, (math.nan, 0.0, 0.0), [4.0] * 16)) is None
 
 
-def test_an_echo_ahead_pushes_the_waypoint_away():
+def test_an_echo_ahead_pushes_the_waypoint_away() -> None:
     core = AgentCore(_task())
     ranges = [4.0] * 16
     ranges[4] = 0.5  # sonar 4 (heading -10°, right of the nose) sees something close
@@ -111,12 +114,12 @@ def test_an_echo_ahead_pushes_the_waypoint_away():
     assert np.hypot(*cmd.waypoint) == pytest.approx(0.6)
 
 
-def test_unknown_planner_is_a_clear_error():
+def test_unknown_planner_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match=r"known planners: .*vtpc"):
         AgentCore(_task(planner="nope"))
 
 
-def test_world_clamps_wheel_speeds_and_ignores_nan():
+def test_world_clamps_wheel_speeds_and_ignores_nan() -> None:
     from vtpc.world.scenario import loads
     from vtpc.world.sim import World
 

@@ -74,7 +74,9 @@ def lanes(wall: bool) -> Scenario:
     return loads("\n".join(text))
 
 
-def closed_loop(sc: Scenario, planner: str, max_ticks: int | None = None) -> tuple[World, dict]:
+def closed_loop(
+    sc: Scenario, planner: str, max_ticks: int | None = None
+) -> tuple[World, dict[str, np.ndarray]]:
     """Run every robot of `sc` with `planner` until all are done; returns the world and
     per-robot min clearance [m], pulse count and mean pulse time [ms]."""
     w = World(sc)

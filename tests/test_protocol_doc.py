@@ -25,7 +25,7 @@ def _public_functions(module: object) -> list[str]:
     ]
 
 
-def test_every_key_builder_is_in_the_document():
+def test_every_key_builder_is_in_the_document() -> None:
     text = DOC.read_text()
     builders = _public_functions(keys)
     assert {"scan", "cmd", "events", "task", "agent_token", "robot_of"} <= set(builders)
@@ -33,7 +33,7 @@ def test_every_key_builder_is_in_the_document():
     assert missing == [], f"docs/protocol.md does not name keys.{', keys.'.join(missing)}"
 
 
-def test_every_qos_profile_is_in_the_document():
+def test_every_qos_profile_is_in_the_document() -> None:
     text = DOC.read_text()
     profiles = [
         n for n, v in vars(qos).items() if n.isupper() and n[0] != "_" and isinstance(v, dict)
@@ -42,7 +42,7 @@ def test_every_qos_profile_is_in_the_document():
     assert [p for p in profiles if f"`{p}`" not in text] == []
 
 
-def test_every_message_struct_is_in_the_document():
+def test_every_message_struct_is_in_the_document() -> None:
     text = DOC.read_text()
     structs = [
         name
@@ -54,7 +54,7 @@ def test_every_message_struct_is_in_the_document():
     assert missing == [], f"docs/protocol.md does not name {', '.join(missing)}"
 
 
-def test_every_key_in_the_document_is_one_the_builders_make():
+def test_every_key_in_the_document_is_one_the_builders_make() -> None:
     # each row of the key table: the key with W, K, NAME as placeholders, and its builder
     rows = re.findall(r"^\| `((?:vtpc/@v1|@vtpc)/[^`]+)` \| `(\w+)\(", DOC.read_text(), re.M)
     assert len(rows) == 10
@@ -66,7 +66,7 @@ def test_every_key_in_the_document_is_one_the_builders_make():
         ), builder
 
 
-def test_readme_links_the_document_and_no_file_outside_the_repo():
+def test_readme_links_the_document_and_no_file_outside_the_repo() -> None:
     text = README.read_text()
     assert "(docs/protocol.md)" in text
     assert "../shared/" not in text

@@ -65,7 +65,9 @@ def test_resume_restores_world_and_metrics_and_cuts_the_trajectory(tmp_path: Pat
     w, rec = World(SC), Recorder(tmp_path, SC)
     rm = rec.resume(w)
     assert w.tick == 3 and rec.resumed
-    assert rm.as_dict(0.0, "x") == at_3.as_dict(0.0, "x")  # the metrics as they were at tick 3
+    assert rm.as_dict(0.0, "max_time") == at_3.as_dict(
+        0.0, "max_time"
+    )  # the metrics as they were at tick 3
     assert [ln["tick"] for ln in _lines(tmp_path)] == [0, 1, 2, 3]
     rec.open()  # resumed: appends, and keeps scenario.toml as it is
     rec.tick(w, WorldViews(w, {0, 1}).robot_states())

@@ -67,13 +67,13 @@ def maps(draw: st.DrawFn) -> StaticMap:
     return build_static_map((-22, -22, 22, 22), rects, walls, circles)
 
 
-def robots(draw: st.DrawFn, n_max: int) -> np.ndarray:
-    n = draw(st.integers(1, n_max))
-    seed = draw(st.integers(0, 2**32 - 1))
+def robots(data: st.DataObject, n_max: int) -> np.ndarray:
+    n = data.draw(st.integers(1, n_max))
+    seed = data.draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
     poses = np.column_stack([rng.uniform(-24, 24, (n, 2)), rng.uniform(-4, 4, n)])
     # some robots in contact or on exactly the same line as a neighbour (ties, grazing rays)
-    k = draw(st.integers(0, n // 2))
+    k = data.draw(st.integers(0, n // 2))
     poses[1 : 1 + k, :2] = poses[:k, :2] + rng.choice([0.0, 0.3, 0.5], (k, 2))
     poses[1 : 1 + k, 2] = rng.choice([0.0, math.pi / 2, poses[0, 2]], k)
     return poses
@@ -92,18 +92,19 @@ CONE = 0.5236  # [rad] the P3-DX's 30 deg beam
 def test_culled_scan_equals_brute_force(
     world: StaticMap, data: st.DataObject, max_range: float, model: str
 ) -> None:
-    poses = robots(data.draw, 80)
+    poses = robots(data, 80)
     n = poses.shape[0]
     radii = np.full(n, 0.25)
     movers = np.column_stack([poses[:3, :2] + 1.0, np.full(min(3, n), 0.3)])
     # per robot: rays, 30 deg cones, both (every third a ray), or 2 rad cones (too wide for
     # a block: the brute-force fallback)
-    width = {
+    widths: dict[str, float | np.ndarray] = {
         "ray": 0.0,
         "cone": CONE,
         "mixed": np.where(np.arange(n) % 3 == 0, 0.0, CONE),
         "wide": 2.0,
-    }[model]
+    }
+    width = widths[model]
     brute = scan(
         poses, radii, P3DX_SONAR, world, movers, max_range, beam_width=width, culling=False
     )
@@ -116,7 +117,7 @@ def test_culled_scan_equals_brute_force(
 @settings(database=None, max_examples=60, deadline=None)
 @given(world=maps(), data=st.data())
 def test_culled_clearance_equals_brute_force(world: StaticMap, data: st.DataObject) -> None:
-    poses = robots(data.draw, 120)
+    poses = robots(data, 120)
     n = poses.shape[0]
     radii = np.random.default_rng(n).uniform(0.0, 1.0, n)
     discs = np.column_stack([poses[:, :2], radii])  # the robots, then two movers

@@ -9,7 +9,7 @@ from pathlib import Path
 from vtpc.tools.launch.procs import Proc, script
 
 
-def test_short_soak_completes_and_leaves_no_process(tmp_path: Path):
+def test_short_soak_completes_and_leaves_no_process(tmp_path: Path) -> None:
     out = tmp_path / "soak"
     pr = Proc(
         "soak",
