@@ -29,6 +29,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check protocol world agents tools tests
 	@mkdir -p build/typecheck/vtpc
 	@for d in protocol world agents tools; do ln -sfn ../../../$$d build/typecheck/vtpc/$$d; done
+	@ln -sfn ../../tests build/typecheck/tests
 	$(BIN)/mypy
 
 freeze: $(STAMP)
