@@ -1,6 +1,6 @@
-"""The Rerun bridge (tools/viz/bridge.py): exact numbers for its pure helpers, then real processes —
-a Fig. 13 recording read back with Rerun's own API, 64 hosted robots with no tick lost, and
-a bridge killed mid-run that changes nothing in the run."""
+"""The Rerun bridge (tools/viz/bridge.py, loop.py): exact numbers for its pure helpers, then
+real processes — a Fig. 13 recording read back with Rerun's own API, 64 hosted robots with no
+tick lost, and a bridge killed mid-run that changes nothing in the run."""
 
 from __future__ import annotations
 
@@ -9,18 +9,20 @@ import math
 import re
 import signal
 import subprocess
-import time
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 from vtpc.protocol import keys
 from vtpc.protocol import messages as msg
+from vtpc.protocol.types import RobotStatus
 from vtpc.tools.launch.procs import Proc, script, wait_all
 from vtpc.tools.viz import bridge as viz
+from vtpc.tools.viz import loop as viz_loop
 from vtpc.tools.viz import paint as viz_paint
 from vtpc.world.scenario import load
 from vtpc.world.sonar import P3DX_SONAR
@@ -31,7 +33,7 @@ LOGGED = re.compile(r"vtpc-viz: logged (\d+) ticks \(last tick (\w+)\)")
 # --- pure helpers ------------------------------------------------------------------------
 
 
-def test_force_arrows_keep_direction_and_saturate():
+def test_force_arrows_keep_direction_and_saturate() -> None:
     out = viz_paint.arrow_vectors(np.array([[3.0, 4.0], [0.0, 0.0], [0.0, -1e9]]))
     # |F| = 5 -> 1.5 * 5 / 6 = 1.25 m along (0.6, 0.8)
     np.testing.assert_allclose(out[0], [0.75, 1.0], atol=1e-12)
@@ -39,7 +41,7 @@ def test_force_arrows_keep_direction_and_saturate():
     np.testing.assert_allclose(out[2], [0.0, -1.5], atol=1e-8)  # never longer than 1.5 m
 
 
-def test_each_echo_shortens_its_own_beam():
+def test_each_echo_shortens_its_own_beam() -> None:
     # robot at the origin facing +x; sonar 3 sits at (0.166, 0.027) heading 10 deg
     s = P3DX_SONAR[3]
     ox, oy = s[0], s[1]
@@ -51,7 +53,7 @@ def test_each_echo_shortens_its_own_beam():
     np.testing.assert_allclose(np.delete(lengths, 3), 4.0)  # no echo: the full 4 m
 
 
-def _ws(tick: int, status: dict[int, str]) -> msg.WorldState:
+def _ws(tick: int, status: dict[int, RobotStatus]) -> msg.WorldState:
     return msg.WorldState(
         tick,
         0.05 * tick,
@@ -75,8 +77,8 @@ def _tr(tick: int) -> msg.PlanTrace:
     )
 
 
-def test_grouper_pairs_a_state_with_its_own_tick_traces():
-    g = viz.TickGrouper()
+def test_grouper_pairs_a_state_with_its_own_tick_traces() -> None:
+    g = viz_loop.TickGrouper()
     assert g.add_state(_ws(5, {0: "driving", 1: "driving", 2: "reached"})) == []
     assert g.add_trace(0, _tr(5)) == []  # robot 1 still missing; robot 2 is not driving
     [(ws, traces)] = g.add_trace(1, _tr(5))
@@ -107,18 +109,19 @@ class _Painter:
         pass
 
 
-def test_bridge_drains_its_backlog_after_an_early_finished():
+def test_bridge_drains_its_backlog_after_an_early_finished() -> None:
     # Finished travels at a higher priority and may overtake the last states; the bridge
     # still logs every tick with its own traces, then state 3 (max_time: no scan 3, no trace)
     painter = _Painter()
     args = SimpleNamespace(serve=None, world="default", world_timeout=10.0)
     scene = SimpleNamespace(index={0: 0})  # the bridge only maps ids to indices here
-    bridge = viz.Bridge(painter, scene, args)  # type: ignore[arg-type]  # stand-ins
-    items: list[viz.VizInbox] = [viz.EventIn(msg.encode(msg.Finished(3, 0.15, False, "max_time")))]
+    bridge = viz_loop.Bridge(painter, scene, args)  # type: ignore[arg-type]  # stand-ins
+    finished = msg.Finished(3, 0.15, False, "max_time")
+    items: list[viz_loop.VizInbox] = [viz_loop.EventIn(msg.encode(finished))]
     for k in (1, 2, 3):
-        items.append(viz.StateIn(msg.encode(_ws(k, {0: "driving"}))))
+        items.append(viz_loop.StateIn(msg.encode(_ws(k, {0: "driving"}))))
         if k < 3:
-            items.append(viz.TraceIn(keys.trace("default", 0), msg.encode(_tr(k))))
+            items.append(viz_loop.TraceIn(keys.trace("default", 0), msg.encode(_tr(k))))
     codes = []
     for item in items:
         bridge.handle(item, now=100.0)  # long after Finished came: a backlog being drained
@@ -127,16 +130,15 @@ def test_bridge_drains_its_backlog_after_an_early_finished():
     assert codes[-1] == 0 and set(codes[:-1]) == {None}
 
 
-def test_viz_token_and_flags():
+def test_viz_token_and_flags() -> None:
     assert keys.viz_token("w-1", "4242") == "@vtpc/w-1/viz/4242"
-    with pytest.raises(keys.InvalidName):
+    with pytest.raises(keys.InvalidName, match=r"invalid viz name '\*\*'"):
         keys.viz_token("w", "**")
     assert viz.parse_args([]).spawn  # no sink: a local viewer
     a = viz.parse_args(["--save", "x.rrd", "--serve", "--connect", "tcp/127.0.0.1:1"])
     assert not a.spawn and a.serve == 9876 and a.connect == ["tcp/127.0.0.1:1"]
-    with pytest.raises(SystemExit) as e:  # the Zenoh flag is not the viewer URL
+    with pytest.raises(SystemExit, match=r"^2$"):  # the Zenoh flag is not the viewer URL
         viz.parse_args(["--connect", "rerun+http://127.0.0.1:9876/proxy"])
-    assert e.value.code == 2
 
 
 # --- real processes ----------------------------------------------------------------------
@@ -148,11 +150,11 @@ def _logged(text: str) -> tuple[int, int]:
     return int(found[1]), int(found[2])
 
 
-def _rows(path: Path, entity: str, column: str) -> dict[int, list]:
+def _rows(path: Path, entity: str, column: str) -> dict[int, list[Any]]:
     """tick -> the value of ``column`` on ``entity``, read back with Rerun's own API."""
     from rerun.chunk import RrdReader
 
-    out: dict[int, list] = {}
+    out: dict[int, list[Any]] = {}
     for chunk in RrdReader(path).stream():
         if chunk.entity_path != entity:
             continue
@@ -167,7 +169,7 @@ def _rows(path: Path, entity: str, column: str) -> dict[int, list]:
     return out
 
 
-def test_fig13_recording_holds_the_run(tmp_path: Path):
+def test_fig13_recording_holds_the_run(tmp_path: Path) -> None:
     from rerun.chunk import RrdReader
 
     from vtpc.tools.launch.run import run_scenario
@@ -257,14 +259,16 @@ def _ring(tmp: Path, n: int, max_time: float) -> Path:
 
 def _start_viz(la: Launcher, rrd: Path) -> Proc:
     pr = la.start("viz", "vtpc-viz", "--connect", la.endpoint, "--save", str(rrd))
-    deadline = time.monotonic() + 30
-    while viz.READY not in la.log("viz"):
-        assert pr.poll() is None and time.monotonic() < deadline, la.log("viz")
-        time.sleep(0.05)
+
+    def ready() -> bool:
+        assert pr.poll() is None, la.log("viz")
+        return viz.READY in la.log("viz")
+
+    wait_for(ready, 30, lambda: "the bridge's ready line:\n" + la.log("viz"), poll=0.05)
     return pr
 
 
-def test_64_hosted_robots_every_tick_logged(launcher: Launcher, tmp_path: Path):
+def test_64_hosted_robots_every_tick_logged(launcher: Launcher, tmp_path: Path) -> None:
     scen = _ring(tmp_path, 64, max_time=3.0)
     world = launcher.world(str(scen), record=tmp_path / "run")
     bridge = _start_viz(launcher, tmp_path / "ring.rrd")
@@ -286,14 +290,24 @@ def _short_fig13(tmp: Path) -> Path:
     return path
 
 
-def _steps(run: Path) -> list[dict]:
+def _steps(run: Path) -> list[dict[str, Any]]:
     return [
         {k: v for k, v in json.loads(line).items() if k != "wall"}
         for line in (run / "trajectory.jsonl").read_text().splitlines()
     ]
 
 
-def test_killing_the_bridge_changes_nothing(tmp_path: Path):
+def _wait_ticks(la: Launcher, world: Proc, traj: Path, n: int) -> None:
+    """Wait until ``traj`` holds ``n`` ticks, the world running all along."""
+
+    def recorded() -> bool:
+        assert world.poll() is None, la.log("world")
+        return traj.exists() and traj.read_text().count("\n") >= n
+
+    wait_for(recorded, 60, f"{n} ticks recorded")
+
+
+def test_killing_the_bridge_changes_nothing(tmp_path: Path) -> None:
     scen = _short_fig13(tmp_path)
     runs = []
     for k, with_bridge in enumerate((True, False)):
@@ -306,13 +320,7 @@ def test_killing_the_bridge_changes_nothing(tmp_path: Path):
             la.agent("0")
             la.agent("1")
             if bridge is not None:
-                deadline = time.monotonic() + 60
-                while (
-                    not (out / "trajectory.jsonl").exists()
-                    or (out / "trajectory.jsonl").read_text().count("\n") < 40
-                ):
-                    assert time.monotonic() < deadline and world.poll() is None
-                    time.sleep(0.01)
+                _wait_ticks(la, world, out / "trajectory.jsonl", 40)
                 assert world.poll() is None and bridge.poll() is None  # mid-run, both up
                 bridge.signal(signal.SIGKILL)  # no goodbye
                 assert bridge.wait(5) == -signal.SIGKILL

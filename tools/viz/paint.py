@@ -2,8 +2,9 @@
 
 Pure drawing helpers (arrow scaling, sonar beam segments, colours), the static ``Scene``
 built from the scenario, the ``Painter`` that logs one tick as one batch per entity kind,
-and the default blueprint. The Zenoh side (subscriptions, tick grouping, sinks, the CLI)
-is in ``tools/viz/bridge.py``, whose docstring lists the entity paths and the choices made.
+and the default blueprint. The Zenoh side (subscriptions, the CLI) is in
+``tools/viz/bridge.py``, whose docstring lists the entity paths and the choices made; the
+tick grouping in ``loop.py``, the sinks in ``sinks.py``.
 Over 400 lines because each entity kind's look (colours, radii, arrow scale) and the
 blueprint that shows it stay together: split apart, a change to one would need the other.
 """
