@@ -19,7 +19,7 @@ from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main as scenario_main
 from vtpc.world import families, generate, shapes
-from vtpc.world.layouts import BODY
+from vtpc.world.placement import BODY
 from vtpc.world.scenario import loads
 from vtpc.world.scenario_types import RobotDefaults, Scenario
 

@@ -32,7 +32,8 @@ from scipy import ndimage  # type: ignore[import-untyped]  # scipy ships no type
 
 from vtpc.protocol.types import Point
 from vtpc.world import generate, shapes
-from vtpc.world.layouts import FAMILIES, MARGIN, Layout, Retry, r4
+from vtpc.world.layouts import FAMILIES, Layout
+from vtpc.world.placement import MARGIN, Retry, r4
 from vtpc.world.scenario import ScenarioError, loads
 from vtpc.world.scenario_types import RobotSpec, Scenario, ScenarioFile
 

@@ -43,15 +43,20 @@ import numpy as np
 from vtpc.protocol.types import Point, Pose
 from vtpc.world import generate, shapes
 from vtpc.world.movers import check as check_movers
-from vtpc.world.scenario_types import Circle, Mover, Rect, RobotDefaults, Wall
-
-MARGIN = 0.4  # [m] smallest gap of a start/goal disc to anything
-BODY = RobotDefaults().radius  # [m]
-_FAR = (-1e6, -1e6, 1e6, 1e6)  # bounds that never matter
-
-
-class Retry(Exception):
-    """A draw that cannot be completed; the family tries its next sub-seed."""
+from vtpc.world.placement import (
+    BODY,
+    MARGIN,
+    Retry,
+    clutter,
+    crossers,
+    facing,
+    frame,
+    r4,
+    scatter,
+    spaced,
+    uniform,
+)
+from vtpc.world.scenario_types import Circle, Mover, Rect, Wall
 
 
 @dataclass
@@ -81,145 +86,15 @@ def _family(name: str) -> Callable[[Generator], Generator]:
     return deco
 
 
-# --- helpers -------------------------------------------------------------------------------
-
-
-def r4(x: float, nd: int = 4) -> float:
-    """``x`` rounded to ``nd`` decimals (0.1 mm by default): short, exact TOML."""
-    return round(float(x), nd)
-
-
-def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return float(rng.uniform(lo, hi))
-
-
-def _spaced(rng: np.random.Generator, n: int, lo: float, hi: float, sep: float) -> list[float]:
-    """``n`` values in [lo, hi], at least ``sep`` apart, in random order."""
-    room = hi - lo - (n - 1) * sep
-    if room < 0:
-        raise Retry(f"{n} points {sep} m apart do not fit in {hi - lo:.1f} m")
-    vals = np.sort(rng.uniform(0.0, room, n)) + lo + sep * np.arange(n)
-    return [float(v) for v in rng.permutation(vals)]
-
-
-def _scatter(
-    rng: np.random.Generator, n: int, box: tuple[float, float, float, float], sep: float
-) -> list[Point]:
-    """``n`` points in ``box`` (xmin ymin xmax ymax), pairwise at least ``sep`` [m] apart."""
-    pts: list[Point] = []
-    for _ in range(200 * n):
-        if len(pts) == n:
-            break
-        p = (_u(rng, box[0], box[2]), _u(rng, box[1], box[3]))
-        if all(math.dist(p, q) >= sep for q in pts):
-            pts.append(p)
-    if len(pts) < n:
-        raise Retry(f"could not scatter {n} points {sep} m apart")
-    return pts
-
-
-def _facing(s: Point, g: Point, rng: np.random.Generator, jitter: float = 0.3) -> Pose:
-    return (s[0], s[1], math.atan2(g[1] - s[1], g[0] - s[0]) + _u(rng, -jitter, jitter))
-
-
-def _crossers(
-    rng: np.random.Generator, n: int, w: float, h: float, band: float, sep: float = 1.3
-) -> list[tuple[Pose, Point]]:
-    """``n`` robots between a left band (x in [1, 1 + band]) and a right band (x in
-    [w - 1 - band, w - 1]), each going one way or the other; y kept ``sep`` apart per band."""
-    left = _spaced(rng, n, 1.0, h - 1.0, sep)
-    right = _spaced(rng, n, 1.0, h - 1.0, sep)
-    out = []
-    for k in range(n):
-        a = (_u(rng, 1.0, 1.0 + band), left[k])
-        b = (_u(rng, w - 1.0 - band, w - 1.0), right[k])
-        s, g = (b, a) if k > 0 and rng.random() < 0.5 else (a, b)
-        out.append((_facing(s, g, rng), g))
-    return out
-
-
-def _gap_to(pts: list[Point], radius: float, rect: Rect | None, circle: Circle | None) -> float:
-    """Smallest gap [m] from discs of ``radius`` at ``pts`` to one shape alone."""
-    alone = shapes.build_static_map(
-        _FAR,
-        [(rect.center, rect.size, rect.angle)] if rect else [],
-        [],
-        [(circle.center, circle.radius)] if circle else [],
-    )
-    return float(shapes.clearance(np.array(pts), radius, alone).min())
-
-
-def _clutter(
-    rng: np.random.Generator,
-    w: float,
-    h: float,
-    density: float,
-    robots: list[tuple[Pose, Point]],
-) -> tuple[list[Rect], list[Circle]]:
-    """Random rectangles and circles, ``density`` per m²; 70 % of them centred within 1.5 m
-    of a robot's straight line (20-80 % of the way along), the rest anywhere in the room;
-    none within ``MARGIN`` + 0.2 m of a start or goal disc."""
-    n = max(1, round(density * w * h))
-    keep = [p for s, g in robots for p in (s[:2], g)]
-    rects: list[Rect] = []
-    circles: list[Circle] = []
-    for _ in range(30 * n):
-        if len(rects) + len(circles) == n:
-            break
-        if rng.random() < 0.7:
-            s, g = robots[int(rng.integers(len(robots)))]
-            f, side = _u(rng, 0.2, 0.8), _u(rng, -1.5, 1.5)
-            ux, uy = g[0] - s[0], g[1] - s[1]
-            norm = math.hypot(ux, uy)
-            x = s[0] + f * ux - side * uy / norm
-            y = s[1] + f * uy + side * ux / norm
-        else:
-            x, y = _u(rng, 0.4, w - 0.4), _u(rng, 0.4, h - 0.4)
-        if not (0.4 < x < w - 0.4 and 0.4 < y < h - 0.4):
-            continue
-        c = (r4(x), r4(y))
-        rect = circ = None
-        if rng.random() < 0.6:
-            rect = Rect(
-                center=c,
-                size=(r4(_u(rng, 0.4, 1.6)), r4(_u(rng, 0.3, 1.2))),
-                angle=r4(_u(rng, 0.0, math.pi)),
-            )
-        else:
-            circ = Circle(center=c, radius=r4(_u(rng, 0.2, 0.6)))
-        if _gap_to(keep, BODY, rect, circ) < MARGIN + 0.2:
-            continue
-        if rect is not None:
-            rects.append(rect)
-        elif circ is not None:
-            circles.append(circ)
-    return rects, circles
-
-
-def _rot(v: Point, a: float) -> Point:
-    c, s = math.cos(a), math.sin(a)
-    return (c * v[0] - s * v[1], s * v[0] + c * v[1])
-
-
-def _frame(origin: Point, axis: float) -> Callable[[float, float], Point]:
-    """Local (u, v) -> world point, u along ``axis`` [rad] from ``origin``."""
-
-    def at(u: float, v: float) -> Point:
-        du, dv = _rot((u, v), axis)
-        return (r4(origin[0] + du), r4(origin[1] + dv))
-
-    return at
-
-
 # --- the families --------------------------------------------------------------------------
 
 
 @_family("clutter")
 def _clutter_family(rng: np.random.Generator) -> Layout:
-    w, h = _u(rng, 10.0, 18.0), _u(rng, 8.0, 14.0)
+    w, h = uniform(rng, 10.0, 18.0), uniform(rng, 8.0, 14.0)
     n = int(rng.integers(1, 4))
-    robots = _crossers(rng, n, w, h, 1.0)
-    rects, circles = _clutter(rng, w, h, _u(rng, 0.05, 0.1), robots)
+    robots = crossers(rng, n, w, h, 1.0)
+    rects, circles = clutter(rng, w, h, uniform(rng, 0.05, 0.1), robots)
     note = f"{w:.1f} x {h:.1f} m, {len(rects)} rectangles and {len(circles)} circles, {n} robot(s)"
     return Layout((w, h), robots, note, rects=rects, circles=circles)
 
@@ -256,25 +131,27 @@ class _DoorWall:
 
 
 def _door_room(rng: np.random.Generator) -> tuple[float, float, _DoorWall, float]:
-    w, h = _u(rng, 10.0, 16.0), _u(rng, 8.0, 12.0)
-    wall = _DoorWall(w, h, w / 2 + _u(rng, -0.8, 0.8), _u(rng, -0.6, 0.6), _u(rng, 0.15, 0.3))
-    return w, h, wall, _u(rng, 0.9, 1.4)
+    w, h = uniform(rng, 10.0, 16.0), uniform(rng, 8.0, 12.0)
+    wall = _DoorWall(
+        w, h, w / 2 + uniform(rng, -0.8, 0.8), uniform(rng, -0.6, 0.6), uniform(rng, 0.15, 0.3)
+    )
+    return w, h, wall, uniform(rng, 0.9, 1.4)
 
 
 @_family("door")
 def _door_family(rng: np.random.Generator) -> Layout:
     w, h, wall, gap = _door_room(rng)
     n = int(rng.integers(1, 3))
-    left = _spaced(rng, n, 1.0, h - 1.0, 1.3)
-    right = _spaced(rng, n, 1.0, h - 1.0, 1.3)
+    left = spaced(rng, n, 1.0, h - 1.0, 1.3)
+    right = spaced(rng, n, 1.0, h - 1.0, 1.3)
     robots = []
     for k in range(n):
-        s, g = (_u(rng, 1.0, 2.0), left[k]), (_u(rng, w - 2.0, w - 1.0), right[k])
-        robots.append((_facing(s, g, rng), g))
+        s, g = (uniform(rng, 1.0, 2.0), left[k]), (uniform(rng, w - 2.0, w - 1.0), right[k])
+        robots.append((facing(s, g, rng), g))
     lines = [wall.crossing(s[:2], g) for s, g in robots]
     lo, hi = gap / 2 + 0.6, wall.length - gap / 2 - 0.6
     for _ in range(100):
-        centre = _u(rng, lo, hi)
+        centre = uniform(rng, lo, hi)
         if all(abs(centre - c) >= gap / 2 + 0.8 for c in lines):
             break
     else:
@@ -286,62 +163,67 @@ def _door_family(rng: np.random.Generator) -> Layout:
 @_family("door_swap")
 def _door_swap_family(rng: np.random.Generator) -> Layout:
     w, h, wall, gap = _door_room(rng)
-    left = _spaced(rng, 2, 1.0, h - 1.0, 1.3)
-    right = _spaced(rng, 2, 1.0, h - 1.0, 1.3)
-    a = [(_u(rng, 1.0, 2.5), y) for y in left]
-    b = [(_u(rng, w - 2.5, w - 1.0), y) for y in right]
-    robots = [(_facing(a[0], b[0], rng), b[0]), (_facing(b[1], a[1], rng), a[1])]
-    centre = _u(rng, gap / 2 + 0.6, wall.length - gap / 2 - 0.6)
+    left = spaced(rng, 2, 1.0, h - 1.0, 1.3)
+    right = spaced(rng, 2, 1.0, h - 1.0, 1.3)
+    a = [(uniform(rng, 1.0, 2.5), y) for y in left]
+    b = [(uniform(rng, w - 2.5, w - 1.0), y) for y in right]
+    robots = [(facing(a[0], b[0], rng), b[0]), (facing(b[1], a[1], rng), a[1])]
+    centre = uniform(rng, gap / 2 + 0.6, wall.length - gap / 2 - 0.6)
     note = f"{w:.1f} x {h:.1f} m, a {gap:.2f} m door two robots take in opposite directions"
     return Layout((w, h), robots, note, walls=wall.walls(centre, gap))
 
 
 def _trap_room(rng: np.random.Generator) -> tuple[float, float, Point, Point]:
     """A room and a start/goal pair 7-14 m apart along +x (the trap goes between them)."""
-    w, h = _u(rng, 12.0, 18.0), _u(rng, 9.0, 14.0)
-    s = (_u(rng, 1.0, 2.0), h / 2 + _u(rng, -1.0, 1.0))
-    g = (_u(rng, w - 2.0, w - 1.0), h / 2 + _u(rng, -1.5, 1.5))
+    w, h = uniform(rng, 12.0, 18.0), uniform(rng, 9.0, 14.0)
+    s = (uniform(rng, 1.0, 2.0), h / 2 + uniform(rng, -1.0, 1.0))
+    g = (uniform(rng, w - 2.0, w - 1.0), h / 2 + uniform(rng, -1.5, 1.5))
     return w, h, s, g
 
 
 @_family("trap_u")
 def _trap_u_family(rng: np.random.Generator) -> Layout:
     w, h, s, g = _trap_room(rng)
-    inner, depth, t = _u(rng, 1.6, 3.0), _u(rng, 1.2, 2.5), _u(rng, 0.15, 0.3)
-    f = _u(rng, 0.5, 0.65)
+    inner, depth, t = uniform(rng, 1.6, 3.0), uniform(rng, 1.2, 2.5), uniform(rng, 0.15, 0.3)
+    f = uniform(rng, 0.5, 0.65)
     back = (s[0] + f * (g[0] - s[0]), s[1] + f * (g[1] - s[1]))
     to_start = math.atan2(s[1] - back[1], s[0] - back[0])
     # u points from the back toward the robot (the opening), v across; the line enters the U
-    at = _frame(back, to_start + _u(rng, -0.35, 0.35))
-    half, off = (inner + t) / 2, _u(rng, -0.3, 0.3) * inner
+    at = frame(back, to_start + uniform(rng, -0.35, 0.35))
+    half, off = (inner + t) / 2, uniform(rng, -0.3, 0.3) * inner
     pts = [at(depth, off + half), at(0.0, off + half), at(0.0, off - half), at(depth, off - half)]
     note = f"{w:.1f} x {h:.1f} m, a U {inner:.1f} m wide and {depth:.1f} m deep facing the robot"
-    return Layout((w, h), [(_facing(s, g, rng, 0.2), g)], note, walls=[Wall(pts, r4(t, 3))])
+    return Layout((w, h), [(facing(s, g, rng, 0.2), g)], note, walls=[Wall(pts, r4(t, 3))])
 
 
 @_family("trap_l")
 def _trap_l_family(rng: np.random.Generator) -> Layout:
     w, h, s, g = _trap_room(rng)
-    a, b, arm, t = _u(rng, 0.8, 2.0), _u(rng, 0.8, 2.0), _u(rng, 1.2, 2.5), _u(rng, 0.15, 0.3)
-    f = _u(rng, 0.5, 0.65)
+    a, b, arm, t = (
+        uniform(rng, 0.8, 2.0),
+        uniform(rng, 0.8, 2.0),
+        uniform(rng, 1.2, 2.5),
+        uniform(rng, 0.15, 0.3),
+    )
+    f = uniform(rng, 0.5, 0.65)
     back = (s[0] + f * (g[0] - s[0]), s[1] + f * (g[1] - s[1]))
     to_start = math.atan2(s[1] - back[1], s[0] - back[0])
     side = 1.0 if rng.random() < 0.5 else -1.0  # which end of the back carries the arm
-    at = _frame(back, to_start + _u(rng, -0.5, 0.5))
+    at = frame(back, to_start + uniform(rng, -0.5, 0.5))
     pts = [at(0.0, -side * a), at(0.0, side * b), at(arm, side * b)]
     note = f"{w:.1f} x {h:.1f} m, an L (back {a + b:.1f} m, arm {arm:.1f} m) facing the robot"
-    return Layout((w, h), [(_facing(s, g, rng, 0.2), g)], note, walls=[Wall(pts, r4(t, 3))])
+    return Layout((w, h), [(facing(s, g, rng, 0.2), g)], note, walls=[Wall(pts, r4(t, 3))])
 
 
 @_family("trap_c")
 def _trap_c_family(rng: np.random.Generator) -> Layout:
-    w, h = _u(rng, 12.0, 18.0), _u(rng, 10.0, 14.0)
-    inner, arms, t = _u(rng, 1.8, 2.6), _u(rng, 2.0, 3.2), _u(rng, 0.15, 0.3)
-    lip = _u(rng, 0.0, 0.2) * inner  # each lip closes up to 20 % of the mouth
-    back = (_u(rng, 0.5, 0.6) * w, h / 2 + _u(rng, -1.0, 1.0))
+    w, h = uniform(rng, 12.0, 18.0), uniform(rng, 10.0, 14.0)
+    inner, arms, t = uniform(rng, 1.8, 2.6), uniform(rng, 2.0, 3.2), uniform(rng, 0.15, 0.3)
+    lip = uniform(rng, 0.0, 0.2) * inner  # each lip closes up to 20 % of the mouth
+    back = (uniform(rng, 0.5, 0.6) * w, h / 2 + uniform(rng, -1.0, 1.0))
     # u points from the back away from the goal (toward the mouth), v across
-    axis = math.pi + _u(rng, -0.4, 0.4)
-    at = _frame(back, axis)
+    axis = math.pi + uniform(rng, -0.4, 0.4)
+    at = frame(back, axis)
     half = (inner + t) / 2
     pts = [
         at(arms, half - lip),
@@ -352,33 +234,33 @@ def _trap_c_family(rng: np.random.Generator) -> Layout:
         at(arms, -half + lip),
     ]
     clear = t / 2 + BODY + MARGIN + 0.05  # [m] start to a wall's centre line
-    start = at(_u(rng, clear, arms - clear), _u(rng, -1.0, 1.0) * max(0.0, half - clear))
-    gx, gy = _frame(back, axis)(-_u(rng, 2.5, 5.0), _u(rng, -1.5, 1.5))
+    start = at(uniform(rng, clear, arms - clear), uniform(rng, -1.0, 1.0) * max(0.0, half - clear))
+    gx, gy = frame(back, axis)(-uniform(rng, 2.5, 5.0), uniform(rng, -1.5, 1.5))
     goal = (min(max(gx, 1.0), w - 1.0), min(max(gy, 1.0), h - 1.0))
     note = (
         f"{w:.1f} x {h:.1f} m, the robot inside a C {inner:.1f} m wide with {arms:.1f} m arms, "
         f"its mouth away from the goal"
     )
-    return Layout((w, h), [(_facing(start, goal, rng), goal)], note, walls=[Wall(pts, r4(t, 3))])
+    return Layout((w, h), [(facing(start, goal, rng), goal)], note, walls=[Wall(pts, r4(t, 3))])
 
 
 @_family("slalom")
 def _slalom_family(rng: np.random.Generator) -> Layout:
     k = int(rng.integers(3, 6))
-    pitch = [_u(rng, 1.8, 3.0) for _ in range(k)]
-    w, h = 5.0 + sum(pitch), _u(rng, 4.0, 7.0)
-    gap, t, posts = _u(rng, 1.0, 1.6), _u(rng, 0.1, 0.25), bool(rng.random() < 0.5)
+    pitch = [uniform(rng, 1.8, 3.0) for _ in range(k)]
+    w, h = 5.0 + sum(pitch), uniform(rng, 4.0, 7.0)
+    gap, t, posts = uniform(rng, 1.0, 1.6), uniform(rng, 0.1, 0.25), bool(rng.random() < 0.5)
     top = bool(rng.random() < 0.5)  # the first gap is at the top
     walls: list[Wall] = []
     circles: list[Circle] = []
     x = 2.5
     for i in range(k):
         x += pitch[i] / 2 if i == 0 else (pitch[i - 1] + pitch[i]) / 2
-        lean = _u(rng, -0.3, 0.3)
+        lean = uniform(rng, -0.3, 0.3)
         y0, y1 = (0.0, h - gap) if top else (h, gap)  # from the bounds to the gap
         x1 = x + (y1 - y0) * math.tan(lean)
         if posts:
-            rp, space = _u(rng, 0.15, 0.3), _u(rng, 0.2, 0.4)
+            rp, space = uniform(rng, 0.15, 0.3), uniform(rng, 0.2, 0.4)
             n = max(2, math.ceil(abs(y1 - y0) / (2 * rp + space)))
             for j in range(n):
                 f = (j + 0.5) / n
@@ -387,16 +269,16 @@ def _slalom_family(rng: np.random.Generator) -> Layout:
         else:
             walls.append(Wall(points=[(r4(x), y0), (r4(x1), r4(y1))], thickness=r4(t, 3)))
         top = not top
-    s = (1.2, _u(rng, 1.0, h - 1.0))
-    g = (w - 1.2, _u(rng, 1.0, h - 1.0))
+    s = (1.2, uniform(rng, 1.0, h - 1.0))
+    g = (w - 1.2, uniform(rng, 1.0, h - 1.0))
     kind = "fences of posts" if posts else "walls"
     note = f"{w:.1f} x {h:.1f} m, {k} alternating {kind} with {gap:.2f} m gaps"
-    return Layout((w, h), [(_facing(s, g, rng), g)], note, walls=walls, circles=circles)
+    return Layout((w, h), [(facing(s, g, rng), g)], note, walls=walls, circles=circles)
 
 
 @_family("corridor")
 def _corridor_family(rng: np.random.Generator) -> Layout:
-    length, width, room = _u(rng, 6.0, 12.0), _u(rng, 1.6, 2.4), _u(rng, 3.5, 5.0)
+    length, width, room = uniform(rng, 6.0, 12.0), uniform(rng, 1.6, 2.4), uniform(rng, 3.5, 5.0)
     base = generate.corridor(length=r4(length, 2), width=r4(width, 3), room=r4(room, 2))
     w, h = base.bounds[2], base.bounds[3]
     n_left, n_right = int(rng.integers(1, 3)), int(rng.integers(1, 3))
@@ -406,10 +288,10 @@ def _corridor_family(rng: np.random.Generator) -> Layout:
         (w - room + inset, inset, w - inset, h - inset),
     ]
     sep = 2 * BODY + MARGIN + 0.4
-    left = _scatter(rng, n_left + n_right, boxes[0], sep)
-    right = _scatter(rng, n_left + n_right, boxes[1], sep)
-    robots = [(_facing(left[k], right[k], rng), right[k]) for k in range(n_left)]
-    robots += [(_facing(right[k], left[k], rng), left[k]) for k in range(n_left, n_left + n_right)]
+    left = scatter(rng, n_left + n_right, boxes[0], sep)
+    right = scatter(rng, n_left + n_right, boxes[1], sep)
+    robots = [(facing(left[k], right[k], rng), right[k]) for k in range(n_left)]
+    robots += [(facing(right[k], left[k], rng), left[k]) for k in range(n_left, n_left + n_right)]
     note = (
         f"a corridor {length:.1f} m long and {width:.2f} m wide, {n_left} robot(s) entering "
         f"from one end and {n_right} from the other"
@@ -420,18 +302,18 @@ def _corridor_family(rng: np.random.Generator) -> Layout:
 @_family("circle")
 def _circle_family(rng: np.random.Generator) -> Layout:
     n = int(rng.integers(4, 13))
-    radius = max(3.0, n * _u(rng, 1.3, 2.0) / (2 * math.pi))
+    radius = max(3.0, n * uniform(rng, 1.3, 2.0) / (2 * math.pi))
     base = generate.circle(n, r4(radius, 3), traffic=False)
     c = base.bounds[2] / 2
-    phase, jitter = _u(rng, 0.0, 2 * math.pi), _u(rng, 0.1, 0.25)
-    around = _frame((c, c), phase)
+    phase, jitter = uniform(rng, 0.0, 2 * math.pi), uniform(rng, 0.1, 0.25)
+    around = frame((c, c), phase)
     robots = []
     for r in base.robots:
         sx, sy = around(r.start[0] - c, r.start[1] - c)
-        jr, ja = jitter * math.sqrt(rng.random()), _u(rng, 0.0, 2 * math.pi)
+        jr, ja = jitter * math.sqrt(rng.random()), uniform(rng, 0.0, 2 * math.pi)
         start = (sx + jr * math.cos(ja), sy + jr * math.sin(ja), r.start[2] + phase)
         robots.append(
-            ((*start[:2], start[2] + _u(rng, -0.3, 0.3)), around(r.goal[0] - c, r.goal[1] - c))
+            ((*start[:2], start[2] + uniform(rng, -0.3, 0.3)), around(r.goal[0] - c, r.goal[1] - c))
         )
     note = f"{n} robots swap across a circle of radius {radius:.2f} m, start jitter {jitter:.2f} m"
     return Layout((base.bounds[2], base.bounds[3]), robots, note)
@@ -453,18 +335,21 @@ def _movers(
     for _ in range(40 * n):
         if len(out) == n:
             break
-        r, v = r4(_u(rng, 0.2, 0.4), 3), r4(_u(rng, 0.15, 0.4), 3)
+        r, v = r4(uniform(rng, 0.2, 0.4), 3), r4(uniform(rng, 0.15, 0.4), 3)
         lo_x, hi_x, lo_y, hi_y = band[0] + r + 0.05, band[2] - r - 0.05, band[1] + r, band[3] - r
-        start = (r4(_u(rng, lo_x, hi_x)), r4(_u(rng, lo_y + 0.05, hi_y - 0.05)))
+        start = (r4(uniform(rng, lo_x, hi_x)), r4(uniform(rng, lo_y + 0.05, hi_y - 0.05)))
         if any(math.dist(start, q) < 2 * r + 0.8 for q in starts):
             continue
         if rng.random() < 0.5:
             mv = Mover(radius=r, start=start, max_speed=v, motion="random", area=band)
         else:
-            x = _u(rng, lo_x, hi_x)
+            x = uniform(rng, lo_x, hi_x)
             wps = [
-                (r4(x), r4(_u(rng, lo_y + 0.3, lo_y + 2.0))),
-                (r4(min(max(x + _u(rng, -2.0, 2.0), lo_x), hi_x)), r4(_u(rng, hi_y - 2.0, hi_y))),
+                (r4(x), r4(uniform(rng, lo_y + 0.3, lo_y + 2.0))),
+                (
+                    r4(min(max(x + uniform(rng, -2.0, 2.0), lo_x), hi_x)),
+                    r4(uniform(rng, hi_y - 2.0, hi_y)),
+                ),
             ]
             if rng.random() < 0.5:
                 wps.reverse()
@@ -480,9 +365,9 @@ def _movers(
 
 @_family("movers")
 def _movers_family(rng: np.random.Generator) -> Layout:
-    w, h = _u(rng, 12.0, 18.0), _u(rng, 9.0, 14.0)
+    w, h = uniform(rng, 12.0, 18.0), uniform(rng, 9.0, 14.0)
     n_rob, n_mov = int(rng.integers(1, 3)), int(rng.integers(3, 9))
-    robots = _crossers(rng, n_rob, w, h, 1.0)
+    robots = crossers(rng, n_rob, w, h, 1.0)
     movers = _movers(rng, n_mov, w, h)
     note = f"{w:.1f} x {h:.1f} m, {n_rob} robot(s) crossing a field of {n_mov} movers"
     return Layout((w, h), robots, note, movers=movers)
@@ -490,10 +375,10 @@ def _movers_family(rng: np.random.Generator) -> Layout:
 
 @_family("mixed")
 def _mixed_family(rng: np.random.Generator) -> Layout:
-    w, h = _u(rng, 12.0, 18.0), _u(rng, 9.0, 14.0)
+    w, h = uniform(rng, 12.0, 18.0), uniform(rng, 9.0, 14.0)
     n_rob, n_mov = int(rng.integers(2, 5)), int(rng.integers(2, 6))
-    robots = _crossers(rng, n_rob, w, h, 1.0)
-    rects, circles = _clutter(rng, w, h, _u(rng, 0.025, 0.05), robots)
+    robots = crossers(rng, n_rob, w, h, 1.0)
+    rects, circles = clutter(rng, w, h, uniform(rng, 0.025, 0.05), robots)
     smap = shapes.build_static_map(
         (0.0, 0.0, w, h),
         [(r.center, r.size, r.angle) for r in rects],
