@@ -410,11 +410,11 @@ def test_block_fallbacks_equal_brute_force(monkeypatch: pytest.MonkeyPatch) -> N
     # queries that do not fit a block (only on grids where rounding or huge coordinates
     # widen a box; forced here for every third) and robots the first lookup cannot settle
     # (many, large) take the generic paths
-    from vtpc.world import broadphase
+    from vtpc.world.blocks import BlockGrid
 
-    blocks = broadphase.BlockGrid.blocks
+    blocks = BlockGrid.blocks
 
-    def unfit(self: broadphase.BlockGrid, box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def unfit(self: BlockGrid, box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         block, fits = blocks(self, box)
         forced = np.arange(block.size) % 3 != 0
         return block, forced if fits is None else forced & fits
@@ -429,7 +429,7 @@ def test_block_fallbacks_equal_brute_force(monkeypatch: pytest.MonkeyPatch) -> N
     wide_ring = np.array([[0.1, 0.0, 0.0], [0.0, 1.2, 1.0], [-1.0, 0.0, np.pi]])  # 1 m out
     for patched in (False, True):
         if patched:
-            monkeypatch.setattr(broadphase.BlockGrid, "blocks", unfit)
+            monkeypatch.setattr(BlockGrid, "blocks", unfit)
         for r in (radii, np.full(n, 0.25)):
             np.testing.assert_array_equal(
                 clearance(poses[:, :2], r, m, discs, np.arange(n), culling=True),

@@ -1,19 +1,24 @@
 """The static map as line segments, circles and convex quads, and disc clearance against it.
 
+Over 400 lines, for a reason: the clearance's three paths (brute force, the widening grid
+search, the per-tick block lookup) must give the same gaps bit for bit, and they share the
+per-pair distance and inside tests between them; kept in one module, a change to one path
+is read beside the others it must still equal (tests/test_scale.py).
+
 Model: rectangles and thick polyline walls are convex quads; their edges are segments (what
 sonar rays hit and what robot discs keep clear of) and their interiors are solid (a centre
 inside one is a collision). Zero-thickness walls are bare segments. The bounds rectangle is
 a wall: its four edges are segments, its inside is free and everything outside it is solid.
 Robots and movers are discs supplied per call.
 
-Broad phase (world/broadphase.py): a uniform grid of boxes so that the clearance check here
-and the sonar cast (world/sonar.py) test each robot only against what is near it (about
-linear in robots and obstacles). The world's per-tick path (``_gaps_blocks``) finds each
-robot's candidates with one ``BlockGrid`` lookup, sharing the tick's disc registration with
-the next scan; the widening ``BoxGrid`` search settles the few robots it leaves open.
-The culled paths give bit-for-bit the results of the
-brute-force ones (``culling=False``): the same per-pair arithmetic, and only pairs that cannot
-be the minimum are skipped (tests/test_scale.py checks the equality on random maps).
+Broad phase (world/broadphase.py, world/blocks.py): a uniform grid of boxes so that the
+clearance check here and the sonar cast (world/sonar.py) test each robot only against what
+is near it (about linear in robots and obstacles). The world's per-tick path
+(``_gaps_blocks``) finds each robot's candidates with one ``BlockGrid`` lookup, sharing the
+tick's disc registration with the next scan; the widening ``BoxGrid`` search settles the few
+robots it leaves open. The culled paths give bit-for-bit the results of the brute-force ones
+(``culling=False``): the same per-pair arithmetic, and only pairs that cannot be the minimum
+are skipped (tests/test_scale.py checks the equality on random maps).
 
 Not modelled: joints of thick polylines are not mitred or rounded (each piece is its own
 rectangle, so a small wedge is missing on the outside of a bend), and shapes do not move.
@@ -29,23 +34,25 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vtpc.protocol.types import FloatArray, IntArray
-from vtpc.world.broadphase import (
+from vtpc.world.blocks import (
     DISC_PAD,
     BlockGrid,
     Blocks,
-    BoxGrid,
-    BoxLayer,
     box4,
     disc_blocks,
     disc_boxes,
-    expand_groups,
     filled,
-    fold,
-    group_boxes,
-    moderate,
     nonzero,
     overlap,
     query4,
+)
+from vtpc.world.broadphase import (
+    BoxGrid,
+    BoxLayer,
+    expand_groups,
+    fold,
+    group_boxes,
+    moderate,
     radii_of,
     slack,
     use_culling,

@@ -1,6 +1,11 @@
 """Sonar ring of the Pioneer 3-DX: 16 beams, each the nearest echo inside its cone or along
 its ray, against segments and circles.
 
+Over 400 lines, for a reason: its three casts (brute force, ``cast``'s culled pairs, the
+per-tick block path of ``scan``) must give the same ranges bit for bit, and they share the
+per-pair hit arithmetic between them; kept in one module, a change to one path is read
+beside the others it must still equal (tests/test_scale.py, tests/test_sonar.py).
+
 Model (DESIGN.md, "Robot, sonar, world"): each transducer sits at its own position on the
 body and returns the distance to the nearest point of any segment or circle inside its beam,
 or ``max_range`` when there is none: 16 sonars at the ARIA poses, 4 m, echoes from walls,
@@ -25,7 +30,8 @@ and timing. Range noise and missed echoes (specular reflection) are options appl
 the cast (``beam.noisy``, seeded by the world).
 
 At scale (``culling``): each beam is tested only against the shapes whose box overlaps the
-beam's own box (the ray's, or the sector's) (a grid broad phase, world/broadphase.py:
+beam's own box (the ray's, or the sector's) (grid broad phases, world/broadphase.py and
+world/blocks.py:
 ``scan`` takes each beam's candidates from one ``BlockGrid`` block, ``cast`` pairs boxes on a
 ``BoxGrid``), which gives bit-for-bit the ranges of the brute-force cast: the same per-pair
 arithmetic, minus pairs that cannot be hit in range.
@@ -38,18 +44,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from vtpc.protocol.types import BoolArray, FloatArray, IntArray
 from vtpc.world import beam
-from vtpc.world.broadphase import (
+from vtpc.world.blocks import (
     DISC_PAD,
-    BoxGrid,
-    BoxLayer,
     box4,
     disc_blocks,
     disc_boxes,
-    expand_groups,
     filled,
     nonzero,
     overlap,
     query4,
+)
+from vtpc.world.broadphase import (
+    BoxGrid,
+    BoxLayer,
+    expand_groups,
     radii_of,
     slack,
     use_culling,
