@@ -156,6 +156,12 @@ def _pub(
     )
 
 
+def _matching(pub: zenoh.Publisher) -> bool:
+    """Whether a subscriber elsewhere matches ``pub`` (zenoh-python 1.x returns a
+    MatchingStatus, whose ``matching`` says so; its type stub says bool)."""
+    return bool(getattr(pub.matching_status, "matching", False))
+
+
 def _round_trip(s: zenoh.Session) -> None:
     """Ask the world for its scenario and wait for the answer: whatever this session sent
     or declared before the query (on the same link, at no lower priority) has then
@@ -714,19 +720,24 @@ def test_ten_megabyte_payloads_leave_memory_bounded(
             _pub(s, k, congestion_control=block)
             for k in (k_cmd(0), k_cmd(1), k_cmd(99), K_EVENTS, k_scan(0))
         ]
+        # agent 0's scan subscription has reached this session (a link to the agent is up,
+        # made by gossip after the one to the world): its share goes to it from round 1
+        wait_for(lambda: _matching(pubs[-1]), 30, "agent 0's subscription to its scans")
         for _ in s.get(k_task(1), payload=big, timeout=0.5):
             pass
         for _ in range(4):
             for p in pubs:
                 p.put(big)
-            # the memory is read 0.3 s after each round: the world's answers could tell that
-            # its share has arrived, but nothing an agent sends tells that its share has
+            _round_trip(s)  # the world has its share
+            # and the agent, 0.3 s on: nothing an agent sends would tell that its share arrived
             time.sleep(0.3)
             for name, pr in procs.items():
                 rss[name].append(pr.memory_info().rss)
     grown = {name: [(r - v[0]) >> 20 for r in v[1:]] for name, v in rss.items()}  # [MB]
+    # bounded, and flat from round 2 on (a copy of what is sent would add 20-40 MB a round;
+    # on a loaded machine the agent's buffers for round 1 may come after it was read)
     for g in grown.values():
-        assert g[-1] < 40 and g[-1] - g[0] < 8, grown  # bounded, and flat after round 1
+        assert g[-1] < 40 and g[-1] - g[1] < 8, grown
     a1 = launcher.agent("1")
     assert world.wait(60) == 0
     assert a0.wait(10) == 0 and a1.wait(10) == 0
