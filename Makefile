@@ -32,6 +32,7 @@ lint: $(STAMP)
 	@find build/typecheck/vtpc -maxdepth 1 -xtype l -delete  # links to files since removed
 	@for d in protocol world agents tools; do ln -sfn ../../../$$d build/typecheck/vtpc/$$d; done
 	@for f in vtpc/*.py; do ln -sfn ../../../$$f build/typecheck/$$f; done
+	@ln -sfn ../../tests build/typecheck/tests
 	$(BIN)/mypy
 
 freeze: $(STAMP)
