@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from hypothesis import strategies as st
 
 from vtpc.agents.nav import avoid, freespace, governor, tracks
 from vtpc.agents.vtpc import echo_points
+from vtpc.world.shapes import StaticMap
 from vtpc.world.sonar import P3DX_SONAR
 
 # -- governor -------------------------------------------------------------------------------
@@ -231,7 +233,12 @@ def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
 CONE = math.radians(30)
 
 
-def _scan_from(route_update, smap, poses, width: float = 0.0) -> None:
+def _scan_from(
+    route_update: Callable[[np.ndarray, np.ndarray], None],
+    smap: StaticMap,
+    poses: Sequence[Sequence[float]],
+    width: float = 0.0,
+) -> None:
     """Feed `route_update` the scans taken at each of `poses` ((3,) each) in `smap`."""
     from vtpc.world import sonar
 

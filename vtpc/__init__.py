@@ -26,7 +26,8 @@ if TYPE_CHECKING:
     from vtpc.api import run
     from vtpc.overrides import apply_overrides
     from vtpc.result import Collision, Event, Reached, RobotRow, RunResult
-    from vtpc.world.scenario import Scenario, ScenarioError
+    from vtpc.world.scenario import ScenarioError
+    from vtpc.world.scenario_types import Scenario
 
 __all__ = [
     "Collision",

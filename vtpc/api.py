@@ -18,7 +18,8 @@ from vtpc.result import RunResult, from_inproc, from_metrics
 from vtpc.scenario import dumps
 from vtpc.tools.launch import inproc
 from vtpc.tools.launch.run import run_scenario
-from vtpc.world.scenario import Scenario, load
+from vtpc.world.scenario import load
+from vtpc.world.scenario_types import Scenario
 
 
 def run(

@@ -18,14 +18,8 @@ from typing import Any
 
 import msgspec
 
-from vtpc.world.scenario import (
-    RobotDefaults,
-    Scenario,
-    ScenarioError,
-    ScenarioFile,
-    validate,
-    with_robot_fields,
-)
+from vtpc.world.scenario import ScenarioError, validate, with_robot_fields
+from vtpc.world.scenario_types import RobotDefaults, Scenario, ScenarioFile
 
 _ROBOT = {f.name: f.type for f in msgspec.structs.fields(RobotDefaults)}
 _TOP = {

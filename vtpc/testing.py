@@ -26,7 +26,7 @@ import pytest
 
 if TYPE_CHECKING:
     from vtpc.result import RunResult
-    from vtpc.world.scenario import Scenario
+    from vtpc.world.scenario_types import Scenario
 
 DISTRIBUTED = "--vtpc-distributed"
 

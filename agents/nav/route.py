@@ -232,13 +232,13 @@ class SonarRoute:
                 cover[c] += 1
 
     def _cell(self, xy: npt.NDArray[np.float64]) -> int:
-        i = min(max(math.floor(xy[0] / self.res) - self.i0, 0), self.nx - 1)
-        j = min(max(math.floor(xy[1] / self.res) - self.j0, 0), self.ny - 1)
+        i = min(max(math.floor(float(xy[0]) / self.res) - self.i0, 0), self.nx - 1)
+        j = min(max(math.floor(float(xy[1]) / self.res) - self.j0, 0), self.ny - 1)
         return i * self.ny + j
 
     def _inside(self, xy: npt.NDArray[np.float64]) -> bool:
-        i = math.floor(xy[0] / self.res) - self.i0
-        j = math.floor(xy[1] / self.res) - self.j0
+        i = math.floor(float(xy[0]) / self.res) - self.i0
+        j = math.floor(float(xy[1]) / self.res) - self.j0
         return 0 <= i < self.nx and 0 <= j < self.ny
 
     def _centre(self, c: int) -> tuple[float, float]:

@@ -26,16 +26,8 @@ from msgspec.structs import replace
 
 from vtpc.tools.bench.suite_jobs import Job
 from vtpc.world import families, generate
-from vtpc.world.scenario import (
-    ROBOT_FIELDS,
-    RobotDefaults,
-    Scenario,
-    ScenarioError,
-    load,
-    loads,
-    path_first,
-    validate,
-)
+from vtpc.world.scenario import ScenarioError, load, loads, path_first, validate
+from vtpc.world.scenario_types import ROBOT_FIELDS, RobotDefaults, Scenario
 
 FAMILY = "family:"
 SCENARIO_SETTINGS = ("dt", "max_time")  # [s] both; seeds have their own flag
