@@ -1,5 +1,10 @@
 """A route from the robot's own sonar: an occupancy grid built online and D* Lite on it.
 
+(About 600 lines, over the project's ~400: the grid's evidence, its cover counts and the D*
+Lite graph share one window that grows and is rebuilt as a whole, and every rule below
+changes weights through the same cover counts. Splitting the grid from the route means
+passing that window between them; it is the next step, not done yet.)
+
 Used by `dstar` (which drives the route with the fuzzy controller) and by `vtpc-nav` (whose
 route way-point becomes VTPC's variable target). The robot knows only its task and its
 scans: no map, no bounds.
