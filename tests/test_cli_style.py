@@ -51,7 +51,7 @@ ALL = [(n, sp) for name, build in PARSERS.items() for n, sp in _all(name, build(
 
 def test_every_command_and_subcommand_is_covered() -> None:
     names = [n for n, _ in ALL]
-    assert len(names) == 7 + 8 + 5  # the commands, vtpc-scenario's and vtpc-bench's
+    assert len(names) == 7 + 8 + 6  # the commands, vtpc-scenario's and vtpc-bench's
     assert "vtpc-bench soak" in names and "vtpc-scenario family" in names
 
 
@@ -87,13 +87,21 @@ def test_help_of_every_console_script(name: str) -> None:
     assert "(default: " in r.stdout or name in ("vtpc-scenario", "vtpc-bench")
 
 
-@pytest.mark.parametrize("name", ["vtpc-world", "vtpc-agent", "vtpc-run"])
-def test_planner_lists_the_registered_planners(name: str) -> None:
+def _planner_help(name: str) -> str:
     (planner,) = [a for a in PARSERS[name]()._actions if "--planner" in a.option_strings]
     assert planner.help is not None
-    for known in planners.REGISTRY:
-        assert re.search(rf"(?<![\w-]){re.escape(known)}(?![\w-])", planner.help), known
-    assert "package.module:Class" in planner.help
+    return planner.help
+
+
+@pytest.mark.parametrize("name", ["vtpc-agent", "vtpc-run"])
+def test_planner_lists_the_registered_planners(name: str) -> None:
+    text = _planner_help(name)
+    for known in planners.names():
+        assert re.search(rf"(?<![\w-]){re.escape(known)}(?![\w-])", text), known
+    assert "package.module:Class" in text
+    # the world only passes the name on (its agents may run elsewhere, with other plug-ins;
+    # world/ never imports agents/): it says where the list is
+    assert "vtpc-agent --help lists them" in _planner_help("vtpc-world")
 
 
 def test_plain_strips_rest_markup() -> None:
@@ -108,7 +116,7 @@ def test_lists_are_comma_separated_and_the_old_space_form_still_parses() -> None
     assert p.parse_args(["--x", "1,2"]).x == [1, 2]
     assert p.parse_args(["--x", "1,2", "3"]).x == [1, 2, 3]  # the old space-separated form
     assert p.parse_args(["--x", "1", "--x", "2,3"]).x == [1, 2, 3]
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit, match="2"):  # argparse's usage error
         p.parse_args(["--x", "1,b"])
     bench = bench_cli.build_parser()
     a = bench.parse_args(["table3", "--out", "o", "--scenarios", "fig09_narrow,fig10_cluttered"])

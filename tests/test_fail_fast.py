@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import Launcher
+from tests.conftest import Launcher, wait_for
 from vtpc.protocol.zenoh_cfg import zenoh_error
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.procs import free_port, script
@@ -28,15 +28,6 @@ FOREVER = "import signal\nprint('up', flush=True)\nwhile True:\n    signal.pause
 
 def _py(code: str) -> tuple[str, ...]:
     return (sys.executable, "-c", code)
-
-
-def _until(cond, what: str, timeout: float = 30.0) -> None:  # type: ignore[no-untyped-def]
-    """Poll ``cond`` until it holds, failing after ``timeout`` [s]."""
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.02)
 
 
 def _run(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
@@ -54,7 +45,7 @@ def test_a_failing_member_ends_a_fail_fast_wait_with_its_last_log_lines(tmp_path
     viewer = Member("viz", _py("raise SystemExit(1)"), optional=True)
     with Fleet(FleetSpec(tmp_path, (world, viewer))) as fleet:
         fleet.start()
-        _until(lambda: fleet["viz"].poll() is not None, "the viewer's exit")
+        wait_for(lambda: fleet["viz"].poll() is not None, 30.0, "the viewer's exit")
         assert fleet.early_exits() == [fleet["viz"]]
         assert fleet.wait(limit=0.3, fail_fast=True) == "limit"  # an optional one may fail
         fleet.launch(agent)
@@ -156,9 +147,9 @@ def test_sigterm_exits_143_for_world_agent_and_viewer(launcher: Launcher, tmp_pa
     viz = launcher.start(
         "viz", "vtpc-viz", "--connect", launcher.endpoint, "--out", str(tmp_path / "r.rrd")
     )
-    _until(lambda: "vtpc-viz: ready" in launcher.log("viz"), "the viewer")
+    wait_for(lambda: "vtpc-viz: ready" in launcher.log("viz"), 30.0, "the viewer")
     agent = launcher.agent("0")
-    _until(lambda: "agent 0 is up" in launcher.log("world"), "agent 0")
+    wait_for(lambda: "agent 0 is up" in launcher.log("world"), 30.0, "agent 0")
     for p in (agent, viz, world):
         p.signal(signal.SIGTERM)
     assert [p.wait(10) for p in (agent, viz, world)] == [143, 143, 143]
@@ -169,7 +160,7 @@ def test_vtpc_run_exits_143_on_sigterm_and_stops_what_it_started(
 ) -> None:
     out = tmp_path / "run"
     run = launcher.start("run", "vtpc-run", "fig13_crossing", "--out", str(out))
-    _until(lambda: last_line(out / "trajectory.jsonl") is not None, "the first tick")
+    wait_for(lambda: last_line(out / "trajectory.jsonl") is not None, 30.0, "the first tick")
     run.signal(signal.SIGTERM)
     assert run.wait(10) == 143
     assert json.loads((out / "metrics.json").read_text())["finish_reason"] == "interrupted"

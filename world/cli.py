@@ -34,8 +34,6 @@ EXIT_USAGE = 2
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from vtpc.agents.catalog import planner_help
-
     p = parser("vtpc-world", __doc__, paragraphs=3)
     p.add_argument(
         "--scenario",
@@ -125,7 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--planner",
-        help=planner_help("every robot's planner (default: each robot's in the scenario)"),
+        # the world only passes the name to the agents, which may run elsewhere with other
+        # plug-ins (and world/ never imports agents/): the list is vtpc-agent's
+        help="every robot's planner, a name its agents know: vtpc-agent --help lists them "
+        "(default: each robot's in the scenario)",
     )
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
     add_zenoh_args(p, role="listen")

@@ -18,7 +18,7 @@ import msgspec
 
 from vtpc.protocol import messages as msg
 from vtpc.world import generate
-from vtpc.world.scenario_checks import validate
+from vtpc.world.scenario_checks import validate as validate  # its old home: callers import it
 from vtpc.world.scenario_types import (
     ROBOT_FIELDS,
     Robot,
@@ -27,20 +27,6 @@ from vtpc.world.scenario_types import (
     ScenarioFile,
 )
 from vtpc.world.sonar import P3DX_SONAR
-
-__all__ = [
-    "ScenarioError",
-    "builtin_dir",
-    "builtin_names",
-    "load",
-    "loads",
-    "path_first",
-    "resolve",
-    "task_for",
-    "validate",
-    "with_robot_fields",
-    "with_run_fields",
-]
 
 
 class ScenarioError(ValueError):

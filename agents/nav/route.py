@@ -1,5 +1,10 @@
 """A route from the robot's own sonar: an occupancy grid built online and D* Lite on it.
 
+(About 600 lines, over the project's ~400: the grid's evidence, its cover counts and the D*
+Lite graph share one window that grows and is rebuilt as a whole, and every rule below
+changes weights through the same cover counts. Splitting the grid from the route means
+passing that window between them; it is the next step, not done yet.)
+
 Used by `dstar` (which drives the route with the fuzzy controller) and by `vtpc-nav` (whose
 route way-point becomes VTPC's variable target). The robot knows only its task and its
 scans: no map, no bounds.
@@ -43,6 +48,12 @@ What we chose:
 - Unknown space (`unknown_weight` > 1, `vtpc-nav`): entering a cell no beam has carved or
   hit costs that much more, so of two ways the route takes the one the sonar has seen
   open — back through a door it saw, rather than round a wall end it never looked behind.
+- Far echoes (`sure_range` > 0, `vtpc-nav`): a cone echo farther than `sure_range` only
+  confirms cells already occupied on its arc and places no new wall. A far arc is wide
+  (0.63 m at 1.2 m for 30°), and in a corridor the front cones' echo is the side walls at
+  the cone's edge, 1.9 m ahead in a 1.6 m corridor: put on the axis, it was a wall across
+  the corridor, a step ahead of the robot at every pulse. Walls are placed as the robot
+  comes within `sure_range` of them, where the arc is narrow.
 - Forgetting (`forget_young` > 0, `vtpc-nav`): with no way out on the largest window,
   walls younger than `forget_young` scans and farther than `forget_near` from the robot
   go back to unknown (once per `forget_young` scans). In a site where every goal can be
@@ -113,7 +124,9 @@ class SonarRoute:
         forget_young: int = 0,  # [scans] with no way out, forget walls this young (0: never)
         forget_near: float = 1.5,  # [m] ... that lie farther than this from the robot
         exact: bool = False,  # draw a wall cell's discs round where its echo lay
+        sure_range: float = 0.0,  # [m] a cone echo farther than this only confirms walls
     ) -> None:
+        self.sure_range = float(sure_range)
         self.exact = exact
         self.forget_young, self.forget_near = forget_young, float(forget_near)
         self._forgot = -(1 << 40)
@@ -224,13 +237,13 @@ class SonarRoute:
                 cover[c] += 1
 
     def _cell(self, xy: npt.NDArray[np.float64]) -> int:
-        i = min(max(math.floor(xy[0] / self.res) - self.i0, 0), self.nx - 1)
-        j = min(max(math.floor(xy[1] / self.res) - self.j0, 0), self.ny - 1)
+        i = min(max(math.floor(float(xy[0]) / self.res) - self.i0, 0), self.nx - 1)
+        j = min(max(math.floor(float(xy[1]) / self.res) - self.j0, 0), self.ny - 1)
         return i * self.ny + j
 
     def _inside(self, xy: npt.NDArray[np.float64]) -> bool:
-        i = math.floor(xy[0] / self.res) - self.i0
-        j = math.floor(xy[1] / self.res) - self.j0
+        i = math.floor(float(xy[0]) / self.res) - self.i0
+        j = math.floor(float(xy[1]) / self.res) - self.j0
         return 0 <= i < self.nx and 0 <= j < self.ny
 
     def _centre(self, c: int) -> tuple[float, float]:
@@ -451,6 +464,8 @@ class SonarRoute:
         out = [flat[known][occ[known]]]
         fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
         cand = ok & ~fresh & ~known[:, None]
+        if self.sure_range > 0.0:  # a far echo's arc is too wide to place a new wall on
+            cand &= (r <= self.sure_range)[:, None]
         first = np.argmax(cand, axis=1)  # the candidate nearest the axis
         some = cand.any(axis=1)
         rows = np.flatnonzero(some)
