@@ -59,7 +59,8 @@ def test_a_failing_member_ends_a_fail_fast_wait_with_its_last_log_lines(tmp_path
 
 def test_an_unknown_planner_fails_the_run_at_once_with_the_agents_line(tmp_path: Path) -> None:
     t0 = time.monotonic()
-    with pytest.raises(RunFailed, match=r"agent-0 exited with 2; see .*agent-0\.log:\n") as e:
+    # whichever agent gets its task first fails first
+    with pytest.raises(RunFailed, match=r"agent-(\d) exited with 2; see .*agent-\1\.log:\n") as e:
         run_scenario("fig13_crossing", tmp_path / "run", planner="nosuch")
     took = time.monotonic() - t0
     assert "vtpc-agent: unknown planner 'nosuch'; known planners: apf, " in str(e.value)

@@ -58,7 +58,7 @@ def test_apply_settings_says_what_is_wrong_in_one_line() -> None:
     with pytest.raises(
         ScenarioError,
         match=r"^--set robot\.max_wheel_speed=-1: \$\.robots\[0\]\.max_wheel_speed: must be "
-        r"positive, got -1\.0$",
+        r"positive, got -1$",
     ):
         apply_settings(sc, {"robot.max_wheel_speed": "-1"})
 
