@@ -292,7 +292,9 @@ def test_sniffed_tags_forge_no_command(
     # (commands travel best-effort, and a loaded 2-core machine drops more: 88 % arrived in
     # one CI run), so the count is a floor, and the trajectories below are the proof
     assert m["rejected"]["bad_mac"] > 0.5 * sent, (m["rejected"], sent)
-    assert set(m["rejected"]) == {"bad_mac"}, m["rejected"]
+    # besides the forgeries only the robot's own agent answering a scan the world re-sent
+    # (world/clocks.py, after 0.1 s without its command: a loaded machine) may be dropped
+    assert set(m["rejected"]) - {"duplicate"} == {"bad_mac"}, m["rejected"]
     assert _poses(out) == clean
 
 

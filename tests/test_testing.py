@@ -3,6 +3,7 @@ its ``fleet`` fixture used from a scratch project that knows nothing of this rep
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -54,7 +55,7 @@ HEAD = "crossing seed 7, all_done at 45 s (run folder /runs/x): "
 
 
 def _message(check: Callable[..., None], *args: float) -> str:
-    with pytest.raises(AssertionError) as err:
+    with pytest.raises(AssertionError, match=re.escape(HEAD)) as err:  # every one names the run
         check(RES, *args)
     return str(err.value)
 
