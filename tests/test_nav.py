@@ -379,3 +379,36 @@ def test_far_cone_echoes_put_no_wall_across_a_corridor() -> None:
         y = (j + route.j0 + 0.5) * route.res
         middle.append(int(np.sum(np.abs(y) < 0.5)))
     assert middle[0] > 0 and middle[1] == 0, middle
+
+
+def test_bench_pulse_times_every_pulse_of_each_planner() -> None:
+    """`vtpc-bench pulse` times each planner pulse: on clutter seed 1 for 40 ticks, 3 robots
+    drive every tick (none reaches in 2 s), so 3 x 40 = 120 samples per planner, all > 0,
+    and the first planner's ratio is 1."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vtpc.tools.bench.cli",
+            "pulse",
+            "--planners",
+            "vtpc-nav,vtpc",
+            "--families",
+            "clutter",
+            "--ticks",
+            "40",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    ).stdout
+    rows = [line.split("|")[1:-1] for line in out.splitlines()[2:]]
+    assert [(r[0].strip(), r[1].strip(), int(r[2])) for r in rows] == [
+        ("vtpc-nav", "clutter", 120),
+        ("vtpc", "clutter", 120),
+    ], out
+    assert float(rows[0][6]) == 1.0 and all(float(r[3]) > 0.0 for r in rows), out

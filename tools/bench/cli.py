@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from vtpc.tools.bench import scale, soak, suite, sweep, table3, table4
+from vtpc.tools.bench import pulse, scale, soak, suite, sweep, table3, table4
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,7 @@ COMMANDS = (
     Subcommand("table4", table4.HELP, table4.configure, table4.cmd_table4),
     Subcommand("suite", suite.HELP, suite.configure, suite.cmd_suite),
     Subcommand("sweep", sweep.HELP, sweep.configure, sweep.cmd_sweep),
+    Subcommand("pulse", pulse.HELP, pulse.configure, pulse.cmd_pulse),
 )
 
 
