@@ -51,7 +51,7 @@ ALL = [(n, sp) for name, build in PARSERS.items() for n, sp in _all(name, build(
 
 def test_every_command_and_subcommand_is_covered() -> None:
     names = [n for n, _ in ALL]
-    assert len(names) == 7 + 8 + 6  # the commands, vtpc-scenario's and vtpc-bench's
+    assert len(names) == 7 + 8 + 7  # the commands, vtpc-scenario's and vtpc-bench's
     assert "vtpc-bench soak" in names and "vtpc-scenario family" in names
 
 
