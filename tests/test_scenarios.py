@@ -160,7 +160,15 @@ def test_table3_variants_run_every_schedule_only_where_a_planner_reads_it() -> N
 
 
 def test_bench_registry_refuses_duplicates_and_builds_subparsers() -> None:
-    assert [c.name for c in cli.COMMANDS] == ["table3", "scale", "soak", "table4", "suite", "sweep"]
+    assert [c.name for c in cli.COMMANDS] == [
+        "table3",
+        "scale",
+        "soak",
+        "table4",
+        "suite",
+        "sweep",
+        "pulse",
+    ]
     with pytest.raises(ValueError, match="subcommand table3 is listed twice"):
         cli.build_parser([*cli.COMMANDS, cli.COMMANDS[0]])
     args = cli.build_parser().parse_args(["table3", "--out", "x"])
