@@ -25,12 +25,8 @@ FAMILY_COLUMNS = (
     Column("errors", "errors", 0),
     Column("wall_s", "wall [s]", 1),
 )
-RUN_COLUMNS = (
-    Column("family", "family", 0),
-    Column("seed", "seed", 0),
-    Column("scenario", "scenario", 0),
-    Column("planner", "planner", 0),
-    Column("robot", "robot", 0),
+# What one robot's run decided: the per-robot columns of the suite's and the sweep's tables.
+OUTCOME_COLUMNS = (
     Column("reached", "reached", 0),
     Column("time_to_goal_s", "time to goal [s]", 2),
     Column("path_length_m", "path [m]", 3),
@@ -42,6 +38,14 @@ RUN_COLUMNS = (
     Column("min_clearance_m", "min clearance [m]", 3),
     Column("finish", "finish", 0, left=True),
     Column("sim_time_s", "sim time [s]", 1),
+)
+RUN_COLUMNS = (
+    Column("family", "family", 0),
+    Column("seed", "seed", 0),
+    Column("scenario", "scenario", 0),
+    Column("planner", "planner", 0),
+    Column("robot", "robot", 0),
+    *OUTCOME_COLUMNS,
     Column("wall_s", "wall [s]", 1),
     Column("error", "error", 0),
 )

@@ -14,7 +14,7 @@ from typing import Any
 
 from vtpc.tools.bench.report import Column
 from vtpc.tools.bench.suite_jobs import Job
-from vtpc.tools.bench.suite_tables import outcomes, robot_rows
+from vtpc.tools.bench.suite_tables import OUTCOME_COLUMNS, outcomes, robot_rows
 from vtpc.tools.bench.sweep_grid import Run
 from vtpc.world.scenario import loads
 
@@ -26,17 +26,7 @@ HEAD_COLUMNS = (
 ROBOT_COLUMNS = (
     Column("planner", "planner", 0, left=True),
     Column("robot", "robot", 0),
-    Column("reached", "reached", 0),
-    Column("time_to_goal_s", "time to goal [s]", 2),
-    Column("path_length_m", "path [m]", 3),
-    Column("straight_line_m", "straight [m]", 3),
-    Column("path_ratio", "path / straight", 3),
-    Column("collisions", "collisions", 0),
-    Column("collisions_at_fault", "at fault", 0),
-    Column("collided_with", "collided with", 0),
-    Column("min_clearance_m", "min clearance [m]", 3),
-    Column("finish", "finish", 0, left=True),
-    Column("sim_time_s", "sim time [s]", 1),
+    *OUTCOME_COLUMNS,
     Column("error", "error", 0),
 )
 SUMMARY_COLUMNS = (
