@@ -177,7 +177,9 @@ def _ask(s: zenoh.Session, rid: int) -> list[tuple[str, object]]:
     for r in s.get(k_task(rid), payload=q, timeout=1.0, allowed_destination=remote):
         if r.ok is not None:
             out.append(("ok", msgspec.msgpack.decode(r.ok.payload.to_bytes(), type=Task)))
-        elif r.err is not None:
+        elif r.err is not None and str(r.err.encoding) != "zenoh/string":
+            # (Zenoh's own reply when the world does not answer within the timeout is an
+            # error "Timeout" encoded zenoh/string: no answer, not a refusal)
             out.append(("err", msgspec.msgpack.decode(r.err.payload.to_bytes(), type=Refusal)))
     return out
 
