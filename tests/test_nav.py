@@ -112,6 +112,30 @@ def test_static_wall_never_moving_while_the_robot_drives_along_it() -> None:
         assert not es.moving(pose[0], r).any()
 
 
+def test_moving_tests_arc_ends_first_with_the_all_points_answer() -> None:
+    """`moving` tests the arcs' two ends first and the points between only on the arcs whose
+    ends passed: the answer is the one of testing every arc point against every kept sector
+    at once (`seen_empty` on all of them), over random scans that make both answers."""
+    rng = np.random.default_rng(5)
+    es = freespace.EmptySpace(P3DX_SONAR, 4.0, math.radians(30), window=8, every=1)
+    moving = echoes = 0
+    for k in range(30):
+        pose = np.array([0.02 * k, 0.01 * k, 0.05 * k])
+        r = np.minimum(rng.uniform(0.3, 5.0, 16), 4.0)  # 4.0: no echo
+        beams = es._beams(pose, r)
+        echo = beams[:, 3] < 4.0
+        ang = beams[echo, 2:3] + es._arc
+        px = beams[echo, 0:1] + beams[echo, 3:4] * np.cos(ang)
+        py = beams[echo, 1:2] + beams[echo, 3:4] * np.sin(ang)
+        want = np.zeros(16, dtype=bool)
+        if k:
+            seen = es.seen_empty(np.column_stack([px.ravel(), py.ravel()]))
+            want[echo] = seen.reshape(px.shape).all(axis=1)
+        assert es.moving(pose, r).tolist() == want.tolist()
+        moving, echoes = moving + int(want.sum()), echoes + (int(echo.sum()) if k else 0)
+    assert 10 < moving < echoes - 10  # both answers occur
+
+
 # -- tracks ----------------------------------------------------------------------------------
 
 

@@ -88,6 +88,25 @@ class EmptySpace:
         seen: BoolArray = np.asarray(inside.any(axis=1), dtype=bool)
         return seen
 
+    def _all_seen(self, px: FloatArray, py: FloatArray) -> BoolArray:
+        """(E,) whether every point of each row of the (E, A) arcs `px`, `py` [m] lies inside
+        some kept empty sector: the arcs' two ends first, the points between only on the
+        arcs whose ends both passed. Most echoes (of walls) fail at an end, so the (points x
+        sectors) test runs on about half the points; each point's test is the same
+        arithmetic as on all of them at once, so the answer is too."""
+        n_arc = px.shape[1]
+        ends = [0, n_arc - 1] if n_arc > 1 else [0]
+        ok: BoolArray = self._seen_rows(px[:, ends], py[:, ends])
+        rows = np.flatnonzero(ok)
+        if rows.size and n_arc > 2:
+            ok[rows] = self._seen_rows(px[rows, 1:-1], py[rows, 1:-1])
+        return ok
+
+    def _seen_rows(self, px: FloatArray, py: FloatArray) -> BoolArray:
+        """(E,) whether all points of each row of (E, K) `px`, `py` lie in seen-empty space."""
+        seen = self.seen_empty(np.column_stack([px.ravel(), py.ravel()]))
+        return np.asarray(seen.reshape(px.shape).all(axis=1), dtype=bool)
+
     def _keep(self, beams: FloatArray) -> None:
         """Keep this scan's sectors (those that reach beyond the slack) for later tests."""
         reach = beams[:, 3] - self.slack
@@ -109,8 +128,7 @@ class EmptySpace:
             ang = b[:, 2:3] + self._arc  # (E, A)
             px = b[:, 0:1] + b[:, 3:4] * np.cos(ang)
             py = b[:, 1:2] + b[:, 3:4] * np.sin(ang)
-            seen = self.seen_empty(np.column_stack([px.ravel(), py.ravel()]))
-            out[echo] = seen.reshape(px.shape).all(axis=1)
+            out[echo] = self._all_seen(px, py)
         if self._pulse % self.every == 0:
             self._keep(beams)
         self._pulse += 1
