@@ -289,6 +289,46 @@ def test_dstar_lite_repair_matches_dijkstra(changes: list[tuple[list[int], int]]
         assert ds.cost() == pytest.approx(expected, abs=1e-9)
 
 
+def test_dstar_lite_neighbour_offsets_are_the_grid_neighbours() -> None:
+    # the table holds offsets shared by border classes; cell + offset must be exactly the
+    # in-grid 8-neighbours in (1,0) (0,1) (-1,0) (0,-1) then diagonal order, lengths 1 and √2
+    order = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1))
+    for nx, ny in ((1, 1), (1, 3), (4, 1), (2, 2), (5, 6)):
+        ds = DStarLite(nx, ny, 0.5, 0, nx * ny - 1)
+        for u in range(nx * ny):
+            i, j = divmod(u, ny)
+            want = [
+                ((i + di) * ny + j + dj, 0.5 * math.hypot(di, dj))
+                for di, dj in order
+                if 0 <= i + di < nx and 0 <= j + dj < ny
+            ]
+            assert [(u + d, c) for d, c in ds._nbrs[u]] == want
+
+
+def test_dstar_lite_weights_in_one_call_repair_as_one_call_per_weight() -> None:
+    """`set_weights` with several weights at once leaves g, rhs, the open list and the path
+    exactly as one `set_weight` call per weight does (each neighbour is repaired once, with
+    the final weights), over random rounds of changes and moves."""
+    rng = np.random.default_rng(3)
+    start, goal = _cell(0, 0), _cell(9, 9)
+    one, per = DStarLite(10, 10, 0.2, start, goal), DStarLite(10, 10, 0.2, start, goal)
+    for ds in (one, per):
+        ds.compute_shortest_path()
+    for _ in range(12):
+        cells = rng.choice(100, size=15, replace=False).tolist()
+        weights = rng.choice([1.0, 2.0, 5.0, 20.0, math.inf], size=15).tolist()
+        at = int(rng.integers(0, 100))
+        one.set_weights(zip(cells, weights, strict=True))
+        for w in sorted(set(weights)):
+            per.set_weight([c for c, v in zip(cells, weights, strict=True) if v == w], w)
+        for ds in (one, per):
+            ds.move_start(at)
+            ds.compute_shortest_path()
+        assert (one.g, one.rhs, one._open) == (per.g, per.rhs, per._open)
+        assert one.path() == per.path()
+    assert one.cost() < math.inf and one.expanded == per.expanded
+
+
 # --- through the distributed runtime (about 5 s) ----------------------------------------------
 
 

@@ -72,17 +72,7 @@ class DStarLite:
         self._open: dict[int, Key] = {goal: self.key(goal)}
         self._heap: list[tuple[Key, int]] = [(self._open[goal], goal)]
         self.expanded = 0  # [-] vertices expanded so far (for tests and traces)
-        # neighbour table: for each cell, its (neighbour, length [m]) pairs inside the grid
-        self._nbrs: list[tuple[tuple[int, float], ...]] = []
-        for i in range(nx):
-            for j in range(ny):
-                self._nbrs.append(
-                    tuple(
-                        ((i + di) * ny + (j + dj), ln * res)
-                        for (di, dj), ln in zip(_NEIGHBOURS, _LENGTHS, strict=True)
-                        if 0 <= i + di < nx and 0 <= j + dj < ny
-                    )
-                )
+        self._nbrs = _neighbour_table(nx, ny, res)
 
     # -- the reference's primitives ----------------------------------------------------------
 
@@ -94,7 +84,11 @@ class DStarLite:
 
     def key(self, s: int) -> Key:
         m = min(self.g[s], self.rhs[s])
-        return (round(m + self.h(self.start, s) + self.km, _KEY_DIGITS), round(m, _KEY_DIGITS))
+        ny = self.ny  # h(start, s) inline (the hottest call of a search)
+        di = abs(self.start // ny - s // ny)
+        dj = abs(self.start % ny - s % ny)
+        h = self.res * (max(di, dj) + (SQRT2 - 1.0) * min(di, dj))
+        return (round(m + h + self.km, _KEY_DIGITS), round(m, _KEY_DIGITS))
 
     def _push(self, s: int) -> None:
         k = self.key(s)
@@ -114,8 +108,8 @@ class DStarLite:
         if u != self.goal:
             g, weight = self.g, self.weight
             best = INF
-            for s, c in self._nbrs[u]:
-                v = c * weight[s] + g[s]
+            for d, c in self._nbrs[u]:
+                v = c * weight[u + d] + g[u + d]
                 if v < best:
                     best = v
             self.rhs[u] = best
@@ -145,7 +139,8 @@ class DStarLite:
                 wu = weight[u]
                 if wu == INF:
                     continue  # nothing may enter u: its predecessors gain nothing from it
-                for s, c in self._nbrs[u]:
+                for d, c in self._nbrs[u]:
+                    s = u + d
                     v = c * wu + g[u]
                     if s != self.goal and v < rhs[s]:
                         rhs[s] = v
@@ -155,8 +150,8 @@ class DStarLite:
             else:
                 g[u] = INF
                 self.update_vertex(u)
-                for s, _c in self._nbrs[u]:
-                    self.update_vertex(s)
+                for d, _c in self._nbrs[u]:
+                    self.update_vertex(u + d)
 
     # -- the robot's side ----------------------------------------------------------------------
 
@@ -170,15 +165,23 @@ class DStarLite:
     def set_weight(self, cells: Iterable[int], weight: float) -> list[int]:
         """Give `cells` the entry weight `weight` (>= 1, ∞ = blocked); returns those that
         changed. The goal keeps weight 1."""
+        return self.set_weights((c, weight) for c in cells)
+
+    def set_weights(self, weights: Iterable[tuple[int, float]]) -> list[int]:
+        """Give each cell of the (cell, weight) pairs its entry weight; returns the cells
+        that changed. The goal keeps weight 1. One call for many weights repairs each
+        neighbour of the changed cells once, where one call per weight would repeat those
+        next to cells of two weights (the same result: rhs depends on the final weights)."""
         changed = []
-        for c in cells:
+        for c, weight in weights:
             if c != self.goal and self.weight[c] != weight:
                 self.weight[c] = weight
                 changed.append(c)
-        # an edge u -> c changed for every neighbour u of a changed cell c
-        for c in changed:
-            for u, _ in self._nbrs[c]:
-                self.update_vertex(u)
+        # an edge u -> c changed for every neighbour u of a changed cell c; each such u once
+        # (its rhs depends only on the weights, all set by now, and the unchanged g)
+        around = dict.fromkeys(c + d for c in changed for d, _ in self._nbrs[c])
+        for u in around:
+            self.update_vertex(u)
         return changed
 
     def set_blocked(self, cells: Iterable[int], value: bool) -> list[int]:
@@ -206,7 +209,8 @@ class DStarLite:
         g, weight = self.g, self.weight
         while s != self.goal and len(out) <= limit:
             best, nxt, off = INF, -1, INF
-            for t, c in self._nbrs[s]:
+            for d, c in self._nbrs[s]:
+                t = s + d
                 v = c * weight[t] + g[t]
                 if v < best - _TIE:
                     best, nxt, off = v, t, abs((t // ny - si) * dj - (t % ny - sj) * di)
@@ -219,3 +223,27 @@ class DStarLite:
             out.append(nxt)
             s = nxt
         return out
+
+
+def _neighbour_table(nx: int, ny: int, res: float) -> list[tuple[tuple[int, float], ...]]:
+    """For each cell of an nx x ny grid, its (neighbour - cell, length [m]) pairs for the
+    neighbours inside the grid, in `_NEIGHBOURS` order. Offsets, not cells: the cells of
+    one border class (inside, each edge, each corner) share one tuple, so the table is a
+    list of references (8 bytes a cell) rather than a tuple of pairs per cell."""
+    shared: dict[tuple[bool, bool, bool, bool], tuple[tuple[int, float], ...]] = {}
+
+    def pairs(i: int, j: int) -> tuple[tuple[int, float], ...]:
+        cls = (i == 0, i == nx - 1, j == 0, j == ny - 1)
+        if cls not in shared:
+            shared[cls] = tuple(
+                (di * ny + dj, ln * res)
+                for (di, dj), ln in zip(_NEIGHBOURS, _LENGTHS, strict=True)
+                if 0 <= i + di < nx and 0 <= j + dj < ny
+            )
+        return shared[cls]
+
+    table: list[tuple[tuple[int, float], ...]] = []
+    for i in range(nx):
+        inner = [pairs(i, 1)] * (ny - 2) if ny > 2 else []
+        table.extend([pairs(i, 0), *inner, *([pairs(i, ny - 1)] if ny > 1 else [])])
+    return table

@@ -391,11 +391,8 @@ class SonarRoute:
 
     def _reweigh(self, flipped: set[int]) -> None:
         """Tell D* Lite the new weight of every cell of `flipped`."""
-        by_weight: dict[float, list[int]] = {}
-        for cc in sorted(flipped):  # sorted: the same update order in every process
-            by_weight.setdefault(self._weight(cc), []).append(cc)
-        for weight, cells in sorted(by_weight.items()):
-            self.ds.set_weight(cells, weight)
+        # sorted: the same update order in every process
+        self.ds.set_weights([(cc, self._weight(cc)) for cc in sorted(flipped)])
 
     def _free_cells(
         self,
