@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vtpc.agents.nav import avoid, freespace, governor, tracks
+from vtpc.agents.nav import avoid, freespace, governor, readings, tracks
 from vtpc.agents.vtpc import echo_points
 from vtpc.world.shapes import StaticMap
 from vtpc.world.sonar import P3DX_SONAR
@@ -134,6 +134,22 @@ def test_moving_tests_arc_ends_first_with_the_all_points_answer() -> None:
         assert es.moving(pose, r).tolist() == want.tolist()
         moving, echoes = moving + int(want.sum()), echoes + (int(echo.sum()) if k else 0)
     assert 10 < moving < echoes - 10  # both answers occur
+
+
+def test_clipped_ranges_are_nan_to_num_then_the_range() -> None:
+    r = np.array([1.5, np.nan, np.inf, -np.inf, 7.0, -0.5])
+    for nan in (0.0, 4.0):
+        want = np.minimum(np.nan_to_num(r, nan=nan), 4.0)
+        assert readings.clipped(r, nan, 4.0).tobytes() == want.tobytes()
+    # NaN -> 0, +∞ and 7 -> the 4 m range, -∞ -> the lowest float
+    assert readings.clipped(r, 0.0, 4.0).tolist() == [
+        1.5,
+        0.0,
+        4.0,
+        -1.7976931348623157e308,
+        4.0,
+        -0.5,
+    ]
 
 
 # -- tracks ----------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from collections import deque
 import numpy as np
 import numpy.typing as npt
 
+from vtpc.agents.nav.readings import clipped
 from vtpc.protocol.types import BoolArray, FloatArray
 
 
@@ -64,7 +65,7 @@ class EmptySpace:
         x, y, th = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
         sp = self.sonar_poses
         c, s = math.cos(th), math.sin(th)
-        r = np.minimum(np.nan_to_num(np.asarray(ranges, dtype=float), nan=0.0), self.max_range)
+        r = clipped(ranges, 0.0, self.max_range)
         return np.column_stack(
             [x + c * sp[:, 0] - s * sp[:, 1], y + s * sp[:, 0] + c * sp[:, 1], th + sp[:, 2], r]
         )

@@ -71,6 +71,7 @@ import numpy as np
 import numpy.typing as npt
 
 from vtpc.agents.nav.dstar_lite import INF, DStarLite
+from vtpc.agents.nav.readings import clipped
 from vtpc.protocol.types import FloatArray
 
 # Occupancy evidence and inflation (module docstring).
@@ -322,9 +323,7 @@ class SonarRoute:
         ox = x + c * sp[:, 0] - s * sp[:, 1]
         oy = y + s * sp[:, 0] + c * sp[:, 1]
         heading = th + sp[:, 2]
-        r = np.minimum(
-            np.nan_to_num(np.asarray(ranges, dtype=float), nan=self.max_range), self.max_range
-        )
+        r = clipped(ranges, self.max_range, self.max_range)
         echo = r < self.max_range
         free_len = np.where(echo, r - self.res, r)  # stop one cell short of an echo
         hit = echo if static is None else echo & static
@@ -413,8 +412,9 @@ class SonarRoute:
         cx = (i + 0.5) * self.res - ox[beam]
         cy = (j + 0.5) * self.res - oy[beam]
         h = heading[beam]
-        along = cx * np.cos(h) + cy * np.sin(h)
-        across = np.abs(cy * np.cos(h) - cx * np.sin(h))
+        ch, sh = np.cos(h), np.sin(h)
+        along = cx * ch + cy * sh
+        across = np.abs(cy * ch - cx * sh)
         free = (np.hypot(cx, cy) < r[beam] - CENTRE_SLACK) & (
             across <= along * math.tan(0.5 * self.beam_width)
         )
