@@ -329,6 +329,25 @@ def test_dstar_lite_weights_in_one_call_repair_as_one_call_per_weight() -> None:
     assert one.cost() < math.inf and one.expanded == per.expanded
 
 
+def test_dstar_lite_kept_path_follows_every_change() -> None:
+    """`path` keeps its last answer until the start, an expansion or a weight changes: the
+    kept one equals a fresh extraction after each kind of change."""
+    start, goal = _cell(0, 0), _cell(9, 9)
+    ds = DStarLite(10, 10, 1.0, start, goal)
+    ds.compute_shortest_path()
+    first = ds.path()
+    assert first == ds._extract(None) and len(first) == 10  # 9 diagonal moves
+    wall = [_cell(5, j) for j in range(9)]
+    ds.set_blocked(wall, True)  # a weight changed: no longer the kept diagonal
+    assert ds.path() == ds._extract(None) != first
+    ds.compute_shortest_path()  # expansions: the way round the wall through (5, 9)
+    around = ds.path()
+    assert around == ds._extract(None) and _cell(5, 9) in around
+    ds.move_start(_cell(1, 1))
+    assert ds.path() == ds._extract(None) and ds.path()[0] == _cell(1, 1)
+    assert ds.path(max_len=3) == ds._extract(3) and len(ds.path(max_len=3)) == 4
+
+
 # --- through the distributed runtime (about 5 s) ----------------------------------------------
 
 

@@ -24,12 +24,13 @@ What the reference leaves open, and what we chose:
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Iterable
+from heapq import heappop, heappush
 
 INF = math.inf
 SQRT2 = math.sqrt(2.0)
+_DIAG = SQRT2 - 1.0  # [cells] what a diagonal step adds to a straight one (octile distance)
 # neighbour offsets (di, dj) and their lengths in cells, in a fixed order (deterministic ties)
 _NEIGHBOURS = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1))
 _LENGTHS = (1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2)
@@ -73,6 +74,9 @@ class DStarLite:
         self._heap: list[tuple[Key, int]] = [(self._open[goal], goal)]
         self.expanded = 0  # [-] vertices expanded so far (for tests and traces)
         self._nbrs = _neighbour_table(nx, ny, res)
+        self._reweighed = 0  # set_weights calls that changed a weight
+        self._memo: tuple[int, int, int, int | None] | None = None  # what `_path` was for
+        self._path: list[int] = []
 
     # -- the reference's primitives ----------------------------------------------------------
 
@@ -83,28 +87,21 @@ class DStarLite:
         return self.res * (max(di, dj) + (SQRT2 - 1.0) * min(di, dj))
 
     def key(self, s: int) -> Key:
-        m = min(self.g[s], self.rhs[s])
+        g, rhs = self.g[s], self.rhs[s]
+        m = rhs if rhs < g else g  # min(g, rhs)
         ny = self.ny  # h(start, s) inline (the hottest call of a search)
         di = abs(self.start // ny - s // ny)
         dj = abs(self.start % ny - s % ny)
-        h = self.res * (max(di, dj) + (SQRT2 - 1.0) * min(di, dj))
+        h = self.res * ((di if di >= dj else dj) + _DIAG * (dj if di >= dj else di))
         return (round(m + h + self.km, _KEY_DIGITS), round(m, _KEY_DIGITS))
 
     def _push(self, s: int) -> None:
         k = self.key(s)
         self._open[s] = k
-        heapq.heappush(self._heap, (k, s))
-
-    def _top(self) -> tuple[Key, int] | None:
-        heap, open_ = self._heap, self._open
-        while heap:
-            k, s = heap[0]
-            if open_.get(s) == k:
-                return k, s
-            heapq.heappop(heap)  # stale entry (removed or re-keyed)
-        return None
+        heappush(self._heap, (k, s))
 
     def update_vertex(self, u: int) -> None:
+        rhs = self.rhs
         if u != self.goal:
             g, weight = self.g, self.weight
             best = INF
@@ -112,41 +109,46 @@ class DStarLite:
                 v = c * weight[u + d] + g[u + d]
                 if v < best:
                     best = v
-            self.rhs[u] = best
+            rhs[u] = best
         self._open.pop(u, None)
-        if self.g[u] != self.rhs[u]:
+        if self.g[u] != rhs[u]:
             self._push(u)
 
     def compute_shortest_path(self) -> None:
         g, rhs, open_, weight = self.g, self.rhs, self._open, self.weight
+        heap, nbrs, goal, start, key = self._heap, self._nbrs, self.goal, self.start, self.key
         while True:
-            top = self._top()
-            if top is None:
+            while heap:  # the top of the queue (`_top`, inline)
+                k_old, u = heap[0]
+                if open_.get(u) == k_old:
+                    break
+                heappop(heap)  # stale entry (removed or re-keyed)
+            else:
                 break
-            k_old, u = top
-            k_start = self.key(self.start)
-            if not (k_old < k_start or rhs[self.start] != g[self.start]):
+            if not (k_old < key(start) or rhs[start] != g[start]):
                 break
-            k_new = self.key(u)
+            k_new = key(u)
             if k_old < k_new:
                 open_[u] = k_new
-                heapq.heappush(self._heap, (k_new, u))
+                heappush(heap, (k_new, u))
                 continue
             self.expanded += 1
             del open_[u]
             if g[u] > rhs[u]:
-                g[u] = rhs[u]
+                g[u] = gu = rhs[u]
                 wu = weight[u]
                 if wu == INF:
                     continue  # nothing may enter u: its predecessors gain nothing from it
-                for d, c in self._nbrs[u]:
+                for d, c in nbrs[u]:
                     s = u + d
-                    v = c * wu + g[u]
-                    if s != self.goal and v < rhs[s]:
+                    v = c * wu + gu
+                    if s != goal and v < rhs[s]:
                         rhs[s] = v
                         open_.pop(s, None)
-                        if g[s] != rhs[s]:
-                            self._push(s)
+                        if g[s] != v:
+                            k = key(s)
+                            open_[s] = k
+                            heappush(heap, (k, s))
             else:
                 g[u] = INF
                 self.update_vertex(u)
@@ -177,11 +179,30 @@ class DStarLite:
             if c != self.goal and self.weight[c] != weight:
                 self.weight[c] = weight
                 changed.append(c)
+        if changed:
+            self._reweighed += 1
         # an edge u -> c changed for every neighbour u of a changed cell c; each such u once
-        # (its rhs depends only on the weights, all set by now, and the unchanged g)
-        around = dict.fromkeys(c + d for c in changed for d, _ in self._nbrs[c])
-        for u in around:
-            self.update_vertex(u)
+        # (its rhs depends only on the weights, all set by now, and the unchanged g):
+        # `update_vertex` inline
+        nbrs, g, rhs, w, open_, goal = (
+            self._nbrs,
+            self.g,
+            self.rhs,
+            self.weight,
+            self._open,
+            self.goal,
+        )
+        for u in dict.fromkeys(c + d for c in changed for d, _ in nbrs[c]):
+            if u != goal:
+                best = INF
+                for d, ln in nbrs[u]:
+                    v = ln * w[u + d] + g[u + d]
+                    if v < best:
+                        best = v
+                rhs[u] = best
+            open_.pop(u, None)
+            if g[u] != rhs[u]:
+                self._push(u)
         return changed
 
     def set_blocked(self, cells: Iterable[int], value: bool) -> list[int]:
@@ -196,7 +217,15 @@ class DStarLite:
         """Cells from the start towards the goal by argmin c(s, s') + g(s'), at most `max_len`
         cells (all the way by default); [start] alone when there is no path. Ties (an
         8-connected grid has many equal-cost paths) go to the cell nearest the straight line
-        from the start to the goal, then to the first in neighbour order."""
+        from the start to the goal, then to the first in neighbour order. The last answer
+        is kept: it holds until the start, a g value (an expansion) or a weight changes."""
+        memo = (self.start, self.expanded, self._reweighed, max_len)
+        if memo != self._memo:
+            self._memo, self._path = memo, self._extract(max_len)
+        return list(self._path)
+
+    def _extract(self, max_len: int | None) -> list[int]:
+        """`path` computed afresh."""
         out = [self.start]
         if self.g[self.start] == INF:
             return out
