@@ -77,13 +77,26 @@ class EmptySpace:
         if b is None or p.shape[0] == 0:
             return np.zeros(p.shape[0], dtype=bool)
         ox, oy, ux, uy, reach2 = b  # (B,) each
-        dx = p[:, None, 0] - ox
-        dy = p[:, None, 1] - oy
-        along = dx * ux + dy * uy
-        across = dx * uy - dy * ux
-        inside = (dx * dx + dy * dy < reach2) & (along > 0.0)
+        # (P, B) each; in place where a temporary would be (the same operations in the same
+        # order: along = dx·ux + dy·uy, across = dx·uy - dy·ux, dx² + dy² < reach²)
+        dx = p[:, 0:1] - ox
+        dy = p[:, 1:2] - oy
+        along = dx * ux
+        tmp = dy * uy
+        along += tmp
+        across = dx * uy
+        np.multiply(dy, ux, out=tmp)
+        across -= tmp
+        np.multiply(dx, dx, out=dx)
+        np.multiply(dy, dy, out=dy)
+        dx += dy
+        inside = dx < reach2
+        inside &= along > 0.0
         if self.half > 0.0:
-            inside &= across * across <= along * along * self._tan2
+            np.multiply(across, across, out=across)
+            np.multiply(along, along, out=along)
+            along *= self._tan2
+            inside &= across <= along
         else:
             inside &= np.abs(across) <= self.lateral
         seen: BoolArray = np.asarray(inside.any(axis=1), dtype=bool)

@@ -151,6 +151,7 @@ class SonarRoute:
         self._arc = arc[np.argsort(np.abs(arc), kind="stable")]
         step = 0.5 * self.res
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
+        self._beam: npt.NDArray[np.int64] | None = None  # (R, S, T) each sample's beam
         self.radius, self.inflation = float(radius), float(inflation)
         self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
@@ -337,8 +338,9 @@ class SonarRoute:
         if self._arc.size == 1:
             mark[self._cells(fx.ravel(), fy.ravel())] = True
         else:
-            beam = np.broadcast_to(np.arange(r.size)[None, :, None], ang.shape + t.shape)
-            mark[self._free_cells(fx, fy, beam[:, along], ox, oy, heading, r)] = True
+            if self._beam is None or self._beam.shape != ang.shape + t.shape:
+                self._beam = np.broadcast_to(np.arange(r.size)[None, :, None], ang.shape + t.shape)
+            mark[self._free_cells(fx, fy, self._beam[:, along], ox, oy, heading, r)] = True
         hit_cells, where = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
         touched_mask = mark.copy()
         touched_mask[hit_cells] = True
@@ -358,7 +360,8 @@ class SonarRoute:
         since = self.since.reshape(-1)
         settled = np.zeros(0, dtype=np.int64)
         if self.transient_hold > 0:
-            settled = np.flatnonzero(tr & (since <= self.pulse - self.transient_hold))
+            held = np.flatnonzero(tr)  # few cells: test their age only
+            settled = held[since[held] <= self.pulse - self.transient_hold]
         newly = np.zeros(0, dtype=np.int64)
         if self.unknown_weight != 1.0:
             newly = touched[~self._seen[touched]]
@@ -411,8 +414,7 @@ class SonarRoute:
         j = np.floor(fy / self.res).astype(np.int64)
         cx = (i + 0.5) * self.res - ox[beam]
         cy = (j + 0.5) * self.res - oy[beam]
-        h = heading[beam]
-        ch, sh = np.cos(h), np.sin(h)
+        ch, sh = np.cos(heading)[beam], np.sin(heading)[beam]  # (S,) values, gathered
         along = cx * ch + cy * sh
         across = np.abs(cy * ch - cx * sh)
         free = (np.hypot(cx, cy) < r[beam] - CENTRE_SLACK) & (
