@@ -47,12 +47,14 @@ class EmptySpace:
         arc_range: float = 2.0,  # [m] (nearer arcs are sampled more densely, farther ones less)
     ) -> None:
         self.sonar_poses = np.asarray(sonar_poses, dtype=float).reshape(-1, 3)
+        self._sonar_cols = tuple(np.ascontiguousarray(self.sonar_poses.T))  # x, y, heading
         self.max_range = float(max_range)
         self.half = 0.5 * float(beam_width)
         self.every, self.lateral, self.arc_step = every, lateral, arc_step
         self.slack = slack if self.half > 0.0 else ray_slack
         self._past: deque[FloatArray] = deque(maxlen=max(1, window // every))
         self._stack: FloatArray | None = None  # (5, B) the kept sectors side by side
+        self._rows: tuple[FloatArray, ...] = ()  # its rows: ox, oy, ux, uy, reach² (B,) each
         self._tan2 = math.tan(self.half) ** 2
         # the echo arc's sample offsets [rad]: `arc_step` apart at `arc_range`, the axis
         # alone for an ideal ray
@@ -62,25 +64,30 @@ class EmptySpace:
 
     def _beams(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> FloatArray:
         """(S, 4) origin x, y [m], heading [rad], range [m] of each beam (world frame)."""
-        x, y, th = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
-        sp = self.sonar_poses
+        x, y, th = np.asarray(pose, dtype=float).reshape(3).tolist()
+        sx, sy, sh = self._sonar_cols
         c, s = math.cos(th), math.sin(th)
-        r = clipped(ranges, 0.0, self.max_range)
-        return np.column_stack(
-            [x + c * sp[:, 0] - s * sp[:, 1], y + s * sp[:, 0] + c * sp[:, 1], th + sp[:, 2], r]
-        )
+        out = np.empty((sx.shape[0], 4))
+        out[:, 0] = x + c * sx - s * sy
+        out[:, 1] = y + s * sx + c * sy
+        out[:, 2] = th + sh
+        out[:, 3] = clipped(ranges, 0.0, self.max_range)
+        return out
 
     def seen_empty(self, pts: npt.ArrayLike) -> BoolArray:
         """(P,) whether each point (P, 2) [m] lies inside some kept empty sector."""
         p = np.asarray(pts, dtype=float).reshape(-1, 2)
-        b = self._stack
-        if b is None or p.shape[0] == 0:
+        if self._stack is None or p.shape[0] == 0:
             return np.zeros(p.shape[0], dtype=bool)
-        ox, oy, ux, uy, reach2 = b  # (B,) each
+        return self._inside(p[:, 0:1], p[:, 1:2])
+
+    def _inside(self, px: FloatArray, py: FloatArray) -> BoolArray:
+        """(P,) `seen_empty` of the points (P, 1) `px`, `py` [m], with sectors kept."""
+        ox, oy, ux, uy, reach2 = self._rows  # (B,) each
         # (P, B) each; in place where a temporary would be (the same operations in the same
         # order: along = dx·ux + dy·uy, across = dx·uy - dy·ux, dx² + dy² < reach²)
-        dx = p[:, 0:1] - ox
-        dy = p[:, 1:2] - oy
+        dx = px - ox
+        dy = py - oy
         along = dx * ux
         tmp = dy * uy
         along += tmp
@@ -118,7 +125,7 @@ class EmptySpace:
 
     def _seen_rows(self, px: FloatArray, py: FloatArray) -> BoolArray:
         """(E,) whether all points of each row of (E, K) `px`, `py` lie in seen-empty space."""
-        seen = self.seen_empty(np.column_stack([px.ravel(), py.ravel()]))
+        seen = self._inside(px.reshape(-1, 1), py.reshape(-1, 1))
         return np.asarray(seen.reshape(px.shape).all(axis=1), dtype=bool)
 
     def _keep(self, beams: FloatArray) -> None:
@@ -130,6 +137,7 @@ class EmptySpace:
             np.stack([b[:, 0], b[:, 1], np.cos(b[:, 2]), np.sin(b[:, 2]), reach[ok] ** 2])
         )
         self._stack = np.concatenate(list(self._past), axis=1) if self._past else None
+        self._rows = tuple(self._stack) if self._stack is not None else ()
 
     def moving(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> BoolArray:
         """(S,) for each beam: an echo whose whole arc lies in space seen empty (module
