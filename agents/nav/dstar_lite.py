@@ -117,6 +117,8 @@ class DStarLite:
     def compute_shortest_path(self) -> None:
         g, rhs, open_, weight = self.g, self.rhs, self._open, self.weight
         heap, nbrs, goal, start, key = self._heap, self._nbrs, self.goal, self.start, self.key
+        ny, res, km = self.ny, self.res, self.km
+        si, sj = start // ny, start % ny
         while True:
             while heap:  # the top of the queue (`_top`, inline)
                 k_old, u = heap[0]
@@ -145,8 +147,12 @@ class DStarLite:
                     if s != goal and v < rhs[s]:
                         rhs[s] = v
                         open_.pop(s, None)
-                        if g[s] != v:
-                            k = key(s)
+                        gs = g[s]
+                        if gs != v:  # push s with key(s), inline (rhs[s] = v)
+                            m = v if v < gs else gs
+                            di, dj = abs(si - s // ny), abs(sj - s % ny)
+                            h = res * ((di if di >= dj else dj) + _DIAG * (dj if di >= dj else di))
+                            k = (round(m + h + km, _KEY_DIGITS), round(m, _KEY_DIGITS))
                             open_[s] = k
                             heappush(heap, (k, s))
             else:
