@@ -120,7 +120,7 @@ class DStarLite:
         ny, res, km = self.ny, self.res, self.km
         si, sj = start // ny, start % ny
         while True:
-            while heap:  # the top of the queue (`_top`, inline)
+            while heap:  # the top of the queue, past stale entries
                 k_old, u = heap[0]
                 if open_.get(u) == k_old:
                     break
