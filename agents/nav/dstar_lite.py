@@ -24,12 +24,13 @@ What the reference leaves open, and what we chose:
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Iterable
+from heapq import heappop, heappush
 
 INF = math.inf
 SQRT2 = math.sqrt(2.0)
+_DIAG = SQRT2 - 1.0  # [cells] what a diagonal step adds to a straight one (octile distance)
 # neighbour offsets (di, dj) and their lengths in cells, in a fixed order (deterministic ties)
 _NEIGHBOURS = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1))
 _LENGTHS = (1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2)
@@ -72,17 +73,10 @@ class DStarLite:
         self._open: dict[int, Key] = {goal: self.key(goal)}
         self._heap: list[tuple[Key, int]] = [(self._open[goal], goal)]
         self.expanded = 0  # [-] vertices expanded so far (for tests and traces)
-        # neighbour table: for each cell, its (neighbour, length [m]) pairs inside the grid
-        self._nbrs: list[tuple[tuple[int, float], ...]] = []
-        for i in range(nx):
-            for j in range(ny):
-                self._nbrs.append(
-                    tuple(
-                        ((i + di) * ny + (j + dj), ln * res)
-                        for (di, dj), ln in zip(_NEIGHBOURS, _LENGTHS, strict=True)
-                        if 0 <= i + di < nx and 0 <= j + dj < ny
-                    )
-                )
+        self._nbrs = _neighbour_table(nx, ny, res)
+        self._reweighed = 0  # set_weights calls that changed a weight
+        self._memo: tuple[int, int, int, int | None] | None = None  # what `_path` was for
+        self._path: list[int] = []
 
     # -- the reference's primitives ----------------------------------------------------------
 
@@ -93,70 +87,79 @@ class DStarLite:
         return self.res * (max(di, dj) + (SQRT2 - 1.0) * min(di, dj))
 
     def key(self, s: int) -> Key:
-        m = min(self.g[s], self.rhs[s])
-        return (round(m + self.h(self.start, s) + self.km, _KEY_DIGITS), round(m, _KEY_DIGITS))
+        g, rhs = self.g[s], self.rhs[s]
+        m = rhs if rhs < g else g  # min(g, rhs)
+        ny = self.ny  # h(start, s) inline (the hottest call of a search)
+        di = abs(self.start // ny - s // ny)
+        dj = abs(self.start % ny - s % ny)
+        h = self.res * ((di if di >= dj else dj) + _DIAG * (dj if di >= dj else di))
+        return (round(m + h + self.km, _KEY_DIGITS), round(m, _KEY_DIGITS))
 
     def _push(self, s: int) -> None:
         k = self.key(s)
         self._open[s] = k
-        heapq.heappush(self._heap, (k, s))
-
-    def _top(self) -> tuple[Key, int] | None:
-        heap, open_ = self._heap, self._open
-        while heap:
-            k, s = heap[0]
-            if open_.get(s) == k:
-                return k, s
-            heapq.heappop(heap)  # stale entry (removed or re-keyed)
-        return None
+        heappush(self._heap, (k, s))
 
     def update_vertex(self, u: int) -> None:
+        rhs = self.rhs
         if u != self.goal:
             g, weight = self.g, self.weight
             best = INF
-            for s, c in self._nbrs[u]:
-                v = c * weight[s] + g[s]
+            for d, c in self._nbrs[u]:
+                v = c * weight[u + d] + g[u + d]
                 if v < best:
                     best = v
-            self.rhs[u] = best
+            rhs[u] = best
         self._open.pop(u, None)
-        if self.g[u] != self.rhs[u]:
+        if self.g[u] != rhs[u]:
             self._push(u)
 
     def compute_shortest_path(self) -> None:
         g, rhs, open_, weight = self.g, self.rhs, self._open, self.weight
+        heap, nbrs, goal, start, key = self._heap, self._nbrs, self.goal, self.start, self.key
+        ny, res, km = self.ny, self.res, self.km
+        si, sj = start // ny, start % ny
         while True:
-            top = self._top()
-            if top is None:
+            while heap:  # the top of the queue, past stale entries
+                k_old, u = heap[0]
+                if open_.get(u) == k_old:
+                    break
+                heappop(heap)  # stale entry (removed or re-keyed)
+            else:
                 break
-            k_old, u = top
-            k_start = self.key(self.start)
-            if not (k_old < k_start or rhs[self.start] != g[self.start]):
+            if not (k_old < key(start) or rhs[start] != g[start]):
                 break
-            k_new = self.key(u)
+            k_new = key(u)
             if k_old < k_new:
                 open_[u] = k_new
-                heapq.heappush(self._heap, (k_new, u))
+                heappush(heap, (k_new, u))
                 continue
             self.expanded += 1
             del open_[u]
             if g[u] > rhs[u]:
-                g[u] = rhs[u]
+                g[u] = gu = rhs[u]
                 wu = weight[u]
                 if wu == INF:
                     continue  # nothing may enter u: its predecessors gain nothing from it
-                for s, c in self._nbrs[u]:
-                    v = c * wu + g[u]
-                    if s != self.goal and v < rhs[s]:
+                for d, c in nbrs[u]:
+                    s = u + d
+                    v = c * wu + gu
+                    if s != goal and v < rhs[s]:
                         rhs[s] = v
                         open_.pop(s, None)
-                        if g[s] != rhs[s]:
-                            self._push(s)
+                        gs = g[s]
+                        if gs != v:  # push s with key(s), inline (rhs[s] = v)
+                            m = v if v < gs else gs
+                            di, dj = abs(si - s // ny), abs(sj - s % ny)
+                            h = res * ((di if di >= dj else dj) + _DIAG * (dj if di >= dj else di))
+                            k = (round(m + h + km, _KEY_DIGITS), round(m, _KEY_DIGITS))
+                            open_[s] = k
+                            heappush(heap, (k, s))
             else:
                 g[u] = INF
                 self.update_vertex(u)
-                for s, _c in self._nbrs[u]:
-                    self.update_vertex(s)
+                for d, _c in self._nbrs[u]:
+                    self.update_vertex(u + d)
 
     # -- the robot's side ----------------------------------------------------------------------
 
@@ -170,15 +173,42 @@ class DStarLite:
     def set_weight(self, cells: Iterable[int], weight: float) -> list[int]:
         """Give `cells` the entry weight `weight` (>= 1, ∞ = blocked); returns those that
         changed. The goal keeps weight 1."""
+        return self.set_weights((c, weight) for c in cells)
+
+    def set_weights(self, weights: Iterable[tuple[int, float]]) -> list[int]:
+        """Give each cell of the (cell, weight) pairs its entry weight; returns the cells
+        that changed. The goal keeps weight 1. One call for many weights repairs each
+        neighbour of the changed cells once, where one call per weight would repeat those
+        next to cells of two weights (the same result: rhs depends on the final weights)."""
         changed = []
-        for c in cells:
+        for c, weight in weights:
             if c != self.goal and self.weight[c] != weight:
                 self.weight[c] = weight
                 changed.append(c)
-        # an edge u -> c changed for every neighbour u of a changed cell c
-        for c in changed:
-            for u, _ in self._nbrs[c]:
-                self.update_vertex(u)
+        if changed:
+            self._reweighed += 1
+        # an edge u -> c changed for every neighbour u of a changed cell c; each such u once
+        # (its rhs depends only on the weights, all set by now, and the unchanged g):
+        # `update_vertex` inline
+        nbrs, g, rhs, w, open_, goal = (
+            self._nbrs,
+            self.g,
+            self.rhs,
+            self.weight,
+            self._open,
+            self.goal,
+        )
+        for u in dict.fromkeys(c + d for c in changed for d, _ in nbrs[c]):
+            if u != goal:
+                best = INF
+                for d, ln in nbrs[u]:
+                    v = ln * w[u + d] + g[u + d]
+                    if v < best:
+                        best = v
+                rhs[u] = best
+            open_.pop(u, None)
+            if g[u] != rhs[u]:
+                self._push(u)
         return changed
 
     def set_blocked(self, cells: Iterable[int], value: bool) -> list[int]:
@@ -193,7 +223,15 @@ class DStarLite:
         """Cells from the start towards the goal by argmin c(s, s') + g(s'), at most `max_len`
         cells (all the way by default); [start] alone when there is no path. Ties (an
         8-connected grid has many equal-cost paths) go to the cell nearest the straight line
-        from the start to the goal, then to the first in neighbour order."""
+        from the start to the goal, then to the first in neighbour order. The last answer
+        is kept: it holds until the start, a g value (an expansion) or a weight changes."""
+        memo = (self.start, self.expanded, self._reweighed, max_len)
+        if memo != self._memo:
+            self._memo, self._path = memo, self._extract(max_len)
+        return list(self._path)
+
+    def _extract(self, max_len: int | None) -> list[int]:
+        """`path` computed afresh."""
         out = [self.start]
         if self.g[self.start] == INF:
             return out
@@ -206,7 +244,8 @@ class DStarLite:
         g, weight = self.g, self.weight
         while s != self.goal and len(out) <= limit:
             best, nxt, off = INF, -1, INF
-            for t, c in self._nbrs[s]:
+            for d, c in self._nbrs[s]:
+                t = s + d
                 v = c * weight[t] + g[t]
                 if v < best - _TIE:
                     best, nxt, off = v, t, abs((t // ny - si) * dj - (t % ny - sj) * di)
@@ -219,3 +258,27 @@ class DStarLite:
             out.append(nxt)
             s = nxt
         return out
+
+
+def _neighbour_table(nx: int, ny: int, res: float) -> list[tuple[tuple[int, float], ...]]:
+    """For each cell of an nx x ny grid, its (neighbour - cell, length [m]) pairs for the
+    neighbours inside the grid, in `_NEIGHBOURS` order. Offsets, not cells: the cells of
+    one border class (inside, each edge, each corner) share one tuple, so the table is a
+    list of references (8 bytes a cell) rather than a tuple of pairs per cell."""
+    shared: dict[tuple[bool, bool, bool, bool], tuple[tuple[int, float], ...]] = {}
+
+    def pairs(i: int, j: int) -> tuple[tuple[int, float], ...]:
+        cls = (i == 0, i == nx - 1, j == 0, j == ny - 1)
+        if cls not in shared:
+            shared[cls] = tuple(
+                (di * ny + dj, ln * res)
+                for (di, dj), ln in zip(_NEIGHBOURS, _LENGTHS, strict=True)
+                if 0 <= i + di < nx and 0 <= j + dj < ny
+            )
+        return shared[cls]
+
+    table: list[tuple[tuple[int, float], ...]] = []
+    for i in range(nx):
+        inner = [pairs(i, 1)] * (ny - 2) if ny > 2 else []
+        table.extend([pairs(i, 0), *inner, *([pairs(i, ny - 1)] if ny > 1 else [])])
+    return table
