@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -16,6 +17,9 @@ from vtpc.agents.nav import avoid, freespace, governor, tracks
 from vtpc.agents.vtpc import echo_points
 from vtpc.world.shapes import StaticMap
 from vtpc.world.sonar import P3DX_SONAR
+
+if TYPE_CHECKING:
+    from vtpc.agents.nav.route import SonarRoute
 
 # -- governor -------------------------------------------------------------------------------
 
@@ -338,6 +342,84 @@ def test_with_no_way_out_young_walls_out_of_reach_are_forgotten() -> None:
         _scan_from(route.update, clear, [(-1.5, 0.0, math.pi)], CONE)
         costs.append(route.ds.cost())
     assert costs[0] == INF and costs[1] < INF, costs
+
+
+def test_with_no_way_out_old_walls_where_a_beam_once_saw_space_are_forgotten() -> None:
+    """Robots that stood in a corridor long enough to become walls, then left while this
+    robot was out of range: the same 1.6 m channel closed 1 m ahead, scanned four times, then
+    the robot 3.5 m back. With `forget_young` = 2 scans the wall is old by then; it is
+    forgotten (the way opens) only if a beam had seen its cells empty before it came (one
+    scan from where the robot stands, 40 scans before), never if no beam had."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -0.8, 10.0, 0.8)
+    blocked = shapes.build_static_map(bounds, walls=[([(3.0, -0.8), (3.0, 0.8)], 0.1)])
+    clear = shapes.build_static_map(bounds)
+    costs = []
+    for seen_empty_first in (False, True):
+        route = SonarRoute(
+            (2.0, 0, 0),
+            (8.0, 0.0),
+            0.25,
+            P3DX_SONAR,
+            4.0,
+            CONE,
+            bounds=bounds,
+            forget_young=2,
+            sure_range=1.2,
+        )
+        if seen_empty_first:
+            _scan_from(route.update, clear, [(2.0, 0.0, 0.0)], CONE)
+        # 40 scans facing away (no new wall goes where a beam saw space this recently)
+        _scan_from(route.update, clear, [(-1.5, 0.0, math.pi)] * 40, CONE)
+        _scan_from(route.update, blocked, [(2.0, 0.0, 0.0)] * 4, CONE)
+        assert route.ds.cost() == INF and route.margin == 16.0
+        _scan_from(route.update, clear, [(-1.5, 0.0, math.pi)] * 3, CONE)
+        costs.append(route.ds.cost())
+    assert costs[0] == INF and costs[1] < INF, costs
+
+
+def _channel_route(half_width: float) -> SonarRoute:
+    """A route along +x in a site `half_width` [m] either side of y = 0: the fence is its
+    only wall, hard for cell centres within 0.25 m of it, soft within 0.45 m."""
+    from vtpc.agents.nav.route import SonarRoute
+
+    bounds = (-2.0, -half_width, 10.0, half_width)
+    return SonarRoute((0, 0, 0), (8.0, 0.0), 0.25, P3DX_SONAR, 4.0, bounds=bounds)
+
+
+def test_the_lane_moves_the_target_right_in_a_corridor_only() -> None:
+    """The standing keep-right lane (SonarRoute.lane). A 2 m corridor: cell centres at
+    |y| = 0.7, 0.9 are covered (0.3 m, 0.1 m from the fence), |y| <= 0.5 are clear. From
+    (2, 0) towards (2.7, 0) the target moves 0.4 m to the right (-y) in four 0.1 m steps,
+    the way to (2.7, -0.4) staying on clear cells; asked for 1 m it stops in the last clear
+    row (y >= -0.6). From a soft cell (y = 0.7) it stays. On open ground (a 10 m wide site:
+    no wall within 1.6 m either side) it stays."""
+    pos, target = np.array([2.0, 0.0]), np.array([2.7, 0.0])
+    corridor = _channel_route(1.0)
+    assert corridor.lane(pos, target, 0.4) == pytest.approx([2.7, -0.4])
+    far = corridor.lane(pos, target, 1.0)
+    assert far[0] == pytest.approx(2.7) and -0.6 <= far[1] <= -0.5
+    assert corridor.lane(np.array([2.0, 0.7]), np.array([2.7, 0.7]), 0.4) == pytest.approx(
+        [2.7, 0.7]
+    )
+    assert _channel_route(5.0).lane(pos, target, 0.4) == pytest.approx([2.7, 0.0])
+
+
+def test_the_lane_is_kept_only_after_meeting_a_moving_echo() -> None:
+    """vtpc-nav applies the lane for `lane_memory_s` after the last track seen 3 pulses."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    sc = scenario.load("fig13_crossing")
+    p = NavPlanner(scenario.task_for(sc, 0))
+    assert not p._lane_on()  # met nobody yet
+    p._met, p._pulse = 0, round(p.lane_memory_s / p.dt)
+    assert p._lane_on()
+    p._pulse += 1
+    assert not p._lane_on()
 
 
 def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:

@@ -515,15 +515,20 @@ class SonarRoute:
     def _forget(self, pos: npt.NDArray[np.float64]) -> None:
         """No way out even on the largest window: something that came lately blocks every
         way — most likely other robots, and they move on. Cells occupied in the last
-        `forget_young` scans and farther than `forget_near` [m] from `pos` (out of the
-        sonar's sure reach) go back to unknown, so the route leads there to look again;
-        at most once every `forget_young` scans, and what the robot sees near it stays."""
+        `forget_young` scans, and cells some beam once saw empty (whatever stands there
+        came after the sonar saw through it: robots that stood in a corridor long enough
+        to turn into walls, then left while the robot was out of range), farther than
+        `forget_near` [m] from `pos` (out of the sonar's sure reach) go back to unknown,
+        so the route leads there to look again; at most once every `forget_young` scans,
+        and what the robot sees near it stays."""
         if self.pulse - self._forgot < self.forget_young:
             return
         self._forgot = self.pulse
         occ = self.occupied.reshape(-1)
         since = self.since.reshape(-1)
-        cells = np.flatnonzero(occ & (since > self.pulse - self.forget_young))
+        young = since > self.pulse - self.forget_young
+        came = self.carved.reshape(-1) > _NEVER  # some beam once saw the cell empty
+        cells = np.flatnonzero(occ & (young | came))
         if cells.size == 0:
             return
         i, j = np.divmod(cells, self.ny)
@@ -576,6 +581,77 @@ class SonarRoute:
         if keep > 0.0:
             self._kept = [here, *pts]
         return _along([here, *pts], lookahead)
+
+    def lane(
+        self,
+        pos: npt.NDArray[np.float64],
+        point: npt.NDArray[np.float64],
+        offset: float,
+        channel: float = 1.6,
+        behind: float = 1.0,
+    ) -> FloatArray:
+        """`point` (2,) [m] moved to the right of the way from `pos` (2,) to it, by up to
+        `offset` [m] in steps of half a cell, as long as the straight way from `pos` to the
+        moved point stays on cells clear of every wall's margin (no hard, transient or soft
+        cover, the fence's included); unmoved unless the way to `point` itself is clear and
+        the robot is in a channel: walls within `channel` [m] on both sides, square to the
+        way, at `point`, at `pos` and `behind` [m] back from it (a corridor, not the short
+        gap of a door or a slalom, and not open ground, where robots have room to sort
+        themselves out and a lane only makes the way longer).
+
+        A standing keep-right lane: in a corridor the cones see another robot only 1.9 m
+        ahead (the side walls fill their edges beyond), too late to sort out who goes where
+        at 1 m/s closing speed; robots that already drive right of their routes pass each
+        other left shoulder to left shoulder without having to see each other first. In a
+        door, or on the way into one, the way crosses the margin and the point stays: the
+        lane never makes the robot cut a corner."""
+        here = np.asarray(pos, dtype=float).reshape(2)
+        best = np.array(point, dtype=float).reshape(2)
+        d = best - here
+        n = math.hypot(*d)
+        if n == 0.0 or offset <= 0.0 or not self._clear(here, best):
+            return best
+        ahead = d / n
+        right = np.array([ahead[1], -ahead[0]])
+        if not all(self._walled(p, right, channel) for p in (best, here, here - behind * ahead)):
+            return best
+        step = 0.5 * self.res
+        for _ in range(math.floor(offset / step + 1e-9)):
+            q = best + step * right
+            if not self._clear(here, q):
+                break
+            best = q
+        return best
+
+    def _walled(
+        self, p: npt.NDArray[np.float64], right: npt.NDArray[np.float64], reach: float
+    ) -> bool:
+        """Whether cells under a wall's (or the fence's) hard cover lie within `reach` [m]
+        of `p` (2,) [m] both along the unit vector `right` (2,) and against it."""
+        n = math.ceil(reach / (0.5 * self.res))
+        for side in (1.0, -1.0):
+            for k in range(1, n + 1):
+                q = p + side * (k * 0.5 * self.res) * right
+                if not self._inside(q):
+                    return False
+                if self.hard[self._cell(q)]:
+                    break
+            else:
+                return False
+        return True
+
+    def _clear(self, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
+        """Whether the segment `a`-`b` (2,) [m], sampled every half cell, lies inside the
+        window on cells no hard, transient or soft disc covers."""
+        n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
+        for k in range(n + 1):
+            q = a + (b - a) * (k / n)
+            if not self._inside(q):
+                return False
+            c = self._cell(q)
+            if self.hard[c] or self.hard_t[c] or self.soft[c]:
+                return False
+        return True
 
     def _from_nearest(self, pos: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
         """The kept path from its vertex nearest `pos` on, starting at `pos`."""

@@ -61,6 +61,13 @@ class NavPlanner:
     # (0.63 m at 1.2 m) is too wide to place a new one (a corridor's walls, met at the
     # cone's edge 1.9 m ahead, were put on its axis, across the corridor)
     sure_range = 1.2
+    # [m] the target's standing offset to the right of the route, where the grid leaves room
+    # (SonarRoute.lane): robots meeting in a corridor already keep to opposite sides
+    lane_offset = 0.4
+    lane_fade = 1.5  # [m] ... shrinking to 0 over the last this much to the goal
+    # [s] ... kept for this long after the last moving echo the robot tracked: a lane is
+    # for sharing a corridor; a robot that has met nobody takes the route's own line
+    lane_memory_s = 60.0
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -103,6 +110,7 @@ class NavPlanner:
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
         self.plans = 0  # VTPC iterations so far: one a pulse (Table III's count)
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
+        self._met: int | None = None  # pulse of the last confirmed moving track
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
@@ -113,6 +121,15 @@ class NavPlanner:
         v = float(d[0] * math.cos(last[2]) + d[1] * math.sin(last[2])) / self.dt
         w = math.remainder(float(pose[2] - last[2]), math.tau) / self.dt
         return v, w
+
+    def _lane_on(self) -> bool:
+        """Whether the standing keep-right lane (SonarRoute.lane) applies this pulse: some
+        moving echo was tracked within `lane_memory_s`."""
+        return (
+            self.lane_offset > 0.0
+            and self._met is not None
+            and (self._pulse - self._met) * self.dt <= self.lane_memory_s
+        )
 
     def _keep_right(
         self, pose: np.ndarray, target: np.ndarray, live: list[tracks.Track]
@@ -151,10 +168,16 @@ class NavPlanner:
             else:
                 self.route.follow(pose)
             target = self.route.waypoint(pos, self.route_lookahead, self.route_keep)
-        if target is None:
-            target = self.goal
         points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
+        if any(t.seen >= 3 for t in live):
+            self._met = self._pulse
+        if target is not None and self._lane_on():
+            to_goal = math.hypot(*(self.goal - pos))
+            fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
+            target = self.route.lane(pos, target, self.lane_offset * fade)
+        if target is None:
+            target = self.goal
         target = self._keep_right(pose, target, live)
         rule = self.traffic if self.use_traffic else None
         params = self.yield_params if rule is not None and rule.yielding else self.params
