@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vtpc.agents.nav import avoid, freespace, governor, readings, tracks
+from vtpc.agents.nav import avoid, close, freespace, governor, readings, tracks
 from vtpc.agents.vtpc import echo_points
 from vtpc.world.shapes import StaticMap
 from vtpc.world.sonar import P3DX_SONAR
@@ -191,6 +191,44 @@ def test_a_threat_from_the_side_makes_the_robot_move_out_of_its_path() -> None:
     )
     assert (vr, vl) != (0.0, 0.0)
     assert abs(0.5 * (vr + vl)) > 0.2  # it drives, forward or back, out of the way
+
+
+def test_the_robot_brakes_for_a_moving_echo_close_ahead() -> None:
+    """A young track (seen 2 pulses, its velocity not trusted) 0.5 m ahead and 0.2 m left of
+    a robot driving at 0.5 m/s: its gap is √(0.5² + 0.2²) - 0.25 = 0.2885 m, which at the
+    worst closing speed (0.5 m/s) it closes in T = 0.577 s; to stop by then after one 0.05 s
+    pulse at 0.6 m/s² the robot may do 0.6 x (0.577 - 0.05) = 0.316 m/s, the turn part kept.
+    The same echo behind it, or an older track moving away (radial -0.2/0.5385 = -0.371, plus
+    the 0.15 m/s error, floored at 0.1 m/s: T = 2.9 s), caps nothing."""
+    near = np.array([0.5, 0.2])
+    young = tracks.Track(0, near, np.zeros(2), near, seen=2)
+    vr, vl = close.brake((0, 0, 0), 0.6, 0.4, [young], 0.25, 0.6, 0.05)
+    assert 0.5 * (vr + vl) == pytest.approx(0.6 * ((math.hypot(0.5, 0.2) - 0.25) / 0.5 - 0.05))
+    assert 0.5 * (vr - vl) == pytest.approx(0.1)
+    assert close.brake((0, 0, math.pi), 0.5, 0.5, [young], 0.25, 0.6, 0.05) == (0.5, 0.5)
+    away = tracks.Track(1, near, np.array([0.4, 0.0]), near, seen=20)
+    assert close.brake((0, 0, 0), 0.5, 0.5, [away], 0.25, 0.6, 0.05) == (0.5, 0.5)
+    # backing towards it is braked the same way
+    vr, vl = close.brake((0, 0, math.pi), -0.5, -0.5, [young], 0.25, 0.6, 0.05)
+    assert vr == vl == pytest.approx(-0.316, abs=1e-3)
+    # pure kinematics (no braking limit): the robot stops at once, nothing is capped
+    assert close.brake((0, 0, 0), 0.5, 0.5, [young], 0.25, math.inf, 0.05) == (0.5, 0.5)
+
+
+def test_the_robot_is_not_braked_for_an_echo_it_is_passing() -> None:
+    """A track beside the robot's nose, (0.05, 0.4) m, coming down at 0.2 m/s: gap 0.403 -
+    0.25 = 0.153 m, closing at 0.2 x 0.4 / 0.403 + 0.15 = 0.35 m/s, so it could touch in
+    0.44 s. At 0.5 m/s the robot (less the body's 0 + 0.15 m/s along its heading) takes the
+    body's centre, 0.05 + 0.3 x 0.05 / 0.403 = 0.087 m ahead of the axle, behind it in
+    0.25 s: a contact after that is on the flank, not driven into, and nothing is capped. A
+    young track there might follow at the worst 0.5 m/s: braked to 0.6 x (0.153 / 0.5 -
+    0.05) = 0.154 m/s."""
+    near = np.array([0.05, 0.4])
+    side = tracks.Track(0, near, np.array([0.0, -0.2]), near, seen=20)
+    assert close.brake((0, 0, 0), 0.5, 0.5, [side], 0.25, 0.6, 0.05) == (0.5, 0.5)
+    young = tracks.Track(1, near, np.zeros(2), near, seen=2)
+    vr, _ = close.brake((0, 0, 0), 0.5, 0.5, [young], 0.25, 0.6, 0.05)
+    assert vr == pytest.approx(0.6 * ((math.hypot(0.05, 0.4) - 0.25) / 0.5 - 0.05))
 
 
 def test_no_threat_no_change() -> None:

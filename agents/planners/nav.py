@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from vtpc.agents import fuzzy, vtpc
-from vtpc.agents.nav import avoid, freespace, tracks
+from vtpc.agents.nav import avoid, close, freespace, tracks
 from vtpc.agents.nav.route import SonarRoute
 from vtpc.agents.planners import register, traffic_rule, vtpc_params
 from vtpc.agents.planners.dstar import beam_width
@@ -47,6 +47,7 @@ class NavPlanner:
     use_tracks = True
     use_traffic = True
     governed = True  # read by agents/planners/__init__.py `make`
+    use_close = True  # brake for moving echoes close ahead (agents/nav/close.py)
     # [m] how far along the route VTPC's variable target lies: near enough that the target
     # circle (its diameter robot-target) leaves out the edges of a door the robot is centred in
     route_lookahead = 0.7
@@ -211,6 +212,8 @@ class NavPlanner:
                 self._escape = None
         else:
             self._escape = None
+        if self.use_close and self.use_tracks:
+            vr, vl = close.brake(pose, vr, vl, live, self.radius, self.accel[1], self.dt)
         return vr, vl, res
 
 
