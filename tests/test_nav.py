@@ -387,6 +387,25 @@ def test_space_no_beam_reached_costs_more_until_a_beam_does() -> None:
     assert route.ds.weight[c] == 1.0
 
 
+def _closed_channel_route(forget_young: int) -> SonarRoute:
+    """A route from (2, 0) to (8, 0) in the 1.6 m channel of the forgetting tests (the site
+    (-2, -0.8)-(10, 0.8) itself), cones, far echoes only confirming walls."""
+    from vtpc.agents.nav.route import SonarRoute
+
+    bounds = (-2.0, -0.8, 10.0, 0.8)
+    return SonarRoute(
+        (2.0, 0, 0),
+        (8.0, 0.0),
+        0.25,
+        P3DX_SONAR,
+        4.0,
+        CONE,
+        bounds=bounds,
+        forget_young=forget_young,
+        sure_range=1.2,
+    )
+
+
 def test_with_no_way_out_young_walls_out_of_reach_are_forgotten() -> None:
     """A 1.6 m wide channel (the site itself) closed 1 m ahead of the robot by something
     that then leaves while the robot is back 3.5 m, looking the other way: its cells stay
@@ -394,7 +413,6 @@ def test_with_no_way_out_young_walls_out_of_reach_are_forgotten() -> None:
     with it, those walls (young, farther than 1.5 m) go back to unknown once the window has
     stopped growing, and the way is open again."""
     from vtpc.agents.nav.dstar_lite import INF
-    from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
     bounds = (-2.0, -0.8, 10.0, 0.8)
@@ -402,17 +420,7 @@ def test_with_no_way_out_young_walls_out_of_reach_are_forgotten() -> None:
     clear = shapes.build_static_map(bounds)
     costs = []
     for forget in (0, 100):
-        route = SonarRoute(
-            (2.0, 0, 0),
-            (8.0, 0.0),
-            0.25,
-            P3DX_SONAR,
-            4.0,
-            CONE,
-            bounds=bounds,
-            forget_young=forget,
-            sure_range=1.2,
-        )
+        route = _closed_channel_route(forget)
         # no way: these two pulses double the window (which cannot grow past the fence) ...
         _scan_from(route.update, blocked, [(2.0, 0.0, 0.0)] * 2, CONE)
         assert route.ds.cost() == INF and route.margin == 16.0
@@ -429,7 +437,6 @@ def test_with_no_way_out_old_walls_where_a_beam_once_saw_space_are_forgotten() -
     forgotten (the way opens) only if a beam had seen its cells empty before it came (one
     scan from where the robot stands, 40 scans before), never if no beam had."""
     from vtpc.agents.nav.dstar_lite import INF
-    from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
     bounds = (-2.0, -0.8, 10.0, 0.8)
@@ -437,17 +444,7 @@ def test_with_no_way_out_old_walls_where_a_beam_once_saw_space_are_forgotten() -
     clear = shapes.build_static_map(bounds)
     costs = []
     for seen_empty_first in (False, True):
-        route = SonarRoute(
-            (2.0, 0, 0),
-            (8.0, 0.0),
-            0.25,
-            P3DX_SONAR,
-            4.0,
-            CONE,
-            bounds=bounds,
-            forget_young=2,
-            sure_range=1.2,
-        )
+        route = _closed_channel_route(2)
         if seen_empty_first:
             _scan_from(route.update, clear, [(2.0, 0.0, 0.0)], CONE)
         # 40 scans facing away (no new wall goes where a beam saw space this recently)
