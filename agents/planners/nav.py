@@ -16,7 +16,11 @@ echoes, nothing is shared):
    and are clustered and tracked from pulse to pulse in the world frame, each with a
    velocity estimate; the command is rolled out against every moving track and, when the
    gap would close, the escape that keeps the largest one is sent. Something coming from
-   ahead also moves the target to the robot's right (keep right, pass left to left).
+   ahead also moves the target to the robot's right (keep right, pass left to left), and
+   once the robot has met moving echoes the target keeps a standing lane right of the route
+   in channels (`SonarRoute.lane`). Last, the robot brakes so it could stop before a moving
+   echo close ahead reaches it (agents/nav/close.py): a mover that turns into the robot
+   meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing.
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
