@@ -238,12 +238,12 @@ class SonarRoute:
             for c in np.flatnonzero(gap.reshape(-1) < reach).tolist():
                 cover[c] += 1
 
-    def _cell(self, xy: npt.NDArray[np.float64]) -> int:
+    def _cell(self, xy: tuple[float, float] | npt.NDArray[np.float64]) -> int:
         i = min(max(math.floor(float(xy[0]) / self.res) - self.i0, 0), self.nx - 1)
         j = min(max(math.floor(float(xy[1]) / self.res) - self.j0, 0), self.ny - 1)
         return i * self.ny + j
 
-    def _inside(self, xy: npt.NDArray[np.float64]) -> bool:
+    def _inside(self, xy: tuple[float, float] | npt.NDArray[np.float64]) -> bool:
         i = math.floor(float(xy[0]) / self.res) - self.i0
         j = math.floor(float(xy[1]) / self.res) - self.j0
         return 0 <= i < self.nx and 0 <= j < self.ny
@@ -628,9 +628,11 @@ class SonarRoute:
         """Whether cells under a wall's (or the fence's) hard cover lie within `reach` [m]
         of `p` (2,) [m] both along the unit vector `right` (2,) and against it."""
         n = math.ceil(reach / (0.5 * self.res))
+        px, py, rx, ry = float(p[0]), float(p[1]), float(right[0]), float(right[1])
         for side in (1.0, -1.0):
             for k in range(1, n + 1):
-                q = p + side * (k * 0.5 * self.res) * right
+                f = side * (k * 0.5 * self.res)  # plain floats: no array per sample
+                q = (px + f * rx, py + f * ry)
                 if not self._inside(q):
                     return False
                 if self.hard[self._cell(q)]:
@@ -643,8 +645,10 @@ class SonarRoute:
         """Whether the segment `a`-`b` (2,) [m], sampled every half cell, lies inside the
         window on cells no hard, transient or soft disc covers."""
         n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
+        ax, ay = float(a[0]), float(a[1])
+        dx, dy = float(b[0]) - ax, float(b[1]) - ay
         for k in range(n + 1):
-            q = a + (b - a) * (k / n)
+            q = (ax + dx * (k / n), ay + dy * (k / n))  # plain floats: no array per sample
             if not self._inside(q):
                 return False
             c = self._cell(q)
