@@ -27,13 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from vtpc.agents.nav.tracks import Track
+from vtpc.agents.nav.tracks import CONFIRMED, Track
 from vtpc.protocol.types import FloatArray
 
 
 @dataclass(frozen=True)
 class AvoidParams:
-    min_seen: int = 3  # [pulses]
+    min_seen: int = CONFIRMED  # [pulses]
     min_speed: float = 0.05  # [m/s] slower tracks count as static (whether one closes in
     # is the roll-out's to tell, not a gate's)
     reach: float = 3.0  # [m]

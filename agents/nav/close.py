@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from vtpc.agents.nav.tracks import Track
+from vtpc.agents.nav.tracks import CONFIRMED, Track
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class CloseParams:
     worst: float = 0.5  # [m/s] closing speed of an echo with no velocity fit yet
     floor: float = 0.1  # [m/s] least closing speed assumed (a receding body may turn)
     error: float = 0.15  # [m/s] added to a track's closing speed (its velocity's error)
-    min_seen: int = 3  # [pulses] a younger track's velocity is not trusted
+    min_seen: int = CONFIRMED  # [pulses] a younger track's velocity is not trusted
     body: float = 0.3  # [m] from the near echo to the body's centre (avoid.py's disc)
 
 

@@ -30,6 +30,8 @@ import numpy.typing as npt
 
 from vtpc.protocol.types import FloatArray
 
+CONFIRMED = 3  # [pulses] a track seen this often has a velocity worth acting on
+
 
 @dataclass
 class Track:

@@ -144,7 +144,7 @@ class NavPlanner:
         robots that meet head-on both keep right and pass left shoulder to left shoulder."""
         c, s = math.cos(pose[2]), math.sin(pose[2])
         for t in live:
-            if t.seen < 3 or t.missed:
+            if t.seen < tracks.CONFIRMED or t.missed:
                 continue
             d = t.near - pose[:2]
             dist = math.hypot(*d)
@@ -175,7 +175,7 @@ class NavPlanner:
             target = self.route.waypoint(pos, self.route_lookahead, self.route_keep)
         points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
-        if any(t.seen >= 3 for t in live):
+        if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
         if target is not None and self._lane_on():
             to_goal = math.hypot(*(self.goal - pos))
