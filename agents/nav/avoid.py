@@ -76,6 +76,41 @@ def _candidates(vmax: float, wheel_base: float) -> FloatArray:
     return np.array(out, dtype=float)
 
 
+@functools.cache
+def _levels(
+    vmax: float, wheel_base: float
+) -> tuple[list[float], list[int], list[float], list[int]]:
+    """The distinct v and ω of `_candidates` and, per candidate, the index of its own in
+    each list, both shifted by one: index 0 is kept for the planner's command."""
+    cand = _candidates(vmax, wheel_base)
+    vs, iv = np.unique(cand[:, 0], return_inverse=True)
+    ws, iw = np.unique(cand[:, 1], return_inverse=True)
+    return vs.tolist(), (iv.reshape(-1) + 1).tolist(), ws.tolist(), (iw.reshape(-1) + 1).tolist()
+
+
+def _ramp(
+    targets: list[float], now: float, up: float, down: float, steps: int
+) -> npt.NDArray[np.float64]:
+    """(steps, N) the speed after each roll-out step that moves from `now` towards each of
+    `targets` (N,) by at most `up` per step while the target's magnitude exceeds the
+    speed's, else `down` (`up` = `down` for the turn rate): the per-candidate update of the
+    roll-out, v += clip(c - v, -lim, lim), in plain floats. A speed that has reached its
+    target stays there exactly (c - v = 0), so its column is filled from then on."""
+    out = np.empty((steps, len(targets)))
+    for n, c in enumerate(targets):
+        x, ac = now, abs(c)
+        col: list[float] = []
+        for k in range(steps):
+            if x == c and (x != 0.0 or math.copysign(1.0, x) > 0.0):  # -0.0 + 0.0 = 0.0
+                col.extend([x] * (steps - k))
+                break
+            lim = up if ac > abs(x) else down
+            x += min(max(c - x, -lim), lim)
+            col.append(x)
+        out[:, n] = col
+    return out
+
+
 def _own_gap(
     pose: tuple[float, float, float],
     v_right: float,
@@ -90,7 +125,9 @@ def _own_gap(
 ) -> float:
     """[m] the smallest predicted gap to any threat along the planner's own command (-∞
     if it meets a static echo within `static_s`): the roll-out of `choose` for that one
-    candidate, in plain floats."""
+    candidate, in plain floats. Static echoes out of reach within `static_s` are left out
+    first: the speed never exceeds the larger of the current and the commanded one, so
+    the robot travels at most that times `static_s` (plus a step and 1 µm to spare)."""
     x, y, th = pose
     cv, cw = 0.5 * (v_right + v_left), (v_right - v_left) / wheel_base
     v, w = current
@@ -98,8 +135,9 @@ def _own_gap(
     dt = p.step
     reach = radius + p.obstacle_radius
     threats = [(float(c[0]), float(c[1]), float(u[0]), float(u[1])) for c, u in danger]
-    statics: list[list[float]] = stat.tolist()
     near2 = (radius + p.static_margin) ** 2
+    span = radius + p.static_margin + max(abs(v), abs(cv)) * (p.static_s + dt) + 1e-6
+    statics: list[list[float]] = stat[np.hypot(stat[:, 0] - x, stat[:, 1] - y) <= span].tolist()
     gap = math.inf
     for k in range(1, round(p.horizon / dt) + 1):
         lim = (acc if abs(cv) > abs(v) else dec) * dt
@@ -118,6 +156,74 @@ def _own_gap(
                 if (x - sx) ** 2 + (y - sy) ** 2 < near2:
                     return -math.inf
     return gap
+
+
+def _roll_out(
+    pose: tuple[float, float, float],
+    cand: FloatArray,
+    current: tuple[float, float],
+    danger: list[tuple[FloatArray, FloatArray]],
+    stat: FloatArray,
+    radius: float,
+    wheel_base: float,
+    vmax: float,
+    accel: tuple[float, float, float],
+    p: AvoidParams,
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+    """Every candidate (C, 2) (v, ω) of `choose` rolled out for `horizon`: per candidate the
+    smallest predicted gap to a threat (-∞ if it meets a static echo of `stat` within
+    `static_s`), the time [s] of its first contact (0 after a static one, `horizon` with
+    none) and whether it drives into the threat then.
+
+    The speeds step by step in plain floats (`_ramp`, once per distinct v and ω: the grid
+    has 9 of each), then the poses of all steps at once: headings and positions are running
+    sums (`np.add.accumulate`, left to right: the same additions as one step at a time),
+    and the gaps are (steps, C, threats) arrays. Each number is the one a step-by-step
+    loop over the candidates computes."""
+    x, y, th = pose
+    dt = p.step
+    steps = round(p.horizon / dt)
+    acc, dec, rot = accel
+    vs, iv, ws, iw = _levels(vmax, wheel_base)
+    n = cand.shape[0]
+    v = _ramp([float(cand[0, 0]), *vs], current[0], acc * dt, dec * dt, steps)[:, [0, *iv]]
+    w = _ramp([float(cand[0, 1]), *ws], current[1], rot * dt, rot * dt, steps)[:, [0, *iw]]
+    pth = np.add.accumulate(np.vstack([np.full((1, n), th), w * dt]), axis=0)[1:]  # (T, C)
+    cos, sin = np.cos(pth), np.sin(pth)
+    px = np.add.accumulate(np.vstack([np.full((1, n), x), v * cos * dt]), axis=0)[1:]
+    py = np.add.accumulate(np.vstack([np.full((1, n), y), v * sin * dt]), axis=0)[1:]
+    tk = np.arange(1, steps + 1) * dt  # (T,) [s]
+    centres = np.array([c for c, _ in danger])  # (K, 2)
+    vels = np.array([u for _, u in danger])
+    obs = centres[None, :, :] + vels[None, :, :] * tk[:, None, None]  # (T, K, 2)
+    ox, oy = obs[:, None, :, 0], obs[:, None, :, 1]
+    d = np.hypot(px[:, :, None] - ox, py[:, :, None] - oy) - (radius + p.obstacle_radius)
+    dmin = d.min(axis=2)  # (T, C)
+    gap = dmin.min(axis=0)
+    contact = dmin < 0.0
+    met = contact.any(axis=0)  # (C,)
+    first = contact.argmax(axis=0)  # the step of the first contact, where `met`
+    hit = np.zeros(n, dtype=bool)  # meets a static echo ...
+    hit_at = np.zeros(n, dtype=np.int64)  # ... first at this step
+    near = int(np.count_nonzero(tk <= p.static_s + 1e-9))
+    if stat.shape[0] and near:
+        ds = np.hypot(
+            px[:near, :, None] - stat[None, None, :, 0], py[:near, :, None] - stat[None, None, :, 1]
+        )
+        close = ds.min(axis=2) < radius + p.static_margin  # (near, C)
+        hit, hit_at = close.any(axis=0), close.argmax(axis=0)
+    gap = np.where(hit, -np.inf, gap)
+    later = np.where(hit, 0.0, np.where(met, tk[first], p.horizon))
+    # driving into it at the first contact, unless a static echo was met before
+    rows = np.flatnonzero(met & ~(hit & (hit_at < first)))
+    k = first[rows]
+    j = d[k, rows].argmin(axis=1)
+    toward = (obs[k, j, 0] - px[k, rows]) * cos[k, rows] + (obs[k, j, 1] - py[k, rows]) * sin[
+        k, rows
+    ]
+    driving_in = np.zeros(n, dtype=bool)
+    driving_in[rows] = v[k, rows] * toward > 0.0
+    return gap, later, driving_in
 
 
 def choose(
@@ -149,47 +255,14 @@ def choose(
         return v_right, v_left  # the common case, in plain floats: no escape needed
     own = np.array([[0.5 * (v_right + v_left), (v_right - v_left) / wheel_base]])
     cand = np.vstack([own, _candidates(vmax, wheel_base)])  # (C, 2)
-    n = cand.shape[0]
-    px, py, pth = np.full(n, x), np.full(n, y), np.full(n, th)
-    v, w = np.full(n, current[0]), np.full(n, current[1])
-    acc, dec, rot = accel
-    centres = np.array([c for c, _ in danger])  # (K, 2)
-    vels = np.array([u for _, u in danger])
-    gap = np.full(n, np.inf)
-    ttc = np.full(n, np.inf)  # [s] first predicted contact with a threat
-    driving_in = np.zeros(n, dtype=bool)  # ... with the robot driving into it then
-    reach_o = radius + p.obstacle_radius
-    steps = round(p.horizon / p.step)
-    for k in range(1, steps + 1):
-        dt = p.step
-        speeding = np.abs(cand[:, 0]) > np.abs(v)
-        lim = np.where(speeding, acc, dec) * dt
-        v = v + np.clip(cand[:, 0] - v, -lim, lim)
-        w = w + np.clip(cand[:, 1] - w, -rot * dt, rot * dt)
-        pth = pth + w * dt
-        px = px + v * np.cos(pth) * dt
-        py = py + v * np.sin(pth) * dt
-        obs = centres + vels * (k * dt)  # (K, 2)
-        d = np.hypot(px[:, None] - obs[None, :, 0], py[:, None] - obs[None, :, 1]) - reach_o
-        dmin = d.min(axis=1)
-        gap = np.minimum(gap, dmin)
-        first = (dmin < 0.0) & np.isinf(ttc)
-        if first.any():
-            j = d.argmin(axis=1)
-            toward = (obs[j, 0] - px) * np.cos(pth) + (obs[j, 1] - py) * np.sin(pth)
-            driving_in |= first & (v * toward > 0.0)
-            ttc = np.where(first, k * dt, ttc)
-        if stat.shape[0] and k * dt <= p.static_s + 1e-9:
-            ds = np.hypot(px[:, None] - stat[None, :, 0], py[:, None] - stat[None, :, 1])
-            hit = ds.min(axis=1) < radius + p.static_margin
-            gap = np.where(hit, -np.inf, gap)
-            ttc = np.where(hit, 0.0, ttc)
+    gap, later, driving_in = _roll_out(
+        (x, y, th), cand, current, danger, stat, radius, wheel_base, vmax, accel, p
+    )
     if gap[0] >= p.safe:
         return v_right, v_left
     # first the gap (capped: beyond safe + slack all are as good); candidates that meet a
     # threat all share the lowest rank and go by the time they gain before contact
     score = np.where(gap >= 0.0, np.minimum(gap, p.safe + p.slack), -1.0)
-    later = np.where(np.isinf(ttc), p.horizon, ttc)
     if last is not None:
         lv, lw = 0.5 * (last[0] + last[1]), (last[0] - last[1]) / wheel_base
         same = (np.abs(cand[:, 0] - lv) < 1e-9) & (np.abs(cand[:, 1] - lw) < 1e-9)
