@@ -206,6 +206,14 @@ def _roll_out(
     hit = np.zeros(n, dtype=bool)  # meets a static echo ...
     hit_at = np.zeros(n, dtype=np.int64)  # ... first at this step
     near = int(np.count_nonzero(tk <= p.static_s + 1e-9))
+    # static echoes no candidate reaches within `static_s` (as in `_own_gap`) are left out
+    span = (
+        radius
+        + p.static_margin
+        + max(abs(current[0]), float(np.abs(cand[:, 0]).max())) * (p.static_s + dt)
+        + 1e-6
+    )
+    stat = stat[np.hypot(stat[:, 0] - x, stat[:, 1] - y) <= span]
     if stat.shape[0] and near:
         ds = np.hypot(
             px[:near, :, None] - stat[None, None, :, 0], py[:near, :, None] - stat[None, None, :, 1]
