@@ -74,6 +74,16 @@ def clusters(points: npt.ArrayLike, link: float) -> list[list[int]]:
     return list(groups.values())
 
 
+def _centroid(pts: list[list[float]]) -> tuple[float, float]:
+    """The mean of `pts` (x, y) [m] as numpy's `mean(axis=0)` takes it: the first point, the
+    others added in order, over their number."""
+    sx, sy = pts[0]
+    for x, y in pts[1:]:
+        sx += x
+        sy += y
+    return sx / len(pts), sy / len(pts)
+
+
 class EchoTracker:
     """Tracks of this robot's echoes (module docstring); deterministic, state per pulse."""
 
@@ -99,14 +109,20 @@ class EchoTracker:
         if pts.shape[0] == 0 and not self.tracks:
             return self.tracks
         groups = clusters(pts, self.link)
-        cents = [pts[g].mean(axis=0) for g in groups]
-        pred = [t.pos + t.vel * self.dt for t in self.tracks]
+        rows: list[list[float]] = pts.tolist()
+        # plain floats, the same arithmetic as numpy's on the (2,) vectors: a cluster's
+        # centroid is its points summed in order over their number (`mean(axis=0)`)
+        cents = [_centroid([rows[i] for i in g]) for g in groups]
+        dt, alpha, gain = self.dt, self.alpha, self.beta / self.dt
+        pred = [
+            (float(t.pos[0]) + float(t.vel[0]) * dt, float(t.pos[1]) + float(t.vel[1]) * dt)
+            for t in self.tracks
+        ]
         pairs = []
         g2 = self.gate * self.gate
-        for ci, c in enumerate(cents):
-            cx, cy = float(c[0]), float(c[1])
-            for ti, p in enumerate(pred):
-                d2 = (cx - float(p[0])) ** 2 + (cy - float(p[1])) ** 2
+        for ci, (cx, cy) in enumerate(cents):
+            for ti, (qx, qy) in enumerate(pred):
+                d2 = (cx - qx) ** 2 + (cy - qy) ** 2
                 if d2 <= g2:
                     pairs.append((d2, ci, ti))
         pairs.sort()
@@ -118,19 +134,20 @@ class EchoTracker:
             used_c.add(ci)
             used_t.add(ti)
             t = self.tracks[ti]
-            resid = cents[ci] - pred[ti]
-            t.pos = pred[ti] + self.alpha * resid
-            t.vel = t.vel + (self.beta / self.dt) * resid
+            (cx, cy), (qx, qy) = cents[ci], pred[ti]
+            rx, ry = cx - qx, cy - qy
+            t.pos = np.array((qx + alpha * rx, qy + alpha * ry))
+            t.vel = np.array((float(t.vel[0]) + gain * rx, float(t.vel[1]) + gain * ry))
             t.seen += 1
             t.missed = 0
             self._attach(t, pts[groups[ci]], here)
         for ti, t in enumerate(self.tracks):
             if ti not in used_t:
-                t.pos = pred[ti]
+                t.pos = np.array(pred[ti])
                 t.missed += 1
         for ci, c in enumerate(cents):
             if ci not in used_c:
-                t = Track(self._next, c.copy(), np.zeros(2), c.copy())
+                t = Track(self._next, np.array(c), np.zeros(2), np.array(c))
                 self._next += 1
                 self._attach(t, pts[groups[ci]], here)
                 self.tracks.append(t)
