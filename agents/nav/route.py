@@ -151,7 +151,6 @@ class SonarRoute:
         self._arc = arc[np.argsort(np.abs(arc), kind="stable")]
         step = 0.5 * self.res
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
-        self._stamp = np.empty(0, dtype=np.intp)  # scratch of `_free_cells`, cell x beam
         self.radius, self.inflation = float(radius), float(inflation)
         self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
@@ -331,20 +330,18 @@ class SonarRoute:
         t = self._t  # (T,) sample distances along a beam
         along = t[None, :] <= free_len[:, None]  # (S, T)
         ang = heading[None, :] + self._offsets[:, None]  # (R, S) sub-ray headings
-        # x and y side by side, one numpy call for both: (2, R, N) the cone samples
-        o = np.stack((ox, oy))
-        f = (o[:, None, :, None] + np.stack((np.cos(ang), np.sin(ang)))[..., None] * t)[
-            :, :, along
-        ]
+        # the samples short of each beam's free length, x and y side by side: (2, R, N)
+        rows, cols = np.nonzero(along)  # each sample's beam and distance
+        o = np.take(np.stack((ox, oy)), rows, axis=1)  # (2, N) its beam's origin
+        trig = np.take(np.stack((np.cos(ang), np.sin(ang))), rows, axis=2)
+        f = o[:, None, :] + trig * t[cols]
         n = self.nx * self.ny
         mark = np.zeros(n, dtype=bool)
         if self._arc.size == 1:
             mark[self._cells(f[0].ravel(), f[1].ravel())] = True
         else:
-            rows = np.nonzero(along)[0]
-            beam = np.broadcast_to(rows, (ang.shape[0], rows.size)).ravel()  # each sample's
-            hc = np.stack((np.cos(heading), np.sin(heading)))
-            mark[self._free_cells(f.reshape(2, -1), beam, o, hc, r)] = True
+            hc = np.take(np.stack((np.cos(heading), np.sin(heading))), rows, axis=1)
+            mark[self._free_cells(f, o, hc, (r - CENTRE_SLACK)[rows])] = True
         hit_cells, where = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
         touched_mask = mark.copy()
         touched_mask[hit_cells] = True
@@ -403,40 +400,25 @@ class SonarRoute:
     def _free_cells(
         self,
         f: npt.NDArray[np.float64],
-        beam: npt.NDArray[np.intp],
         o: npt.NDArray[np.float64],
         hc: npt.NDArray[np.float64],
-        r: npt.NDArray[np.float64],
+        reach: npt.NDArray[np.float64],
     ) -> npt.NDArray[np.int64]:
-        """The window cells under the cone samples `f` (2, M) [m] of beams `beam` (M,)
-        whose *centre* lies in that beam's cone (origins `o` (2, S) [m], headings' cos and
-        sin `hc` (2, S)) nearer than its reading `r` (S,) less `CENTRE_SLACK`: no
+        """The window cells under the cone samples `f` (2, R, N) [m] (sub-ray, sample) whose
+        *centre* lies in the sample's cone (from `o` (2, N) [m], heading's cos and sin
+        `hc` (2, N)) nearer than `reach` (N,) [m], its reading less `CENTRE_SLACK`: no
         obstacle's inside is ever there, while a sample near a wall seen at a grazing angle
-        may share a cell with it (and would wear the wall away). The test depends on the
-        cell and the beam only, so it runs once per (cell, beam): of the samples that share
-        one, a scratch array indexed by cell x beam keeps the one written last."""
-        ij = np.floor(f / self.res).astype(np.int64)  # (2, M)
-        fi, fj = ij[0], ij[1]
-        i, j = fi - self.i0, fj - self.j0
-        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)
-        flat = i * self.ny + j
-        n_key = self.nx * self.ny * o.shape[1]  # + 1: the slot of samples off the window
-        key = np.where(ok, flat * o.shape[1] + beam, n_key)
-        if self._stamp.size != n_key + 1:
-            self._stamp = np.empty(n_key + 1, dtype=np.intp)
-        pos = np.arange(key.size)
-        self._stamp[key] = pos
-        sel = np.flatnonzero((self._stamp[key] == pos) & ok)
-        b = beam[sel]
-        cx = (fi[sel] + 0.5) * self.res - o[0][b]  # cell centre from the beam's origin
-        cy = (fj[sel] + 0.5) * self.res - o[1][b]
-        ch, sh = hc[0][b], hc[1][b]  # (U,) values, gathered
+        may share a cell with it (and would wear the wall away)."""
+        ij = np.floor(f / self.res).astype(np.int64)
+        c = (ij + 0.5) * self.res - o[:, None, :]  # (2, R, N) cell centre from the origin
+        cx, cy = c[0], c[1]
+        ch, sh = hc[0], hc[1]
         along = cx * ch + cy * sh
         across = np.abs(cy * ch - cx * sh)
-        free = (np.hypot(cx, cy) < (r - CENTRE_SLACK)[b]) & (
-            across <= along * math.tan(0.5 * self.beam_width)
-        )
-        out: npt.NDArray[np.int64] = flat[sel[free]]
+        free = (np.hypot(cx, cy) < reach) & (across <= along * math.tan(0.5 * self.beam_width))
+        i, j = ij[0][free] - self.i0, ij[1][free] - self.j0
+        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)
+        out: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
         return out
 
     def _hit_cells(
