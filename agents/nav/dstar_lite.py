@@ -119,6 +119,10 @@ class DStarLite:
         heap, nbrs, goal, start, key = self._heap, self._nbrs, self.goal, self.start, self.key
         ny, res, km = self.ny, self.res, self.km
         si, sj = start // ny, start % ny
+        # key(start) changes only with g[start] and rhs[start] (km and the start are fixed
+        # here): kept with the two values it was taken from
+        seen: tuple[float, float] | None = None
+        k_start: Key = (INF, INF)
         while True:
             while heap:  # the top of the queue, past stale entries
                 k_old, u = heap[0]
@@ -127,7 +131,10 @@ class DStarLite:
                 heappop(heap)  # stale entry (removed or re-keyed)
             else:
                 break
-            if not (k_old < key(start) or rhs[start] != g[start]):
+            now = (g[start], rhs[start])
+            if now != seen:
+                seen, k_start = now, key(start)
+            if not (k_old < k_start or now[1] != now[0]):
                 break
             k_new = key(u)
             if k_old < k_new:
