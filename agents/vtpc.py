@@ -104,6 +104,10 @@ class PlanResult:
     relevant: BoolArray  # (E,) which points are inside both circles
 
 
+# (the inputs, the points) of the last `echo_points` call
+_last: tuple[tuple[object, ...], FloatArray] | None = None
+
+
 def echo_points(
     pose: npt.ArrayLike,
     ranges: npt.ArrayLike,
@@ -115,10 +119,20 @@ def echo_points(
     pose: (3,) robot x y θ [m, m, rad]; ranges: (S,) [m], a range >= `max_range` [m] (or
     NaN) means no echo; sonar_poses: (S, 3) body-frame x y heading [m, m, rad] of each sonar.
     Points come out in beam order.
+
+    The last call's answer is kept (`_last`): a planner behind the governor asks for the
+    same scan's points twice a pulse (its own, then the governor's), and the second time
+    gets a copy of the first.
     """
-    x, y, theta = np.asarray(pose, dtype=float).reshape(3).tolist()
+    global _last
+    p = np.asarray(pose, dtype=float).reshape(3)
     r = np.asarray(ranges, dtype=float)
     sonars = np.asarray(sonar_poses, dtype=float)
+    key = (p.tobytes(), r.shape, r.tobytes(), sonars.shape, sonars.tobytes(), float(max_range))
+    last = _last
+    if last is not None and last[0] == key:
+        return last[1].copy()
+    x, y, theta = p.tolist()
     hit = r < max_range
     r, sonars = r[hit], sonars[hit]
     c, s = math.cos(theta), math.sin(theta)
@@ -128,6 +142,7 @@ def echo_points(
     local[:, 1] = sonars[:, 1] + r * np.sin(sonars[:, 2])
     out: FloatArray = local @ np.array([[c, s], [-s, c]])
     out += (x, y)
+    _last = (key, out.copy())
     return out
 
 

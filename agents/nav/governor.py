@@ -73,6 +73,11 @@ def free_length(
     if pts.shape[0] == 0 or length <= 0.0:
         return math.inf
     x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
+    # no sample lies farther from the pose than the last arc length (< length + step):
+    # echoes beyond that plus `clearance` (and 1 mm for rounding) cannot be met
+    pts = pts[np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= length + step + clearance + 1e-3]
+    if pts.shape[0] == 0:
+        return math.inf
     s = np.arange(0.0, length + step, step)  # (T,) arc lengths [m]
     sign = 1.0 if v >= 0.0 else -1.0
     kappa = omega / v if v != 0.0 else 0.0  # [1/m] curvature of the path travelled
