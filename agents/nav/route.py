@@ -247,6 +247,12 @@ class SonarRoute:
         j = math.floor(float(xy[1]) / self.res) - self.j0
         return 0 <= i < self.nx and 0 <= j < self.ny
 
+    def _at(self, x: float, y: float) -> int:
+        """`_cell` of (x, y) [m] where `_inside` holds, else -1: one floor per axis for both."""
+        i = math.floor(x / self.res) - self.i0
+        j = math.floor(y / self.res) - self.j0
+        return i * self.ny + j if 0 <= i < self.nx and 0 <= j < self.ny else -1
+
     def _centre(self, c: int) -> tuple[float, float]:
         i, j = divmod(c, self.ny)
         return ((i + self.i0 + 0.5) * self.res, (j + self.j0 + 0.5) * self.res)
@@ -625,13 +631,14 @@ class SonarRoute:
         of `p` (2,) [m] both along the unit vector `right` (2,) and against it."""
         n = math.ceil(reach / (0.5 * self.res))
         px, py, rx, ry = float(p[0]), float(p[1]), float(right[0]), float(right[1])
+        hard, at = self.hard, self._at
         for side in (1.0, -1.0):
             for k in range(1, n + 1):
                 f = side * (k * 0.5 * self.res)  # plain floats: no array per sample
-                q = (px + f * rx, py + f * ry)
-                if not self._inside(q):
+                c = at(px + f * rx, py + f * ry)
+                if c < 0:
                     return False
-                if self.hard[self._cell(q)]:
+                if hard[c]:
                     break
             else:
                 return False
@@ -643,12 +650,10 @@ class SonarRoute:
         n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
         ax, ay = float(a[0]), float(a[1])
         dx, dy = float(b[0]) - ax, float(b[1]) - ay
+        hard, hard_t, soft, at = self.hard, self.hard_t, self.soft, self._at
         for k in range(n + 1):
-            q = (ax + dx * (k / n), ay + dy * (k / n))  # plain floats: no array per sample
-            if not self._inside(q):
-                return False
-            c = self._cell(q)
-            if self.hard[c] or self.hard_t[c] or self.soft[c]:
+            c = at(ax + dx * (k / n), ay + dy * (k / n))  # plain floats: no array per sample
+            if c < 0 or hard[c] or hard_t[c] or soft[c]:
                 return False
         return True
 
