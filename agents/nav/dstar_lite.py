@@ -205,6 +205,8 @@ class DStarLite:
             self._open,
             self.goal,
         )
+        heap, ny, res, km = self._heap, self.ny, self.res, self.km
+        si, sj = self.start // ny, self.start % ny
         for u in dict.fromkeys(c + d for c in changed for d, _ in nbrs[c]):
             if u != goal:
                 best = INF
@@ -214,8 +216,14 @@ class DStarLite:
                         best = v
                 rhs[u] = best
             open_.pop(u, None)
-            if g[u] != rhs[u]:
-                self._push(u)
+            gu, ru = g[u], rhs[u]
+            if gu != ru:  # `_push(u)` inline
+                m = ru if ru < gu else gu
+                di, dj = abs(si - u // ny), abs(sj - u % ny)
+                h = res * ((di if di >= dj else dj) + _DIAG * (dj if di >= dj else di))
+                k = (round(m + h + km, _KEY_DIGITS), round(m, _KEY_DIGITS))
+                open_[u] = k
+                heappush(heap, (k, u))
         return changed
 
     def set_blocked(self, cells: Iterable[int], value: bool) -> list[int]:
