@@ -138,6 +138,7 @@ class SonarRoute:
         self.goal = np.array(goal, dtype=float).reshape(2)
         self.start = np.array(start, dtype=float).reshape(-1)[:2].copy()
         self.sonar_poses = np.array(sonar_poses, dtype=float).reshape(-1, 3)
+        self._sonar_cols = tuple(np.ascontiguousarray(self.sonar_poses.T))  # x, y, heading
         self.max_range = float(max_range)
         self.res = float(resolution)
         self.margin = float(margin)
@@ -323,12 +324,12 @@ class SonarRoute:
         """Misses along every cone, hits at every echo (only at the beams `static` (S,)
         marks, when given: an echo of something moving is no wall); D* Lite hears of each
         flipped cell."""
-        x, y, th = (float(v) for v in pose)
-        sp = self.sonar_poses
+        x, y, th = np.asarray(pose, dtype=float).reshape(3).tolist()
+        sx, sy, sh = self._sonar_cols
         c, s = math.cos(th), math.sin(th)
-        ox = x + c * sp[:, 0] - s * sp[:, 1]
-        oy = y + s * sp[:, 0] + c * sp[:, 1]
-        heading = th + sp[:, 2]
+        ox = x + c * sx - s * sy
+        oy = y + s * sx + c * sy
+        heading = th + sh
         r = clipped(ranges, self.max_range, self.max_range)
         echo = r < self.max_range
         free_len = np.where(echo, r - self.res, r)  # stop one cell short of an echo
@@ -457,7 +458,7 @@ class SonarRoute:
         j = np.floor(ay / self.res).astype(np.int64)
         i -= self.i0
         j -= self.j0
-        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)  # 0 <= i < nx, ...
         flat = np.where(ok, i * self.ny + j, 0)
         occupied = np.asarray(self.occupied).reshape(-1)
         occ = ok & occupied[flat]
