@@ -88,27 +88,29 @@ def _levels(
     return vs.tolist(), (iv.reshape(-1) + 1).tolist(), ws.tolist(), (iw.reshape(-1) + 1).tolist()
 
 
-def _ramp(
+def _ramp(c: float, now: float, up: float, down: float, steps: int) -> list[float]:
+    """The speed after each of `steps` roll-out steps that move from `now` towards `c` by
+    at most `up` per step while |c| exceeds the speed's magnitude, else `down` (`up` =
+    `down` for the turn rate): the per-candidate update of the roll-out, v += clip(c - v,
+    -lim, lim), in plain floats. A speed that has reached its target stays there exactly
+    (c - v = 0), so the rest is filled in."""
+    x, ac = now, abs(c)
+    out: list[float] = []
+    for k in range(steps):
+        if x == c and (x != 0.0 or math.copysign(1.0, x) > 0.0):  # -0.0 + 0.0 = 0.0
+            out.extend([x] * (steps - k))
+            break
+        lim = up if ac > abs(x) else down
+        x += min(max(c - x, -lim), lim)
+        out.append(x)
+    return out
+
+
+def _ramps(
     targets: list[float], now: float, up: float, down: float, steps: int
 ) -> npt.NDArray[np.float64]:
-    """(steps, N) the speed after each roll-out step that moves from `now` towards each of
-    `targets` (N,) by at most `up` per step while the target's magnitude exceeds the
-    speed's, else `down` (`up` = `down` for the turn rate): the per-candidate update of the
-    roll-out, v += clip(c - v, -lim, lim), in plain floats. A speed that has reached its
-    target stays there exactly (c - v = 0), so its column is filled from then on."""
-    out = np.empty((steps, len(targets)))
-    for n, c in enumerate(targets):
-        x, ac = now, abs(c)
-        col: list[float] = []
-        for k in range(steps):
-            if x == c and (x != 0.0 or math.copysign(1.0, x) > 0.0):  # -0.0 + 0.0 = 0.0
-                col.extend([x] * (steps - k))
-                break
-            lim = up if ac > abs(x) else down
-            x += min(max(c - x, -lim), lim)
-            col.append(x)
-        out[:, n] = col
-    return out
+    """(steps, N) `_ramp` towards each of `targets` (N,)."""
+    return np.array([_ramp(c, now, up, down, steps) for c in targets]).T
 
 
 def _own_gap(
@@ -139,10 +141,10 @@ def _own_gap(
     span = radius + p.static_margin + max(abs(v), abs(cv)) * (p.static_s + dt) + 1e-6
     statics: list[list[float]] = stat[np.hypot(stat[:, 0] - x, stat[:, 1] - y) <= span].tolist()
     gap = math.inf
-    for k in range(1, round(p.horizon / dt) + 1):
-        lim = (acc if abs(cv) > abs(v) else dec) * dt
-        v += min(max(cv - v, -lim), lim)
-        w += min(max(cw - w, -rot * dt), rot * dt)
+    steps = round(p.horizon / dt)
+    vs = _ramp(cv, v, acc * dt, dec * dt, steps)
+    ws = _ramp(cw, w, rot * dt, rot * dt, steps)
+    for k, v, w in zip(range(1, steps + 1), vs, ws, strict=True):
         th += w * dt
         x += v * math.cos(th) * dt
         y += v * math.sin(th) * dt
@@ -186,8 +188,8 @@ def _roll_out(
     acc, dec, rot = accel
     vs, iv, ws, iw = _levels(vmax, wheel_base)
     n = cand.shape[0]
-    v = _ramp([float(cand[0, 0]), *vs], current[0], acc * dt, dec * dt, steps)[:, [0, *iv]]
-    w = _ramp([float(cand[0, 1]), *ws], current[1], rot * dt, rot * dt, steps)[:, [0, *iw]]
+    v = _ramps([float(cand[0, 0]), *vs], current[0], acc * dt, dec * dt, steps)[:, [0, *iv]]
+    w = _ramps([float(cand[0, 1]), *ws], current[1], rot * dt, rot * dt, steps)[:, [0, *iw]]
     pth = np.add.accumulate(np.vstack([np.full((1, n), th), w * dt]), axis=0)[1:]  # (T, C)
     cos, sin = np.cos(pth), np.sin(pth)
     px = np.add.accumulate(np.vstack([np.full((1, n), x), v * cos * dt]), axis=0)[1:]
