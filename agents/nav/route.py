@@ -339,9 +339,13 @@ class SonarRoute:
         ang = heading[None, :] + self._offsets[:, None]  # (R, S) sub-ray headings
         # the samples short of each beam's free length, x and y side by side: (2, R, N)
         rows, cols = np.nonzero(along)  # each sample's beam and distance
-        o = np.take(np.stack((ox, oy)), rows, axis=1)  # (2, N) its beam's origin
-        trig = np.take(np.stack((np.cos(ang), np.sin(ang))), rows, axis=2)
-        f = o[:, None, :] + trig * t[cols]
+        xy = np.empty((2, ox.size))
+        xy[0], xy[1] = ox, oy
+        o = np.take(xy, rows, axis=1)  # (2, N) its beam's origin
+        trig = np.empty((2, *ang.shape))
+        np.cos(ang, out=trig[0])
+        np.sin(ang, out=trig[1])
+        f = o[:, None, :] + np.take(trig, rows, axis=2) * t[cols]
         n = self.nx * self.ny
         mark = np.zeros(n, dtype=bool)
         if self._arc.size == 1:
