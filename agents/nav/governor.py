@@ -11,12 +11,20 @@ The check, per pulse, from the robot's own echoes (world-frame points) only:
 1. The command (v, ω) is followed as an arc from the robot's pose; sample it every
    `step` [m] out to the distance needed to stop from v plus `reach` [m].
 2. The free length d is the arc length of the first sample whose disc of radius
-   ``radius + margin`` holds an echo (∞ if none does).
+   ``radius + margin`` holds an echo (∞ if none does). An echo the disc already holds
+   blocks at once if it lies ahead of the way the disc moves; one behind it (a wall the
+   robot backs away from, or drives away from) blocks only at a sample nearer to it than
+   the robot is now. Else a robot that once came within the margin could never move again,
+   only turn, and a robot wedged at a wall end whose way-point lies straight ahead never turns.
 3. v is capped (ω kept, and the tighter arc checked again) at the largest speed that can
    stop within d - `buffer`: a command holds for one pulse `dt` before the next one can
    brake, then the robot brakes at `decel`, so
    v·dt + v²/(2·decel) <= d - buffer, i.e. v <= decel·(√(dt² + 2·(d - buffer)/decel) - dt).
    With no braking limit (the paper's pure kinematics) the cap is (d - buffer)/dt.
+
+The echo points are the beam axes' (`echo_points`), or the planner's own
+(``guard_points()``, when it has one and it returns points: `vtpc-nav` draws a cone's echo
+where its grid has a wall on the cone's arc).
 
 It brakes for echoes where they are: something coming at the robot is the moving-echo
 layer's to avoid (agents/nav/avoid.py).
@@ -89,7 +97,13 @@ def free_length(
         px = x + sign * s * math.cos(th)
         py = y + sign * s * math.sin(th)
     d2 = (px[:, None] - pts[None, :, 0]) ** 2 + (py[:, None] - pts[None, :, 1]) ** 2  # (T, E)
-    hit = np.flatnonzero((d2 < clearance * clearance).any(axis=1))
+    # an echo already within `clearance` but behind the way the disc moves (a wall it
+    # backs away from) blocks only where the disc would come nearer it than it is now
+    c2 = clearance * clearance
+    behind = (d2[0] < c2) & (
+        sign * ((pts[:, 0] - x) * math.cos(th) + (pts[:, 1] - y) * math.sin(th)) <= 0.0
+    )
+    hit = np.flatnonzero((d2 < np.where(behind, d2[0], c2)).any(axis=1))
     if hit.size == 0:
         return math.inf
     return float(s[int(hit[0])])
@@ -159,7 +173,10 @@ class Governed:
 
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, PlanResult]:
         vr, vl, res = self.planner.step(pose, ranges)
-        points = echo_points(pose, ranges, self.sonar_poses, self.max_range)
+        guard = getattr(self.planner, "guard_points", None)
+        points = guard() if guard is not None else None
+        if points is None:
+            points = echo_points(pose, ranges, self.sonar_poses, self.max_range)
         gr, gl = govern(
             pose, vr, vl, points, self.radius, self.wheel_base, self.decel, self.dt, self.params
         )
