@@ -80,6 +80,7 @@ SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its le
 _NEVER = -(1 << 40)  # `carved` of a cell no beam has passed
 RECENT = 40  # [scans taken in] a cell seen empty this recently holds no new wall
 TRANSIENT_WEIGHT = 20.0  # [-] entering a cell blocked only by transient cells
+SIGHT_MIN = 0.3  # [m] the shortest look-ahead `waypoint(sight=True)` shrinks to
 CENTRE_SLACK = 0.05  # [m] a cone carves cells whose centre is this much nearer than its echo
 
 
@@ -565,9 +566,18 @@ class SonarRoute:
         self.ds.compute_shortest_path()
 
     def waypoint(
-        self, pos: npt.NDArray[np.float64], lookahead: float, keep: float = 0.0
+        self,
+        pos: npt.NDArray[np.float64],
+        lookahead: float,
+        keep: float = 0.0,
+        sight: bool = False,
     ) -> FloatArray | None:
         """The point `lookahead` [m] along the path from `pos` (2,) [m]; None with no path.
+        With `sight`, the look-ahead shrinks by half cells, down to `SIGHT_MIN`, until the
+        straight way to the point crosses no hard or transient cover (`_in_sight`): round a
+        wall end the target stays where the robot can drive straight to, not behind the end.
+        When no such point is that near, the full look-ahead's point is kept (a target at
+        the robot's feet would stop it).
         With `keep` > 0 the first `keep` [m] of the path are kept, and while no path exists
         the way-point follows that last one from its point nearest the robot (the way is
         most likely blocked only for a while, by other robots): None only if there never
@@ -586,7 +596,16 @@ class SonarRoute:
         here = (float(pos[0]), float(pos[1]))
         if keep > 0.0:
             self._kept = [here, *pts]
-        return _along([here, *pts], lookahead)
+        point = _along([here, *pts], lookahead)
+        if not sight or self._in_sight(here, point):
+            return point
+        reach = lookahead - 0.5 * self.res
+        while reach >= SIGHT_MIN - 1e-9:
+            nearer = _along([here, *pts], reach)
+            if self._in_sight(here, nearer):
+                return nearer
+            reach -= 0.5 * self.res
+        return point
 
     def lane(
         self,
@@ -649,6 +668,25 @@ class SonarRoute:
                 return False
         return True
 
+    def _in_sight(self, a: tuple[float, float], b: npt.NDArray[np.float64]) -> bool:
+        """Whether the segment `a`-`b` [m], sampled every half cell, crosses no cell under
+        hard or transient cover once it has left any it starts in (a robot that came within
+        its radius of a wall may still head away from it), and stays inside the window."""
+        n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
+        ax, ay = a
+        dx, dy = float(b[0]) - ax, float(b[1]) - ay
+        hard, hard_t, at = self.hard, self.hard_t, self._at
+        out = False  # left the cover the segment starts in
+        for k in range(n + 1):
+            c = at(ax + dx * (k / n), ay + dy * (k / n))
+            if c < 0:
+                return False
+            covered = bool(hard[c] or hard_t[c])
+            if covered and out:
+                return False
+            out = out or not covered
+        return True
+
     def _clear(self, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
         """Whether the segment `a`-`b` (2,) [m], sampled every half cell, lies inside the
         window on cells no hard, transient or soft disc covers."""
@@ -661,6 +699,30 @@ class SonarRoute:
             if c < 0 or hard[c] or hard_t[c] or soft[c]:
                 return False
         return True
+
+    def locate(self, pose: npt.NDArray[np.float64], ranges: npt.NDArray[np.float64]) -> FloatArray:
+        """(S,) [rad] where across its cone each beam's echo lies, as an offset from the
+        beam's axis: the point of the echo's arc (a quarter cell beyond the reading, inside
+        what echoed) nearest the axis on an occupied cell; 0
+        (the axis) for an ideal ray, a beam without an echo, or an arc on no wall."""
+        out = np.zeros(ranges.shape[0])
+        echo = np.flatnonzero(ranges < self.max_range)
+        if self._arc.size == 1 or echo.size == 0:
+            return out
+        x, y, th = (float(v) for v in pose)
+        sp = self.sonar_poses[echo]
+        c, s = math.cos(th), math.sin(th)
+        ox = x + c * sp[:, 0] - s * sp[:, 1]
+        oy = y + s * sp[:, 0] + c * sp[:, 1]
+        r = ranges[echo, None] + 0.25 * self.res  # just beyond the face: inside what echoed
+        ang = (th + sp[:, 2])[:, None] + self._arc[None, :]  # (E, A), nearest the axis first
+        i = np.floor((ox[:, None] + r * np.cos(ang)) / self.res).astype(np.int64) - self.i0
+        j = np.floor((oy[:, None] + r * np.sin(ang)) / self.res).astype(np.int64) - self.j0
+        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        occ = ok & self.occupied.reshape(-1)[np.where(ok, i * self.ny + j, 0)]
+        some = occ.any(axis=1)
+        out[echo[some]] = self._arc[np.argmax(occ[some], axis=1)]
+        return out
 
     def _from_nearest(self, pos: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
         """The kept path from its vertex nearest `pos` on, starting at `pos`."""
