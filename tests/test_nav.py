@@ -48,6 +48,23 @@ def test_free_length_straight_ahead() -> None:
     )
 
 
+def test_a_disc_touching_an_echo_may_move_away_from_it_only() -> None:
+    # robot at the origin facing +x, clearance 0.3, an echo 0.28 m away: already inside.
+    # Abeam and 0.05 m ahead of the centre (0.05, 0.2755): ahead of a forward move, so going
+    # forward is blocked at once (free 0); reversing moves away from it: nothing in the way.
+    side = [[0.05, math.sqrt(0.28**2 - 0.05**2)]]
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, side, 0.3, 1.0, 0.05) == 0.0
+    assert governor.free_length((0, 0, 0), -0.5, 0.0, side, 0.3, 1.0, 0.05) == math.inf
+    # the same echo behind the centre: forward moves away, reversing is blocked
+    back = [[-0.05, math.sqrt(0.28**2 - 0.05**2)]]
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, back, 0.3, 1.0, 0.05) == math.inf
+    assert governor.free_length((0, 0, 0), -0.5, 0.0, back, 0.3, 1.0, 0.05) == 0.0
+    # moving away on an arc that swings back towards it: blocked from the first sample
+    # nearer than 0.28 m (reversing on a 0.25 m radius arc, ω/v = 4 /m, comes round to it)
+    swing = governor.free_length((0, 0, 0), -0.5, -2.0, side, 0.3, 3.0, 0.05)
+    assert 0.0 < swing < 3.0
+
+
 def test_govern_caps_only_what_cannot_stop() -> None:
     # an echo 0.5 m ahead of the centre, radius 0.25 + margin 0.05: free 0.2 m (sampled
     # 0.25 m: first sample with the echo inside 0.3 m); full speed 0.5 cannot stop there
@@ -292,6 +309,33 @@ def test_every_ablation_switches_off_one_layer() -> None:
         assert [getattr(cls, a) for a in layers] == [a != layer for a in layers]
 
 
+def test_near_the_goal_the_robot_turns_in_place_to_face_it() -> None:
+    """Circle swaps ask for 1 cm. The fuzzy controller pivots on one wheel when the target
+    lies far off the heading, which moves the centre round a circle of half the wheel base
+    (0.165 m): a goal 0.09 m away inside that circle was orbited for the rest of the run
+    (circle seed 1, robot 8). Within 0.3 m the stack turns in place instead: wheel speeds
+    ±min(|error|, 2 rad/s)·b/2, towards the goal; aligned, or farther away, unchanged."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import families
+    from vtpc.world.scenario import loads, task_for
+
+    task = task_for(loads(families.text("circle", 1)), 8)
+    nav = NavPlanner(task)
+    gx, gy = (float(v) for v in task.goal)
+    b = task.wheel_base
+    # 0.09 m east of the goal, facing north: the goal is 90° to the left (error +π/2)
+    vr, vl = nav._final_turn(np.array([gx + 0.09, gy, math.pi / 2]), 0.08, 0.0)
+    assert (vr, vl) == pytest.approx(
+        (min(math.pi / 2, 2.0) * b / 2, -min(math.pi / 2, 2.0) * b / 2)
+    )
+    # facing south: 90° to the right, the other way round
+    vr, vl = nav._final_turn(np.array([gx + 0.09, gy, -math.pi / 2]), 0.0, 0.08)
+    assert vr < 0.0 < vl and vr == pytest.approx(-vl)
+    # facing the goal (west, error 0) or 1 m away: the controller's speeds, bit for bit
+    assert nav._final_turn(np.array([gx + 0.09, gy, math.pi]), 0.05, 0.04) == (0.05, 0.04)
+    assert nav._final_turn(np.array([gx + 1.0, gy, math.pi / 2]), 0.08, 0.0) == (0.08, 0.0)
+
+
 def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     """The switches act, not just exist: seed 1 of the U trap is left by the full stack and
     not without its route (VTPC's local minimum, to the time limit); the traffic rule changes
@@ -349,6 +393,44 @@ def test_the_fence_keeps_every_route_cell_inside_the_site() -> None:
     assert all(0.25 <= x <= 9.75 and 0.25 <= y <= 5.75 for x, y in path), path
     crossing = [y for (x0, y), (x1, _) in itertools.pairwise(path) if x0 < 5.0 <= x1]
     assert len(crossing) == 1 and crossing[0] < 1.5, crossing
+
+
+def test_a_target_in_sight_does_not_lie_behind_a_wall_end() -> None:
+    """A wall from the top of the site down to (5, 1.5); a robot that mapped its left side
+    stands at (4.55, 1.2), below-left of the end, on its way round it. The point 1.5 m
+    along the route lies up the far side, and the straight way to it cuts the wall end's
+    hard cover; with `sight` the look-ahead shrinks until the way is open: the point is
+    nearer along the route and the robot could drive straight to it."""
+    from vtpc.agents.nav.route import SIGHT_MIN, SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (0.0, 0.0, 10.0, 6.0)
+    smap = shapes.build_static_map(bounds, [], [([(5.0, 1.5), (5.0, 6.0)], 0.1)], [])
+    route = SonarRoute(
+        (4.2, 2.2, 0),
+        (5.8, 2.2),
+        0.25,
+        P3DX_SONAR,
+        4.0,
+        CONE,
+        bounds=bounds,
+        exact=True,
+        sure_range=1.2,
+    )
+    poses = [(4.2, y, k * math.pi / 4) for y in (3.0, 2.6, 2.2) for k in range(8)]
+    _scan_from(route.update, smap, poses, CONE)
+    here = np.array([4.55, 1.2, 0.0])
+    route.follow(here)
+    far = route.waypoint(here[:2], 1.5)
+    seen = route.waypoint(here[:2], 1.5, sight=True)
+    assert far is not None and seen is not None
+    assert not route._in_sight((4.55, 1.2), far) and far[0] > 5.0 and far[1] > 1.5, far
+    assert route._in_sight((4.55, 1.2), seen), seen
+    assert SIGHT_MIN <= math.dist(here[:2], seen) < math.dist(here[:2], far)
+    # where the way is open the look-ahead is the same with or without sight
+    near, near_seen = route.waypoint(here[:2], 0.7), route.waypoint(here[:2], 0.7, sight=True)
+    assert near is not None and near_seen is not None
+    assert np.array_equal(near, near_seen)
 
 
 def test_a_transient_cell_that_stays_turns_into_a_wall() -> None:
@@ -569,3 +651,43 @@ def test_bench_pulse_times_every_pulse_of_each_planner() -> None:
         ("vtpc", "clutter", 120),
     ], out
     assert float(rows[0][6]) == 1.0 and all(float(r[3]) > 0.0 for r in rows), out
+
+
+def test_located_cone_echoes_lie_on_the_wall_not_on_the_axis() -> None:
+    """A wall whose face is 0.6 m to the left of a robot that drove along it (x axis, 30°
+    cones, vtpc-nav's grid settings). A cone's reading is the nearest point of the wall
+    inside it, at the cone's left edge for the beams at 10-50° to the left; drawn on the
+    axis such an echo lies up to 0.35 m off the wall, in the robot's way. `SonarRoute.locate`
+    moves it to the arc point nearest the axis on a wall cell: every located echo lies
+    within one cell (0.2 m) of the face, while the 10° beam's axis echo lies 0.3 m off it."""
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes, sonar
+
+    bounds = (-2.0, -3.0, 10.0, 3.0)
+    smap = shapes.build_static_map(bounds, [], [([(-2.0, 0.65), (10.0, 0.65)], 0.1)], [])
+    route = SonarRoute(
+        (0, 0, 0),
+        (8.0, 0.0),
+        0.25,
+        P3DX_SONAR,
+        4.0,
+        CONE,
+        bounds=bounds,
+        exact=True,
+        sure_range=1.2,
+    )
+    _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(40)], CONE)
+    pose = np.array([1.0, 0.0, 0.0])
+    r = sonar.scan(
+        pose[None], np.array([0.25]), P3DX_SONAR, smap, np.zeros((0, 3)), 4.0, beam_width=CONE
+    )[0]
+    left = np.flatnonzero((P3DX_SONAR[:, 2] > 0.1) & (P3DX_SONAR[:, 2] < 1.0) & (r < 4.0))
+    assert left.size == 3, r  # the beams at 10°, 30° and 50° to the left see the wall
+    sonars = np.array(P3DX_SONAR, dtype=float)
+    axis = echo_points(pose, r[left], sonars[left], 4.0)
+    sonars[:, 2] += route.locate(pose, r)
+    located = echo_points(pose, r[left], sonars[left], 4.0)
+    assert np.all(np.abs(located[:, 1] - 0.6) <= 0.2), located
+    assert np.max(0.6 - axis[:, 1]) >= 0.3, axis
+    ray = SonarRoute((0, 0, 0), (8.0, 0.0), 0.25, P3DX_SONAR, 4.0, bounds=bounds)
+    assert not ray.locate(pose, r).any()  # an ideal ray's echo is on its axis

@@ -8,9 +8,14 @@ echoes, nothing is shared):
    and a D* Lite route on it. The route's way-point `route_lookahead` ahead becomes VTPC's
    variable target, so the paper's force model (eqs. 6-9) still picks the way-point the
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
-   and along slaloms. While no route exists (every way blocked, e.g. by robots standing
-   in a door) the robot follows its last route; with none ever, VTPC heads for the goal
-   itself, as in the paper.
+   and along slaloms. A 30° cone's reading is the nearest echo anywhere in the cone; where
+   the grid has a wall on the echo's arc the echo is drawn there (`SonarRoute.locate`),
+   not on the axis, for VTPC's repulsion, the traffic rule and the governor: the side of a
+   wall end met at the cone's edge is no obstacle straight ahead. The target stays in sight
+   (no farther along the route than the robot can drive straight to), and within 0.3 m of
+   the goal the robot turns in place to face it (`_final_turn`). While no route exists
+   (every way blocked, e.g. by robots standing in a door) the robot follows its last
+   route; with none ever, VTPC heads for the goal itself, as in the paper.
 2. **Moving echoes** (agents/nav/freespace.py, tracks.py, avoid.py): echoes inside space
    the robot's own cones saw empty are of something that moved; they stay out of the grid
    and are clustered and tracked from pulse to pulse in the world frame, each with a
@@ -73,6 +78,14 @@ class NavPlanner:
     # [s] ... kept for this long after the last moving echo the robot tracked: a lane is
     # for sharing a corridor; a robot that has met nobody takes the route's own line
     lane_memory_s = 60.0
+    # a cone's echo is drawn where the grid has a wall on its arc, not on its axis: for
+    # VTPC's repulsion and the governor (`guard_points`)
+    locate_echoes = True
+    # the target is no farther along the route than the robot can drive straight to
+    # (SonarRoute.waypoint `sight`): round a wall end it does not lie behind the end
+    target_in_sight = True
+    final_radius = 0.3  # [m] ... near the goal, turn in place to face it (`_final_turn`)
+    final_angle = 0.35  # [rad] ... when it lies more than this off the heading
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -116,6 +129,12 @@ class NavPlanner:
         self.plans = 0  # VTPC iterations so far: one a pulse (Table III's count)
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
         self._met: int | None = None  # pulse of the last confirmed moving track
+        self._guard: np.ndarray | None = None
+
+    def guard_points(self) -> np.ndarray | None:
+        """(E, 2) [m] the last pulse's echo points as the stack placed them, for the
+        governor; None before the first pulse."""
+        return self._guard
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
@@ -158,6 +177,22 @@ class NavPlanner:
             return target + self.keep_right * np.array([s, -c])
         return target
 
+    def _final_turn(self, pose: np.ndarray, vr: float, vl: float) -> tuple[float, float]:
+        """Within `final_radius` of the goal and facing more than `final_angle` away from
+        it, turn in place towards it instead. The fuzzy controller pivots on one wheel for a
+        large heading error, which moves the centre round a circle of half the wheel base:
+        a goal that lies inside that circle (tolerance 1 cm in a circle swap) is orbited
+        for ever."""
+        d = self.goal - pose[:2]
+        if math.hypot(*d) > self.final_radius:
+            return vr, vl
+        err = math.remainder(math.atan2(d[1], d[0]) - float(pose[2]), math.tau)
+        if abs(err) <= self.final_angle:
+            return vr, vl
+        # [m/s] wheel speed of a turn at most 2 rad/s, slower as the error closes
+        w = math.copysign(min(abs(err), 2.0) * 0.5 * self.wheel_base, err)
+        return w, -w
+
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
         pose = np.asarray(pose, dtype=float).reshape(3)
         pos = pose[:2]
@@ -172,8 +207,17 @@ class NavPlanner:
                 self.route.update(pose, ranges, ~moving)
             else:
                 self.route.follow(pose)
-            target = self.route.waypoint(pos, self.route_lookahead, self.route_keep)
-        points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
+            target = self.route.waypoint(
+                pos, self.route_lookahead, self.route_keep, self.target_in_sight
+            )
+        sonars = self.sonar_poses
+        if self.use_route and self.locate_echoes:
+            offset = self.route.locate(pose, r)
+            offset[moving] = 0.0  # a moving echo is on no wall: its axis
+            sonars = sonars.copy()
+            sonars[:, 2] += offset
+        points = vtpc.echo_points(pose, r, sonars, self.max_range)
+        self._guard = points
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
@@ -186,11 +230,12 @@ class NavPlanner:
         target = self._keep_right(pose, target, live)
         rule = self.traffic if self.use_traffic else None
         params = self.yield_params if rule is not None and rule.yielding else self.params
-        res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
+        res = vtpc.plan(pose, target, ranges, sonars, self.max_range, params)
         self.plans += 1
         if math.hypot(*(self.goal - pos)) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
+        vr, vl = self._final_turn(pose, vr, vl)
         if rule is not None:
             vr, vl = rule.apply(pose, res.points, vr, vl)
         danger = avoid.threats(live, pos)
