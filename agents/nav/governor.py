@@ -22,10 +22,6 @@ The check, per pulse, from the robot's own echoes (world-frame points) only:
    v·dt + v²/(2·decel) <= d - buffer, i.e. v <= decel·(√(dt² + 2·(d - buffer)/decel) - dt).
    With no braking limit (the paper's pure kinematics) the cap is (d - buffer)/dt.
 
-The echo points are the beam axes' (`echo_points`), or the planner's own
-(``guard_points()``, when it has one and it returns points: `vtpc-nav` draws a cone's echo
-where its grid has a wall on the cone's arc).
-
 It brakes for echoes where they are: something coming at the robot is the moving-echo
 layer's to avoid (agents/nav/avoid.py).
 
@@ -173,10 +169,7 @@ class Governed:
 
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, PlanResult]:
         vr, vl, res = self.planner.step(pose, ranges)
-        guard = getattr(self.planner, "guard_points", None)
-        points = guard() if guard is not None else None
-        if points is None:
-            points = echo_points(pose, ranges, self.sonar_poses, self.max_range)
+        points = echo_points(pose, ranges, self.sonar_poses, self.max_range)
         gr, gl = govern(
             pose, vr, vl, points, self.radius, self.wheel_base, self.decel, self.dt, self.params
         )

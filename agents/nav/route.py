@@ -700,30 +700,6 @@ class SonarRoute:
                 return False
         return True
 
-    def locate(self, pose: npt.NDArray[np.float64], ranges: npt.NDArray[np.float64]) -> FloatArray:
-        """(S,) [rad] where across its cone each beam's echo lies, as an offset from the
-        beam's axis: the point of the echo's arc (a quarter cell beyond the reading, inside
-        what echoed) nearest the axis on an occupied cell; 0
-        (the axis) for an ideal ray, a beam without an echo, or an arc on no wall."""
-        out = np.zeros(ranges.shape[0])
-        echo = np.flatnonzero(ranges < self.max_range)
-        if self._arc.size == 1 or echo.size == 0:
-            return out
-        x, y, th = (float(v) for v in pose)
-        sp = self.sonar_poses[echo]
-        c, s = math.cos(th), math.sin(th)
-        ox = x + c * sp[:, 0] - s * sp[:, 1]
-        oy = y + s * sp[:, 0] + c * sp[:, 1]
-        r = ranges[echo, None] + 0.25 * self.res  # just beyond the face: inside what echoed
-        ang = (th + sp[:, 2])[:, None] + self._arc[None, :]  # (E, A), nearest the axis first
-        i = np.floor((ox[:, None] + r * np.cos(ang)) / self.res).astype(np.int64) - self.i0
-        j = np.floor((oy[:, None] + r * np.sin(ang)) / self.res).astype(np.int64) - self.j0
-        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-        occ = ok & self.occupied.reshape(-1)[np.where(ok, i * self.ny + j, 0)]
-        some = occ.any(axis=1)
-        out[echo[some]] = self._arc[np.argmax(occ[some], axis=1)]
-        return out
-
     def _from_nearest(self, pos: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
         """The kept path from its vertex nearest `pos` on, starting at `pos`."""
         px, py = float(pos[0]), float(pos[1])

@@ -8,10 +8,7 @@ echoes, nothing is shared):
    and a D* Lite route on it. The route's way-point `route_lookahead` ahead becomes VTPC's
    variable target, so the paper's force model (eqs. 6-9) still picks the way-point the
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
-   and along slaloms. A 30° cone's reading is the nearest echo anywhere in the cone; where
-   the grid has a wall on the echo's arc the echo is drawn there (`SonarRoute.locate`),
-   not on the axis, for VTPC's repulsion, the traffic rule and the governor: the side of a
-   wall end met at the cone's edge is no obstacle straight ahead. The target stays in sight
+   and along slaloms. The target stays in sight
    (no farther along the route than the robot can drive straight to), and within 0.3 m of
    the goal the robot turns in place to face it (`_final_turn`). While no route exists
    (every way blocked, e.g. by robots standing in a door) the robot follows its last
@@ -78,9 +75,6 @@ class NavPlanner:
     # [s] ... kept for this long after the last moving echo the robot tracked: a lane is
     # for sharing a corridor; a robot that has met nobody takes the route's own line
     lane_memory_s = 60.0
-    # a cone's echo is drawn where the grid has a wall on its arc, not on its axis: for
-    # VTPC's repulsion and the governor (`guard_points`)
-    locate_echoes = True
     # the target is no farther along the route than the robot can drive straight to
     # (SonarRoute.waypoint `sight`): round a wall end it does not lie behind the end
     target_in_sight = True
@@ -129,12 +123,6 @@ class NavPlanner:
         self.plans = 0  # VTPC iterations so far: one a pulse (Table III's count)
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
         self._met: int | None = None  # pulse of the last confirmed moving track
-        self._guard: np.ndarray | None = None
-
-    def guard_points(self) -> np.ndarray | None:
-        """(E, 2) [m] the last pulse's echo points as the stack placed them, for the
-        governor; None before the first pulse."""
-        return self._guard
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
@@ -210,14 +198,7 @@ class NavPlanner:
             target = self.route.waypoint(
                 pos, self.route_lookahead, self.route_keep, self.target_in_sight
             )
-        sonars = self.sonar_poses
-        if self.use_route and self.locate_echoes:
-            offset = self.route.locate(pose, r)
-            offset[moving] = 0.0  # a moving echo is on no wall: its axis
-            sonars = sonars.copy()
-            sonars[:, 2] += offset
-        points = vtpc.echo_points(pose, r, sonars, self.max_range)
-        self._guard = points
+        points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
@@ -230,7 +211,7 @@ class NavPlanner:
         target = self._keep_right(pose, target, live)
         rule = self.traffic if self.use_traffic else None
         params = self.yield_params if rule is not None and rule.yielding else self.params
-        res = vtpc.plan(pose, target, ranges, sonars, self.max_range, params)
+        res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
         self.plans += 1
         if math.hypot(*(self.goal - pos)) <= self.tol:
             return 0.0, 0.0, res
