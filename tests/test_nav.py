@@ -395,13 +395,10 @@ def test_the_fence_keeps_every_route_cell_inside_the_site() -> None:
     assert len(crossing) == 1 and crossing[0] < 1.5, crossing
 
 
-def test_a_target_in_sight_does_not_lie_behind_a_wall_end() -> None:
-    """A wall from the top of the site down to (5, 1.5); a robot that mapped its left side
-    stands at (4.55, 1.2), below-left of the end, on its way round it. The point 1.5 m
-    along the route lies up the far side, and the straight way to it cuts the wall end's
-    hard cover; with `sight` the look-ahead shrinks until the way is open: the point is
-    nearer along the route and the robot could drive straight to it."""
-    from vtpc.agents.nav.route import SIGHT_MIN, SonarRoute
+def _wall_end_route() -> SonarRoute:
+    """The route of a robot that mapped the left side of a wall from the top of a 10 x 6 m
+    site down to (5, 1.5), from (4.2, y) for y = 3.0, 2.6, 2.2, on its way to (5.8, 2.2)."""
+    from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
     bounds = (0.0, 0.0, 10.0, 6.0)
@@ -419,18 +416,85 @@ def test_a_target_in_sight_does_not_lie_behind_a_wall_end() -> None:
     )
     poses = [(4.2, y, k * math.pi / 4) for y in (3.0, 2.6, 2.2) for k in range(8)]
     _scan_from(route.update, smap, poses, CONE)
+    return route
+
+
+def test_a_target_in_sight_does_not_lie_behind_a_wall_end() -> None:
+    """A wall from the top of the site down to (5, 1.5); a robot that mapped its left side
+    stands at (4.55, 1.2), below-left of the end, on its way round it. The point 1.5 m
+    along the route lies up the far side, and the straight way to it cuts the wall end's
+    hard cover; with `sight` the look-ahead shrinks until the way is open: the point is
+    nearer along the route and the robot could drive straight to it."""
+    from vtpc.agents.nav.route import SIGHT_MIN
+
+    route = _wall_end_route()
     here = np.array([4.55, 1.2, 0.0])
     route.follow(here)
     far = route.waypoint(here[:2], 1.5)
     seen = route.waypoint(here[:2], 1.5, sight=True)
     assert far is not None and seen is not None
-    assert not route._in_sight((4.55, 1.2), far) and far[0] > 5.0 and far[1] > 1.5, far
-    assert route._in_sight((4.55, 1.2), seen), seen
+    assert not route.in_sight((4.55, 1.2), far) and far[0] > 5.0 and far[1] > 1.5, far
+    assert route.in_sight((4.55, 1.2), seen), seen
     assert SIGHT_MIN <= math.dist(here[:2], seen) < math.dist(here[:2], far)
     # where the way is open the look-ahead is the same with or without sight
     near, near_seen = route.waypoint(here[:2], 0.7), route.waypoint(here[:2], 0.7, sight=True)
     assert near is not None and near_seen is not None
     assert np.array_equal(near, near_seen)
+
+
+def test_a_way_point_into_a_wall_is_turned_until_the_way_is_open() -> None:
+    """At (4.5, 2.5), 0.5 m left of the wall, a way-point 0.6 m east lies beyond it; turned
+    towards a target down to the south-west in eighths of the angle between them (-107°
+    from east), the first point whose straight way crosses no cover is taken: at 0.6 m,
+    below the wall's hard cover (x < 4.7 needs cos(a) < 0.33, a below -70°), on the way
+    round; one eighth less turned it still crosses the wall."""
+    route = _wall_end_route()
+    here = np.array([4.5, 2.5])
+    east, target = np.array([5.1, 2.5]), np.array([4.2, 1.5])
+    assert not route.in_sight((4.5, 2.5), east) and route.in_sight((4.5, 2.5), target)
+    got = route.turned_into_sight(here, east, target)
+    assert got is not None and route.in_sight((4.5, 2.5), got)
+    assert math.dist(here, got) == pytest.approx(0.6)
+    a = math.degrees(math.atan2(got[1] - 2.5, got[0] - 4.5))
+    full = math.degrees(math.atan2(1.5 - 2.5, 4.2 - 4.5))  # -106.7°
+    assert full <= a < -70.0, a
+    back = math.radians(a - full / 8)  # one step less turned
+    assert not route.in_sight((4.5, 2.5), here + 0.6 * np.array([math.cos(back), math.sin(back)]))
+    # a way-point already in sight needs no turn: the first step is taken only when asked,
+    # and a target straight into the wall gives no open point at all
+    assert route.turned_into_sight(here, east, np.array([5.5, 2.5])) is None
+
+
+def test_the_stack_keeps_vtpc_s_way_point_out_of_mapped_walls() -> None:
+    """VTPC's repulsion pushes the way-point away from the nearest echo, into the other side
+    of a channel narrower than about 1 m (slalom seed 2008 ran out of time so between two
+    fences of posts); with the target in sight, the stack turns the way-point towards it
+    until the way is open. A way-point already in sight is VTPC's own, bit for bit."""
+    import dataclasses
+
+    from vtpc.agents import vtpc
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import families
+    from vtpc.world.scenario import loads, task_for
+
+    nav = NavPlanner(task_for(loads(families.text("slalom", 1)), 0))
+    nav.route = _wall_end_route()
+    here = np.array([4.5, 2.5])
+    res = vtpc.PlanResult(
+        np.array([5.1, 2.5]),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros((0, 2)),
+        np.zeros(0, bool),
+    )
+    got = nav._guard(here, np.array([4.2, 1.5]), res)
+    assert nav.route.in_sight((4.5, 2.5), got.waypoint) and got.waypoint[1] < 2.5
+    assert nav.guards == 1
+    free = dataclasses.replace(res, waypoint=np.array([4.5, 3.1]))
+    assert nav._guard(here, np.array([4.2, 1.5]), free) is free
+    # the target itself behind the wall: VTPC's way-point stands
+    assert nav._guard(here, np.array([5.5, 2.5]), res) is res
 
 
 def test_a_transient_cell_that_stays_turns_into_a_wall() -> None:

@@ -574,7 +574,7 @@ class SonarRoute:
     ) -> FloatArray | None:
         """The point `lookahead` [m] along the path from `pos` (2,) [m]; None with no path.
         With `sight`, the look-ahead shrinks by half cells, down to `SIGHT_MIN`, until the
-        straight way to the point crosses no hard or transient cover (`_in_sight`): round a
+        straight way to the point crosses no hard or transient cover (`in_sight`): round a
         wall end the target stays where the robot can drive straight to, not behind the end.
         When no such point is that near, the full look-ahead's point is kept (a target at
         the robot's feet would stop it).
@@ -597,12 +597,12 @@ class SonarRoute:
         if keep > 0.0:
             self._kept = [here, *pts]
         point = _along([here, *pts], lookahead)
-        if not sight or self._in_sight(here, point):
+        if not sight or self.in_sight(here, point):
             return point
         reach = lookahead - 0.5 * self.res
         while reach >= SIGHT_MIN - 1e-9:
             nearer = _along([here, *pts], reach)
-            if self._in_sight(here, nearer):
+            if self.in_sight(here, nearer):
                 return nearer
             reach -= 0.5 * self.res
         return point
@@ -668,17 +668,22 @@ class SonarRoute:
                 return False
         return True
 
-    def _in_sight(self, a: tuple[float, float], b: npt.NDArray[np.float64]) -> bool:
+    def _samples(self, a: tuple[float, float], b: tuple[float, float]) -> list[int]:
+        """The cell (-1: outside the window) of every half-cell sample of the segment
+        `a`-`b` [m], `a` first and `b` last."""
+        n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
+        ax, ay = a
+        dx, dy = b[0] - ax, b[1] - ay
+        at = self._at  # plain floats: no array per sample
+        return [at(ax + dx * (k / n), ay + dy * (k / n)) for k in range(n + 1)]
+
+    def in_sight(self, a: tuple[float, float], b: npt.ArrayLike) -> bool:
         """Whether the segment `a`-`b` [m], sampled every half cell, crosses no cell under
         hard or transient cover once it has left any it starts in (a robot that came within
         its radius of a wall may still head away from it), and stays inside the window."""
-        n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
-        ax, ay = a
-        dx, dy = float(b[0]) - ax, float(b[1]) - ay
-        hard, hard_t, at = self.hard, self.hard_t, self._at
+        hard, hard_t = self.hard, self.hard_t
         out = False  # left the cover the segment starts in
-        for k in range(n + 1):
-            c = at(ax + dx * (k / n), ay + dy * (k / n))
+        for c in self._samples(a, _xy(b)):
             if c < 0:
                 return False
             covered = bool(hard[c] or hard_t[c])
@@ -687,18 +692,35 @@ class SonarRoute:
             out = out or not covered
         return True
 
-    def _clear(self, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> bool:
+    def turned_into_sight(
+        self, pos: npt.ArrayLike, point: npt.ArrayLike, toward: npt.ArrayLike, steps: int = 8
+    ) -> FloatArray | None:
+        """`point` (2,) [m] turned about `pos` (2,) towards the direction of `toward` (2,),
+        in `steps` equal steps of the angle between them (the shorter way round), until the
+        straight way from `pos` to it is `in_sight`; its distance from `pos` stays. The
+        first such point, or None if none is (`toward`'s own direction included)."""
+        here = _xy(pos)
+        px, py = _xy(point)
+        n = math.hypot(px - here[0], py - here[1])
+        if n == 0.0:
+            return None
+        tx, ty = _xy(toward)
+        a0 = math.atan2(py - here[1], px - here[0])
+        turn = math.remainder(math.atan2(ty - here[1], tx - here[0]) - a0, math.tau)
+        for k in range(1, steps + 1):
+            a = a0 + turn * k / steps
+            q = (here[0] + n * math.cos(a), here[1] + n * math.sin(a))
+            if self.in_sight(here, q):
+                return np.array(q)
+        return None
+
+    def _clear(self, a: npt.ArrayLike, b: npt.ArrayLike) -> bool:
         """Whether the segment `a`-`b` (2,) [m], sampled every half cell, lies inside the
         window on cells no hard, transient or soft disc covers."""
-        n = max(1, math.ceil(math.dist(a, b) / (0.5 * self.res)))
-        ax, ay = float(a[0]), float(a[1])
-        dx, dy = float(b[0]) - ax, float(b[1]) - ay
-        hard, hard_t, soft, at = self.hard, self.hard_t, self.soft, self._at
-        for k in range(n + 1):
-            c = at(ax + dx * (k / n), ay + dy * (k / n))  # plain floats: no array per sample
-            if c < 0 or hard[c] or hard_t[c] or soft[c]:
-                return False
-        return True
+        hard, hard_t, soft = self.hard, self.hard_t, self.soft
+        return not any(
+            c < 0 or hard[c] or hard_t[c] or soft[c] for c in self._samples(_xy(a), _xy(b))
+        )
 
     def _from_nearest(self, pos: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
         """The kept path from its vertex nearest `pos` on, starting at `pos`."""
@@ -708,6 +730,12 @@ class SonarRoute:
             key=lambda i: (self._kept[i][0] - px) ** 2 + (self._kept[i][1] - py) ** 2,
         )
         return [(px, py), *self._kept[k + 1 :]] if k + 1 < len(self._kept) else [(px, py)]
+
+
+def _xy(p: npt.ArrayLike) -> tuple[float, float]:
+    """A point (2,) [m] as two plain floats."""
+    a = np.asarray(p, dtype=float).reshape(2)
+    return float(a[0]), float(a[1])
 
 
 def _along(pts: list[tuple[float, float]], length: float) -> FloatArray:

@@ -31,6 +31,7 @@ echoes, nothing is shared):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -78,6 +79,10 @@ class NavPlanner:
     # the target is no farther along the route than the robot can drive straight to
     # (SonarRoute.waypoint `sight`): round a wall end it does not lie behind the end
     target_in_sight = True
+    # VTPC's way-point never leads into a mapped wall while the target is in sight
+    # (`_guard`): in a channel narrower than about 1 m the repulsion of the nearer side
+    # pointed the robot into the other
+    guard_waypoint = True
     final_radius = 0.3  # [m] ... near the goal, turn in place to face it (`_final_turn`)
     final_angle = 0.35  # [rad] ... when it lies more than this off the heading
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
@@ -120,6 +125,7 @@ class NavPlanner:
         self._last: np.ndarray | None = None
         self._pulse = -1
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
+        self.guards = 0  # pulses at which `_guard` turned VTPC's way-point
         self.plans = 0  # VTPC iterations so far: one a pulse (Table III's count)
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
         self._met: int | None = None  # pulse of the last confirmed moving track
@@ -165,6 +171,23 @@ class NavPlanner:
             return target + self.keep_right * np.array([s, -c])
         return target
 
+    def _guard(self, pos: np.ndarray, target: np.ndarray, res: vtpc.PlanResult) -> vtpc.PlanResult:
+        """VTPC's result with its way-point turned towards the route's `target` until the
+        straight way to it crosses no wall's hard cover (`SonarRoute.turned_into_sight`),
+        when the way to VTPC's own way-point does and the way to the target does not.
+        VTPC's repulsion grows as 1/Rob², the attraction of a target 0.7 m ahead is only
+        k·Ra = 3.5: between two walls the nearer one's echoes outweigh the target and the
+        way-point lands in the other wall. A way-point whose way is open stands, whatever
+        it was pushed away from."""
+        here = (float(pos[0]), float(pos[1]))
+        if self.route.in_sight(here, res.waypoint) or not self.route.in_sight(here, target):
+            return res
+        wp = self.route.turned_into_sight(pos, res.waypoint, target)
+        if wp is None:
+            return res
+        self.guards += 1
+        return dataclasses.replace(res, waypoint=wp)
+
     def _final_turn(self, pose: np.ndarray, vr: float, vl: float) -> tuple[float, float]:
         """Within `final_radius` of the goal and facing more than `final_angle` away from
         it, turn in place towards it instead. The fuzzy controller pivots on one wheel for a
@@ -206,6 +229,7 @@ class NavPlanner:
             to_goal = math.hypot(*(self.goal - pos))
             fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
             target = self.route.lane(pos, target, self.lane_offset * fade)
+        routed = target is not None
         if target is None:
             target = self.goal
         target = self._keep_right(pose, target, live)
@@ -213,6 +237,8 @@ class NavPlanner:
         params = self.yield_params if rule is not None and rule.yielding else self.params
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
         self.plans += 1
+        if self.guard_waypoint and routed:
+            res = self._guard(pos, target, res)
         if math.hypot(*(self.goal - pos)) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
