@@ -9,8 +9,9 @@ echoes, nothing is shared):
    variable target, so the paper's force model (eqs. 6-9) still picks the way-point the
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
    and along slaloms. The target stays in sight (no farther along the route than the
-   robot can drive straight to), and within 0.3 m of the goal the robot turns in place to
-   face it (`_final_turn`). While no route exists (every way blocked, e.g. by robots
+   robot can drive straight to); VTPC's way-point is turned towards it when the way to the
+   way-point crosses a mapped wall and the way to the target does not (`_guard`); and
+   within 0.3 m of the goal the robot turns in place to face it (`_final_turn`). While no route exists (every way blocked, e.g. by robots
    standing in a door) the robot follows its last route; with none ever, VTPC heads for
    the goal itself, as in the paper.
 2. **Moving echoes** (agents/nav/freespace.py, tracks.py, avoid.py): echoes inside space
