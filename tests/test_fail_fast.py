@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 import pytest
 
 from tests.conftest import Launcher, wait_for
@@ -22,6 +23,15 @@ from vtpc.tools.launch.procs import free_port, script
 from vtpc.tools.launch.progress import Progress, last_line
 from vtpc.tools.launch.run import RunFailed, run_scenario
 from vtpc.tools.viz.display import viewer_problem
+
+
+def _alive(p: psutil.Process) -> bool:
+    """Running, not a zombie waiting for a reaper."""
+    try:
+        return bool(p.status() != psutil.STATUS_ZOMBIE)
+    except psutil.NoSuchProcess:
+        return False
+
 
 FOREVER = "import signal\nprint('up', flush=True)\nwhile True:\n    signal.pause()"
 
@@ -162,9 +172,16 @@ def test_vtpc_run_exits_143_on_sigterm_and_stops_what_it_started(
     out = tmp_path / "run"
     run = launcher.start("run", "vtpc-run", "fig13_crossing", "--out", str(out))
     wait_for(lambda: last_line(out / "trajectory.jsonl") is not None, 30.0, "the first tick")
+    children = psutil.Process(run.pid).children(recursive=True)
     run.signal(signal.SIGTERM)
-    assert run.wait(10) == 143
+    # the second signal's moment: vtpc-run is stopping its fleet (a first child has ended)
+    wait_for(lambda: not all(map(_alive, children)), 5.0, "a child's end", poll=0.002)
+    run.signal(signal.SIGINT)  # an impatient second Ctrl-C changes nothing
+    assert run.wait(10) == 143  # the first signal's code
+    _gone, alive = psutil.wait_procs(children, timeout=1.0)
+    assert not alive, f"left behind: {alive}"
     assert json.loads((out / "metrics.json").read_text())["finish_reason"] == "interrupted"
+    assert "Traceback" not in launcher.log("run")
 
 
 # --- a viewer that cannot open ---------------------------------------------------------------

@@ -7,12 +7,14 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 import psutil  # type: ignore[import-untyped]  # psutil ships no type stubs
 import pytest
 
 from tests.conftest import wait_for
+from vtpc.protocol.cli import Stop, stop_on
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member, NotReady
 from vtpc.tools.launch.manifest import members
 from vtpc.tools.launch.run import HOST, one_host
@@ -45,7 +47,7 @@ def _alive(p: psutil.Process) -> bool:
         return False
 
 
-def test_members_start_in_order_and_stop_last_first(tmp_path: Path) -> None:
+def test_members_start_in_order_and_all_get_sigterm_at_stop(tmp_path: Path) -> None:
     said = tmp_path / "goodbyes"
     cast = tuple(Member(n, _py(GOODBYE, n, str(said)), ready="up") for n in ("a", "b", "c"))
     with Fleet(FleetSpec(tmp_path / "logs", cast)) as fleet:
@@ -53,9 +55,85 @@ def test_members_start_in_order_and_stop_last_first(tmp_path: Path) -> None:
         assert [p.name for p in fleet.procs] == ["a", "b", "c"]
         assert all(p.poll() is None for p in fleet.procs)
         assert (tmp_path / "logs" / "b.log").read_text() == "up\n"
-    assert said.read_text().split() == ["c", "b", "a"]
+    # every one got SIGTERM (they end together: the order of their goodbyes is theirs)
+    assert sorted(said.read_text().split()) == ["a", "b", "c"]
     assert [p.poll() for p in fleet.procs] == [0, 0, 0]
     assert fleet.procs[0].stop() == 0  # once only: the code again, no signal
+
+
+# on SIGTERM: sleeps argv[1] seconds, then exits 0 (a world writing its record on the way out)
+SLOW_GOODBYE = """
+import signal, sys, time
+def bye(*_):
+    time.sleep(float(sys.argv[1]))
+    sys.exit(0)
+signal.signal(signal.SIGTERM, bye)
+print("up", flush=True)
+while True:
+    signal.pause()
+"""
+STUBBORN = "import signal\nsignal.signal(signal.SIGTERM, signal.SIG_IGN)\n" + FOREVER
+
+
+def test_stop_ends_every_member_together_within_one_deadline(tmp_path: Path) -> None:
+    # four members that each take 0.8 s to exit after SIGTERM: one after another that would
+    # be 3.2 s; together it is one member's time
+    cast = tuple(Member(f"s{i}", _py(SLOW_GOODBYE, "0.8"), ready="up") for i in range(4))
+    fleet = Fleet(FleetSpec(tmp_path, cast)).start()
+    t0 = time.monotonic()
+    fleet.stop()
+    took = time.monotonic() - t0
+    assert [p.poll() for p in fleet.procs] == [0, 0, 0, 0]
+    assert 0.8 <= took < 2.0, took
+    # one that ignores SIGTERM is SIGKILLed at the shared deadline, the others end cleanly
+    cast = (Member("ok", _py(SLOW_GOODBYE, "0.2"), ready="up"),
+            Member("stubborn", _py(STUBBORN), ready="up"))  # fmt: skip
+    fleet = Fleet(FleetSpec(tmp_path, cast)).start()
+    t0 = time.monotonic()
+    fleet.stop(grace=1.0)
+    took = time.monotonic() - t0
+    assert [p.poll() for p in fleet.procs] == [0, -signal.SIGKILL]
+    assert 1.0 <= took < 2.5, took
+
+
+# on SIGTERM: sends SIGINT to its parent (a second Ctrl-C while the fleet stops), then takes
+# 0.5 s to exit
+CTRL_C_AGAIN = """
+import os, signal, sys, time
+def bye(*_):
+    os.kill(os.getppid(), signal.SIGINT)
+    time.sleep(0.5)
+    sys.exit(0)
+signal.signal(signal.SIGTERM, bye)
+print("up", flush=True)
+while True:
+    signal.pause()
+"""
+
+
+def test_a_signal_during_stop_waits_until_every_member_is_reaped(tmp_path: Path) -> None:
+    cast = (Member("a", _py(SLOW_GOODBYE, "0.5"), ready="up"),
+            Member("b", _py(CTRL_C_AGAIN), ready="up"),
+            Member("c", _py(SLOW_GOODBYE, "0.5"), ready="up"))  # fmt: skip
+    fleet = Fleet(FleetSpec(tmp_path, cast)).start()
+    kids = [psutil.Process(p.pid) for p in fleet.procs]
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with pytest.raises(KeyboardInterrupt):  # raised once the stop is done, not in its middle
+        fleet.stop()
+    assert [p.poll() for p in fleet.procs] == [0, 0, 0]  # none SIGKILLed, none left
+    assert not any(_alive(k) for k in kids)
+    assert signal.getsignal(signal.SIGINT) is before[signal.SIGINT]  # the handler is back
+    # a stop event's handler (vtpc-run's) is called as well, after the stop
+    stop = Stop()
+    stop_on(stop)
+    try:
+        fleet = Fleet(FleetSpec(tmp_path, cast[1:2])).start()
+        fleet.stop()
+        assert stop.is_set() and stop.signum == signal.SIGINT
+        assert fleet.procs[0].poll() == 0
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
 
 
 def test_wait_ends_when_the_world_exits_and_end_gives_its_code(tmp_path: Path) -> None:

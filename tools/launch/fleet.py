@@ -1,4 +1,4 @@
-"""The one launcher: start a host's processes in order, wait for the run, stop them in reverse.
+"""The one launcher: start a host's processes in order, wait for the run, stop them together.
 
 ``vtpc-run`` (one host: a manifest built in memory), ``vtpc-run --manifest FILE --host H``,
 ``vtpc-bench scale``, ``vtpc-bench soak`` and the tests' ``launcher`` fixture all run their
@@ -8,7 +8,7 @@ processes through a ``Fleet``::
         fleet.start()                          # in order; a ready line is waited for
         ended = fleet.wait(limit, stop, on_poll)   # "exited", "stopped", "limit" or "failed"
         code = fleet.end(grace)                # the leads' exit code
-    # leaving the block stops every process started, the last started first
+    # leaving the block stops every process started, all at once (``stop``)
 
 Every process starts in its own session (``procs.Proc``) and is stopped through its process
 group, so the launcher ends what it started and nothing else. The *leads* are the processes
@@ -25,17 +25,18 @@ so.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Literal
 
-from vtpc.tools.launch.procs import Proc, program
+from vtpc.tools.launch.procs import STOP_GRACE, Proc, program
 
 Ended = Literal["exited", "stopped", "limit", "failed"]
 TAIL_LINES = 8  # lines of a failed process's log that ``explain`` shows
@@ -82,6 +83,27 @@ def _tail(pr: Proc, lines: int = TAIL_LINES) -> str:
     for an empty log."""
     tail = pr.tail(lines)
     return ":\n" + "\n".join(f"    {ln}" for ln in tail) if tail else ""
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM arriving while the block runs are noted, not acted on; once it
+    is done the previous handlers come back and each noted signal is raised again, once,
+    for them to act on (a ``KeyboardInterrupt``, a stop event set, the default exit).
+    Outside the main thread (where Python runs signal handlers) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    old = {s: signal.signal(s, lambda signum, _frame: held.append(signum)) for s in sigs}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+        for signum in dict.fromkeys(held):  # each signal once, in the order they came
+            signal.raise_signal(signum)
 
 
 class NotReady(RuntimeError):
@@ -218,11 +240,21 @@ class Fleet:
                 left.append(p)
         return left
 
-    def stop(self) -> None:
-        """Stop every process started, the last started first (``Proc.stop``: SIGTERM to its
-        group, SIGKILL after a grace; once only)."""
-        for p in reversed(self.procs):
-            p.stop()
+    def stop(self, grace: float = STOP_GRACE) -> None:
+        """Stop every process started, all at once: SIGTERM to each group still running (the
+        last started first), then one shared deadline ``grace`` [s] for all of them to exit,
+        then SIGKILL to the groups of those that have not (``Proc.terminate``, ``Proc.reap``;
+        once only per process). So a fleet stops in about its slowest member's time, not
+        the sum of them all. A SIGINT or SIGTERM arriving meanwhile waits until every
+        process is reaped (``_signals_held``), so a second Ctrl-C neither leaves a process
+        behind nor shows a traceback from the middle of a stop."""
+        with _signals_held():
+            procs = list(reversed(self.procs))
+            for p in procs:
+                p.terminate()
+            deadline = time.monotonic() + grace
+            for p in procs:
+                p.reap(deadline)
 
     def __enter__(self) -> Fleet:
         return self

@@ -45,6 +45,7 @@ def program(name: str) -> list[str]:
 
 
 TAIL_BYTES = 16_384  # ``Proc.tail`` reads at most this much of the end of a log
+STOP_GRACE = 3.0  # [s] ``Proc.stop`` waits this long after SIGTERM before SIGKILL
 
 
 class Proc:
@@ -90,21 +91,31 @@ class Proc:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.p.pid, sig)
 
-    def stop(self, grace: float = 3.0) -> int:
+    def stop(self, grace: float = STOP_GRACE) -> int:
         """End the process group (SIGTERM, then SIGKILL after ``grace``); the exit code.
         Once only: a second call returns the code and signals nothing (by then the group's
         id may belong to someone else)."""
+        self.terminate()
+        return self.reap(time.monotonic() + grace)
+
+    def terminate(self) -> None:
+        """The first half of ``stop``: SIGTERM to the group if it still runs (and ``stop``
+        has not ended it already); returns at once."""
+        if self._stopped is None:
+            self.signal(signal.SIGTERM)
+
+    def reap(self, deadline: float) -> int:
+        """The second half of ``stop``: wait until ``deadline`` (``time.monotonic``) for the
+        process to exit, SIGKILL its group if it has not, then SIGKILL what is left of the
+        group (children of ours); the exit code. Once only, as ``stop``."""
         if self._stopped is not None:
             return self._stopped
         try:
-            if self.p.poll() is None:
-                self.signal(signal.SIGTERM)
-                try:
-                    self._stopped = self.p.wait(grace)
-                    return self._stopped
-                except subprocess.TimeoutExpired:
-                    self.signal(signal.SIGKILL)
-            self._stopped = self.p.wait(5)
+            try:
+                self._stopped = self.p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self.signal(signal.SIGKILL)
+                self._stopped = self.p.wait(5)
             return self._stopped
         finally:
             # the group may hold children of ours even after the leader exited

@@ -160,6 +160,8 @@ def run_scenario(
         if ended == "failed":
             assert fleet.failed is not None
             raise RunFailed(f"{sc.name}: {fleet.explain(fleet.failed)}")
+        if ended == "stopped":  # SIGTERM to every process at once: the world writes its
+            fleet.stop()  # record on the way out, and nobody waits for anybody's Finished
         code = fleet.end(10.0)
         if on_poll is not None:
             on_poll(fleet)
