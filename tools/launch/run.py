@@ -19,6 +19,8 @@ FILE --host H).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import json
 import sys
 import threading
@@ -237,6 +239,25 @@ def _viz_member(world: str, ep: str, rrd: Path | None, spawn: bool) -> Member:
     return Member("viz", tuple(args), ready=READY, ready_s=VIZ_READY_S, optional=True)
 
 
+# what drawing paths.png (and paths.pdf) imports: matplotlib, ~1 s
+PLOT_MODULES = ("vtpc.tools.viz.plot", "matplotlib.backends.backend_pdf")
+
+
+def _preload(modules: Sequence[str]) -> threading.Thread:
+    """Import ``modules`` in a thread while the run goes, so that drawing paths.png once it
+    has ended (or been interrupted) does not wait ~1 s for matplotlib. An import error is
+    left for the main thread's own import to raise."""
+
+    def load() -> None:
+        for m in modules:
+            with contextlib.suppress(Exception):
+                importlib.import_module(m)
+
+    th = threading.Thread(target=load, name="import the plotting modules", daemon=True)
+    th.start()
+    return th
+
+
 def _checked(args: argparse.Namespace) -> tuple[Scenario, list[str]]:
     """The scenario as it will run (``--seed`` and ``--max-time`` applied) and every
     problem found before anything starts; ``ScenarioError``/``InvalidName`` for the first
@@ -293,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / f"{sc.name}-{datetime.now():%Y%m%d-%H%M%S}"
     stop = stop_on_signals()
     progress = Progress(out / "trajectory.jsonl", sc.max_time, sys.stderr)
+    plotting = _preload(PLOT_MODULES)
     try:
         metrics = run_scenario(
             args.scenario,
@@ -312,6 +334,8 @@ def main(argv: list[str] | None = None) -> int:
         progress.close()
         print(f"vtpc-run: {e}", file=sys.stderr)
         return stop.exit_code() if stop.is_set() else EXIT_FAILED
+    finally:
+        plotting.join()  # no interpreter exit in the middle of an import
     progress.close()
     from vtpc.tools.viz.plot import draw_run
 
