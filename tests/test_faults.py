@@ -156,9 +156,11 @@ def test_interrupted_vtpc_run_stops_everything_it_started(
     t0 = time.monotonic()
     run.signal(signal.SIGINT)
     assert run.wait(5) == 130
-    # vtpc-run stops its agents and world one after another (Fleet.stop), each within 1 s:
-    # 2.02 s was measured on a slow day, so 3 s, as README's promise table says
-    assert time.monotonic() - t0 < 3.0
+    took = time.monotonic() - t0
+    # vtpc-run stops its world and agents together (Fleet.stop: 0.2-0.3 s), then draws
+    # paths.png (0.5-1.2 s on a loaded machine): 0.9-1.8 s measured, so 3 s, as README's
+    # promise table says
+    assert took < 3.0, took
     _gone, alive = psutil.wait_procs(children, timeout=1.0)
     assert not alive, f"left behind: {alive}"
     m = json.loads((out / "metrics.json").read_text())
