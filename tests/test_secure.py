@@ -577,7 +577,9 @@ def test_robot0_certificate_cannot_move_or_watch_robot1(
     # and two ticks more, so the attack starts strictly after it
     wait_for(lambda: len(_ticks(traj)) >= n_lost + 2, 10, "two more ticks")
 
-    impostor = sec.agent(1, "robot0", "impostor")
+    # it asks for robot 1's task until its --world-timeout (30 s by default): 8 s spans the
+    # attack below (2 s) with room for a slow TLS handshake
+    impostor = sec.agent(1, "robot0", "impostor", "--world-timeout", "8")
     with zenoh.open(sec.session("robot0")) as s:
         attacker = str(s.info.zid())
         fifo = zenoh.handlers.FifoChannel
