@@ -14,6 +14,7 @@ import pytest
 
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.procs import Proc, free_port
+from vtpc.world.scenario import load
 
 T = TypeVar("T")
 
@@ -34,6 +35,22 @@ def wait_for(
             pytest.fail(f"not within {timeout} s: {what() if callable(what) else what}")
         time.sleep(poll)  # the poll interval, not a synchronisation
     return value
+
+
+def small_fig13(tmp: Path) -> str:
+    """Fig. 13's room and robots with goals 2.8 m away (both reach them in 141 ticks), as
+    a TOML file in ``tmp``: a short real run where the crossing's length proves nothing."""
+    text = load("fig13_crossing").source
+    for old, new in (
+        ("max_time = 120.0", "max_time = 20.0"),
+        ("goal = [17.5, 17.5]", "goal = [4.5, 4.5]"),
+        ("goal = [17.0, 3.0]", "goal = [4.0, 16.0]"),
+    ):
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp / "small.toml"
+    path.write_text(text)
+    return str(path)
 
 
 @pytest.fixture

@@ -27,12 +27,11 @@ from typing import Any
 import pytest
 import zenoh
 
-from tests.conftest import Launcher, wait_for
+from tests.conftest import Launcher, small_fig13, wait_for
 from vtpc.protocol import keys
 from vtpc.protocol import messages as msg
 from vtpc.tools.launch import router, secure_profile
 from vtpc.tools.launch.procs import Proc, free_port
-from vtpc.world.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
 SECURE = ROOT / "deployments" / "secure"
@@ -170,21 +169,6 @@ class Secure:
             }
         c.insert_json5("transport/link/tls", json.dumps(tls))
         return c
-
-
-def _small_scenario(tmp: Path) -> str:
-    """Fig. 13's room and robots with goals 2.8 m away: both reach them in 141 ticks."""
-    text = load("fig13_crossing").source
-    for old, new in (
-        ("max_time = 120.0", "max_time = 20.0"),
-        ("goal = [17.5, 17.5]", "goal = [4.5, 4.5]"),
-        ("goal = [17.0, 3.0]", "goal = [4.0, 16.0]"),
-    ):
-        assert old in text
-        text = text.replace(old, new)
-    path = tmp / "small.toml"
-    path.write_text(text)
-    return str(path)
 
 
 # --- the certificates -----------------------------------------------------------------------
@@ -342,7 +326,7 @@ def test_acl_log_lines_become_one_line_per_denied_kind() -> None:
 def _run(la: Launcher, sec: Secure, out: Path, relay_ep: str | None = None) -> Proc:
     """The small scenario in lockstep, world `tlsrun`; agent 1 through ``relay_ep``."""
     flags = ("--world", "tlsrun")
-    world = sec.world(_small_scenario(la.tmp), out, *flags)
+    world = sec.world(small_fig13(la.tmp), out, *flags)
     sec.agent(0, "robot0", "agent-0", *flags)
     sec.agent(1, "robot1", "agent-1", *flags, ep=relay_ep)
     return world
@@ -518,7 +502,7 @@ def test_on_path_relay_reads_every_key_over_plain_tcp(launcher: Launcher, tmp_pa
     _wait_log(launcher, "router", "up: zid")
     flags = ("--world", "tlsrun", "--mode", "client")
     with relay_to(launcher.port) as relay:
-        scenario = _small_scenario(tmp_path)
+        scenario = small_fig13(tmp_path)
         rec = str(tmp_path / "plain")
         world = launcher.start("world", "vtpc-world", "--scenario", scenario, "--record", rec,
                                *flags, "--connect", ep)  # fmt: skip

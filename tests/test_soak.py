@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tests.conftest import small_fig13
 from vtpc.tools.launch.procs import Proc, script
 
 
@@ -20,6 +21,8 @@ def test_short_soak_completes_and_leaves_no_process(tmp_path: Path) -> None:
             "0.05",
             "--kill-every",
             "1.0",
+            "--scenario",  # the first kill comes as the run starts: its length adds only
+            small_fig13(tmp_path),  # more kills (each robot's binding is held 5 s)
             "--out",
             str(out),
         ],
