@@ -17,7 +17,7 @@ import zenoh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.conftest import Launcher, wait_for
+from tests.conftest import Launcher, small_fig13, wait_for
 from vtpc.protocol import keys
 from vtpc.protocol import messages as msg
 
@@ -79,9 +79,12 @@ def _collect(n_examples: int) -> list[bytes]:
 def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict[str, Any], dict[str, int]]:
     stats = {"sent": 0, "queries": 0}
     junk = _collect(60) if attack else []  # before the run: a lockstep run is over in seconds
-    world = la.world("fig13_crossing", record=out)
-    agents = la.agent("0,1")
-    if attack:
+    # a short crossing: the flood slows the world ~10x (51 s for the full one's 1015 ticks,
+    # 1.5 M messages), and every kind is sent within its first few thousand
+    world = la.world(small_fig13(la.tmp), record=out)
+    if not attack:
+        agents = la.agent("0,1")
+    else:
         # 4 MB: Zenoh drops it while it arrives (transport/link/rx/max_message_size); just
         # over MAX_PAYLOAD: Zenoh lets it through and the world drops it unread (oversized)
         big = [
@@ -105,8 +108,20 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict[str, Any], dict[st
             keys.trace(w, 0),
             "vtpc/@v1/default/robot/x/cmd",
         ]
+        # the session connects to the world once it listens (else Zenoh would retry later),
+        # and the agents start once it has heard of the world's command subscriber (the
+        # world's clock waits for them): the flood reaches the world from the run's start
+        wait_for(lambda: "world 'default' up" in la.log("world"), 60, lambda: la.log("world"))
         with zenoh.open(conf) as session:
             pubs = [session.declare_publisher(k) for k in targets]
+
+            def heard(pub: zenoh.Publisher) -> bool:
+                # matching_status is a MatchingStatus (its stub says bool)
+                return bool(getattr(pub.matching_status, "matching", False))
+
+            wait_for(lambda: heard(pubs[0]), 30, "the world's command subscriber")
+            agents = la.agent("0,1")
+            wait_for(lambda: heard(pubs[3]), 30, "agent 0's scan subscriber")
             traj = out / "trajectory.jsonl"
             wait_for(
                 lambda: traj.exists() and traj.read_text().count("\n") > 2,
@@ -130,7 +145,7 @@ def _run(la: Launcher, out: Path, attack: bool) -> tuple[dict[str, Any], dict[st
                 i += 1
                 stats["sent"] += 1
             assert world.wait(5) == 0, la.log("world")
-    else:
+    if not attack:
         assert world.wait(90) == 0
     assert agents.wait(10) == 0, la.log("agent-0,1")
     return json.loads((out / "metrics.json").read_text()), stats
