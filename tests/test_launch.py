@@ -118,7 +118,8 @@ def test_a_signal_during_stop_waits_until_every_member_is_reaped(tmp_path: Path)
     fleet = Fleet(FleetSpec(tmp_path, cast)).start()
     kids = [psutil.Process(p.pid) for p in fleet.procs]
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    with pytest.raises(KeyboardInterrupt):  # raised once the stop is done, not in its middle
+    # raised once the stop is done, not in its middle (Python's own, without a message)
+    with pytest.raises(KeyboardInterrupt, match=r"^$"):
         fleet.stop()
     assert [p.poll() for p in fleet.procs] == [0, 0, 0]  # none SIGKILLed, none left
     assert not any(_alive(k) for k in kids)
