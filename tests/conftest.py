@@ -13,7 +13,7 @@ from typing import TypeVar
 import pytest
 
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
-from vtpc.tools.launch.procs import Proc, free_port
+from vtpc.tools.launch.procs import Proc, free_port, wait_all
 from vtpc.world.scenario import load
 
 T = TypeVar("T")
@@ -110,3 +110,29 @@ def launcher(tmp_path: Path) -> Iterator[Launcher]:
         yield la
     finally:
         la.stop_all()
+
+
+def run_fig13(la: Launcher, out: Path) -> None:
+    """Fig. 13 in lockstep: vtpc-world recording to ``out`` and vtpc-agent --id 0 and --id 1
+    connected to it; asserts the world and both agents exit 0, the agents by themselves
+    within 5 s of the world's Finished."""
+    world = la.world("fig13_crossing", record=out)
+    a0 = la.agent("0")
+    a1 = la.agent("1")
+    assert world.wait(120) == 0, la.log("world")
+    assert wait_all([a0, a1], 5.0), "agents did not exit after the world finished"
+    assert a0.wait() == 0 and a1.wait() == 0
+
+
+@pytest.fixture(scope="session")
+def fig13_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The record folder of one uninterrupted ``run_fig13``, made once for the session: the
+    reference run tests/test_e2e.py checks and that other runs (routed, a second one) are
+    compared with tick by tick."""
+    tmp = tmp_path_factory.mktemp("fig13")
+    la = Launcher(tmp)
+    try:
+        run_fig13(la, tmp / "run")
+    finally:
+        la.stop_all()
+    return tmp / "run"

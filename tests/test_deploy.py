@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 import zenoh
 
-from tests.conftest import Launcher, wait_for
+from tests.conftest import wait_for
 from vtpc.protocol import keys
 from vtpc.tools.launch import manifest, router
 from vtpc.tools.launch.procs import Proc, free_port
@@ -312,7 +312,9 @@ def _trajectory(path: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in path.read_text().splitlines()]
 
 
-def test_manifest_run_fig13_through_two_routers_matches_a_direct_run(tmp_path: Path) -> None:
+def test_manifest_run_fig13_through_two_routers_matches_a_direct_run(
+    fig13_run: Path, tmp_path: Path
+) -> None:
     """One host ("local") running the fleet.toml topology on loopback: vtpc-router A
     (world-router.json5), the world as a client of A, site router B (site-router.json5)
     connected to A, agent 0 a client of A and agent 1 a client of B — every message crosses
@@ -380,14 +382,5 @@ connect = ["{b}"]
     site = (logs / "router-2.log").read_text()
     assert "session opened: router" in site and "session opened: client" in site
 
-    la = Launcher(tmp_path)  # the direct run: world listening, agents connected to it
-    try:
-        world = la.world("fig13_crossing", record=tmp_path / "direct")
-        la.agent("0")
-        la.agent("1")
-        assert world.wait(120) == 0
-    finally:
-        la.stop_all()
-    assert _trajectory(out / "trajectory.jsonl") == _trajectory(
-        tmp_path / "direct" / "trajectory.jsonl"
-    )
+    # the direct run (world listening, agents connected to it): conftest's fig13_run
+    assert _trajectory(out / "trajectory.jsonl") == _trajectory(fig13_run / "trajectory.jsonl")

@@ -7,34 +7,18 @@ import json
 import signal
 import time
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-from tests.conftest import Launcher, wait_for
-from vtpc.tools.launch.procs import wait_all
-
-
-def _run_fig13(la: Launcher, out: Path) -> dict[str, Any]:
-    world = la.world("fig13_crossing", record=out)
-    a0 = la.agent("0")
-    a1 = la.agent("1")
-    assert world.wait(120) == 0, la.log("world")
-    # agents exit by themselves when they see Finished
-    assert wait_all([a0, a1], 5.0), "agents did not exit after the world finished"
-    assert a0.wait() == 0 and a1.wait() == 0
-    m: dict[str, Any] = json.loads((out / "metrics.json").read_text())
-    return m
+from tests.conftest import Launcher, run_fig13, wait_for
 
 
 def _trajectory(out: Path) -> list[str]:
     return (out / "trajectory.jsonl").read_text().splitlines()
 
 
-def test_fig13_two_agent_processes_reach_without_collision(
-    launcher: Launcher, tmp_path: Path
-) -> None:
-    m = _run_fig13(launcher, tmp_path / "run")
+def test_fig13_two_agent_processes_reach_without_collision(fig13_run: Path) -> None:
+    m = json.loads((fig13_run / "metrics.json").read_text())
     assert m["all_reached"] and m["collisions"] == 0
     assert m["finish_reason"] == "all_done"
     for r in m["robots"]:
@@ -45,33 +29,31 @@ def test_fig13_two_agent_processes_reach_without_collision(
         assert r["straight_line_m"] <= r["path_length_m"] < 1.5 * r["straight_line_m"]
         assert r["planner_calls"] > 0 and r["computational_time_s"] > 0
     # the final pose is within the paper's 0.01 m of each goal
-    last = json.loads(_trajectory(tmp_path / "run")[-1])
+    last = json.loads(_trajectory(fig13_run)[-1])
     goals = {0: (17.5, 17.5), 1: (17.0, 3.0)}
     for rob in last["robots"]:
         gx, gy = goals[rob["id"]]
         x, y, _ = rob["pose"]
         assert ((x - gx) ** 2 + (y - gy) ** 2) ** 0.5 <= 0.01
         assert rob["status"] == "reached"
-    lines = _trajectory(tmp_path / "run")
+    lines = _trajectory(fig13_run)
     assert len(lines) == m["ticks"] + 1  # tick 0 (the start) .. the last tick
-    assert (tmp_path / "run" / "scenario.toml").read_text().startswith('name = "fig13_crossing"')
+    assert (fig13_run / "scenario.toml").read_text().startswith('name = "fig13_crossing"')
 
 
-def test_lockstep_is_deterministic(tmp_path: Path) -> None:
-    runs = []
-    for k in range(2):
-        la = Launcher(tmp_path / f"l{k}")
-        (tmp_path / f"l{k}").mkdir()
-        try:
-            _run_fig13(la, tmp_path / f"run{k}")
-        finally:
-            la.stop_all()
-        runs.append(
-            [
-                {key: v for key, v in json.loads(line).items() if key != "wall"}
-                for line in _trajectory(tmp_path / f"run{k}")
-            ]
-        )
+def test_lockstep_is_deterministic(fig13_run: Path, tmp_path: Path) -> None:
+    la = Launcher(tmp_path)  # a second run of the same processes, compared with the first
+    try:
+        run_fig13(la, tmp_path / "run")
+    finally:
+        la.stop_all()
+    runs = [
+        [
+            {key: v for key, v in json.loads(line).items() if key != "wall"}
+            for line in _trajectory(out)
+        ]
+        for out in (fig13_run, tmp_path / "run")
+    ]
     assert len(runs[0]) == len(runs[1])
     assert runs[0] == runs[1]  # bit-identical poses, commands and way-points, tick by tick
 

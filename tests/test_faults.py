@@ -107,16 +107,11 @@ def _ticks(path: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in path.read_text().splitlines()]
 
 
-def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path) -> None:
-    # reference: an uninterrupted run
-    ref = Launcher(tmp_path / "ref")
-    (tmp_path / "ref").mkdir()
-    try:
-        w = ref.world("fig13_crossing", record=tmp_path / "ref-run")
-        ref.agent("0,1")
-        assert w.wait(60) == 0
-    finally:
-        ref.stop_all()
+def test_killed_world_resumes_from_its_checkpoint_without_gap(
+    fig13_run: Path, tmp_path: Path
+) -> None:
+    # reference: an uninterrupted run (conftest's, its robots in two agent processes: the
+    # trajectory is the same as with both in one)
     la = Launcher(tmp_path / "crash")
     (tmp_path / "crash").mkdir()
     out = tmp_path / "run"
@@ -135,7 +130,7 @@ def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path) ->
         assert agents.wait(10) == 0  # the same agent process, never restarted
     finally:
         la.stop_all()
-    got, want = _ticks(out / "trajectory.jsonl"), _ticks(tmp_path / "ref-run" / "trajectory.jsonl")
+    got, want = _ticks(out / "trajectory.jsonl"), _ticks(fig13_run / "trajectory.jsonl")
     assert [r["tick"] for r in got] == list(range(len(got)))  # no gap, no duplicate tick
     assert got == want  # lockstep: the resumed run is the uninterrupted one, tick by tick
     m = json.loads((out / "metrics.json").read_text())
