@@ -269,14 +269,16 @@ def _start_viz(la: Launcher, rrd: Path) -> Proc:
 
 
 def test_64_hosted_robots_every_tick_logged(launcher: Launcher, tmp_path: Path) -> None:
-    scen = _ring(tmp_path, 64, max_time=3.0)
+    # 30 ticks: the load on the bridge is each tick's 64 states, traces and beam sets; the
+    # run's length adds none (and one tick of 64 planners takes ~0.3 s on 2 loaded cores)
+    scen = _ring(tmp_path, 64, max_time=1.5)
     world = launcher.world(str(scen), record=tmp_path / "run")
     bridge = _start_viz(launcher, tmp_path / "ring.rrd")
     agents = launcher.agent("0-63")
     assert world.wait(120) == 0, launcher.log("world")
     assert wait_all([agents, bridge], 30), launcher.log("viz")
     ticks = json.loads((tmp_path / "run" / "metrics.json").read_text())["ticks"]
-    assert ticks == 60  # 3 s at 0.05 s
+    assert ticks == 30  # 1.5 s at 0.05 s
     assert _logged(launcher.log("viz")) == (ticks, ticks)  # ticks logged == ticks simulated
     body = _rows(tmp_path / "ring.rrd", "/world/robots/body", "Points2D:positions")
     assert sorted(body) == list(range(1, ticks + 1)) and len(body[ticks]) == 64
