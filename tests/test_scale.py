@@ -254,6 +254,29 @@ def _bench(*argv: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+def _benches(*argvs: list[str]) -> list[subprocess.CompletedProcess[str]]:
+    """``_bench`` of each argv, all started at once (each its own folder and ports)."""
+    procs = [
+        subprocess.Popen(
+            [script("vtpc-bench"), "scale", *argv],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for argv in argvs
+    ]
+    done = []
+    try:
+        for p, argv in zip(procs, argvs, strict=True):
+            out, err = p.communicate(timeout=300)
+            done.append(subprocess.CompletedProcess(argv, p.returncode, out, err))
+    finally:
+        for p in procs:
+            p.kill()  # (a no-op for those that exited)
+            p.wait()
+    return done
+
+
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open() as f:
         return list(csv.DictReader(f))
@@ -262,10 +285,13 @@ def _rows(path: Path) -> list[dict[str, str]]:
 def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
     # real world + one agent process per robot over Zenoh; the default time limit,
     # 4 * 2R / v + 60 s = 4 * 8 / 0.5 + 60 = 124 s of sim time for the 4 m circle
-    done = _bench("--out", str(tmp_path / "a"), "--n", "2,8")
+    # and at the same time, a limit too short to cross the circle (8 m at 0.5 m/s needs
+    # >= 16 s)
+    done, short = _benches(
+        ["--out", str(tmp_path / "a"), "--n", "2,8"],
+        ["--out", str(tmp_path / "b"), "--n", "2", "--max-time", "3"],
+    )
     assert done.returncode == 0, done.stderr
-    # a limit too short to cross the circle (8 m at 0.5 m/s needs >= 16 s): exit 1
-    short = _bench("--out", str(tmp_path / "b"), "--n", "2", "--max-time", "3")
     assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
     a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
     assert [r["n"] for r in a + b] == ["2", "8", "2"]
