@@ -3,18 +3,22 @@ stopped by group; and ``wait_for``, the one way a test waits for something to ha
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import random
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import pytest
 
+from vtpc.tools.launch import inproc
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
 from vtpc.tools.launch.procs import Proc, free_port, wait_all
 from vtpc.world.scenario import load
+from vtpc.world.scenario_types import Scenario
 
 T = TypeVar("T")
 
@@ -51,6 +55,17 @@ def small_fig13(tmp: Path) -> str:
     path = tmp / "small.toml"
     path.write_text(text)
     return str(path)
+
+
+def inproc_runs(scenarios: Sequence[Scenario]) -> list[dict[str, Any]]:
+    """``inproc.run`` of each scenario (its default planners), as many at a time as the
+    machine has cores, each in a worker process of its own (spawned, not forked: the test
+    process may hold Zenoh's threads); the results in order. A run is a function of its
+    scenario alone, wherever it runs."""
+    ctx = multiprocessing.get_context("spawn")
+    workers = max(1, min(len(scenarios), os.cpu_count() or 1))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        return list(pool.map(inproc.run, scenarios))
 
 
 @pytest.fixture

@@ -7,15 +7,16 @@ import functools
 import math
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import numpy as np
 import pytest
 from PIL import Image
 
+from tests.conftest import inproc_runs
 from vtpc.tools.bench import suite as bench_suite
 from vtpc.tools.bench import suite_tables
-from vtpc.tools.launch import inproc
 from vtpc.tools.launch.procs import script
 from vtpc.tools.scenario_cli import main as scenario_main
 from vtpc.world import families, generate, shapes
@@ -284,10 +285,26 @@ def test_bench_suite_refuses_an_unknown_planner_or_family(tmp_path: Path) -> Non
 # --- one seed per family with the default planner (make test) --------------------------------
 
 
+@pytest.fixture(scope="module")
+def seed_1_runs(request: pytest.FixtureRequest) -> dict[str, dict[str, Any]]:
+    """``inproc.run`` of seed 1 of every family the session runs the test below for, all
+    started together (conftest's ``inproc_runs``); no planner named: each robot's, the
+    loader's default."""
+    wanted = [
+        str(item.callspec.params["family"])
+        for item in request.session.items
+        if isinstance(item, pytest.Function)
+        and item.originalname == "test_default_planner_succeeds_on_seed_1"
+    ]
+    runs = inproc_runs([loads(families.text(f, 1)) for f in wanted])
+    return dict(zip(wanted, runs, strict=True))
+
+
 @pytest.mark.suite
 @pytest.mark.parametrize("family", FAMILIES)
-def test_default_planner_succeeds_on_seed_1(family: str) -> None:
-    sc = loads(families.text(family, 1))
-    res = inproc.run(sc)  # no planner named: each robot's, the loader's default
+def test_default_planner_succeeds_on_seed_1(
+    family: str, seed_1_runs: dict[str, dict[str, Any]]
+) -> None:
+    res = seed_1_runs[family]
     assert all(r["reached"] for r in res["robots"]), res["robots"]
     assert sum(r["collisions_at_fault"] for r in res["robots"]) == 0, res["robots"]
