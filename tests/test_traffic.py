@@ -11,11 +11,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.conftest import inproc_runs
 from vtpc.agents import traffic, vtpc
 from vtpc.agents.traffic import Gaps, TrafficParams, TrafficRule, gaps
-from vtpc.tools.launch import inproc
 from vtpc.world import generate, swaps
 from vtpc.world.scenario import loads, task_for
+from vtpc.world.scenario_types import Scenario
 
 R = 0.25  # [m] robot radius in these tests
 VMAX = 0.5  # [m/s]
@@ -199,9 +200,9 @@ def test_vortex_adds_a_rightward_share_for_lane_echoes_only() -> None:
 # --- the rule end to end, in process (the distributed run is tests/test_scale.py) ------------
 
 
-def _swap(n: int, traffic_on: bool, paper: bool = False) -> tuple[int, int]:
-    """(reached, collided) of the bench's n-robot circle swap, World + planners in one
-    process (tools/launch/inproc.py: the world server's lockstep), to the bench's time limit;
+def _swap(n: int, traffic_on: bool, paper: bool = False) -> Scenario:
+    """The bench's n-robot circle swap, to the bench's time limit, for a run with World +
+    planners in one process (tools/launch/inproc.py: the world server's lockstep);
     ``paper``: in the paper's model (pure kinematics, exact rays, no safety governor), else
     the P3-DX's."""
     text = swaps.text(n, cluttered=False, max_time=None, traffic=traffic_on)
@@ -213,17 +214,28 @@ def _swap(n: int, traffic_on: bool, paper: bool = False) -> tuple[int, int]:
     sc = loads(text)
     assert all(r.traffic == traffic_on for r in sc.robots)
     assert all((r.dynamics == "kinematic") == paper for r in sc.robots)
-    row = inproc.run(sc)
-    return row["reached"], row["collisions"]
+    return sc
 
 
 def test_circle_swap_of_8_collides_without_the_rule_and_succeeds_with_it() -> None:
+    # (reached, collided) of each run; the four run together (conftest's inproc_runs)
+    (off_paper, on_paper, on, off) = [
+        (row["reached"], row["collisions"])
+        for row in inproc_runs(
+            [
+                _swap(8, traffic_on=False, paper=True),
+                _swap(8, traffic_on=True, paper=True),
+                _swap(8, traffic_on=True),
+                _swap(8, traffic_on=False),
+            ]
+        )
+    ]
     # the paper's planner alone, in the paper's model: collisions
-    assert _swap(8, traffic_on=False, paper=True)[1] > 0
-    assert _swap(8, traffic_on=True, paper=True) == (8, 0)  # every robot reached, none collided
-    assert _swap(8, traffic_on=True) == (8, 0)  # and under the P3-DX models (the default)
+    assert off_paper[1] > 0
+    assert on_paper == (8, 0)  # every robot reached, none collided
+    assert on == (8, 0)  # and under the P3-DX models (the default)
     # there, 30 deg cones and braking let the planner alone through too (measured: 69.5 s)
-    assert _swap(8, traffic_on=False) == (8, 0)
+    assert off == (8, 0)
 
 
 def test_traffic_flag_reaches_the_task() -> None:
