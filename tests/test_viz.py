@@ -311,25 +311,30 @@ def _wait_ticks(la: Launcher, world: Proc, traj: Path, n: int) -> None:
 
 def test_killing_the_bridge_changes_nothing(tmp_path: Path) -> None:
     scen = _short_fig13(tmp_path)
+    # the run without a bridge goes on at the same time, on its own port
+    (tmp_path / "l1").mkdir()
+    plain = Launcher(tmp_path / "l1")
+    (tmp_path / "l0").mkdir()
+    la = Launcher(tmp_path / "l0")
+    try:
+        worlds = [la.world(str(scen), record=tmp_path / "run0")]
+        bridge = _start_viz(la, tmp_path / "r0.rrd")
+        worlds.append(plain.world(str(scen), record=tmp_path / "run1"))
+        for launcher in (la, plain):
+            launcher.agent("0")
+            launcher.agent("1")
+        _wait_ticks(la, worlds[0], tmp_path / "run0" / "trajectory.jsonl", 40)
+        assert worlds[0].poll() is None and bridge.poll() is None  # mid-run, both up
+        bridge.signal(signal.SIGKILL)  # no goodbye
+        assert bridge.wait(5) == -signal.SIGKILL
+        for world, launcher in zip(worlds, (la, plain), strict=True):
+            assert world.wait(120) == 0, launcher.log("world")
+    finally:
+        la.stop_all()
+        plain.stop_all()
     runs = []
-    for k, with_bridge in enumerate((True, False)):
-        (tmp_path / f"l{k}").mkdir()
-        la = Launcher(tmp_path / f"l{k}")
-        out = tmp_path / f"run{k}"
-        try:
-            world = la.world(str(scen), record=out)
-            bridge = _start_viz(la, tmp_path / f"r{k}.rrd") if with_bridge else None
-            la.agent("0")
-            la.agent("1")
-            if bridge is not None:
-                _wait_ticks(la, world, out / "trajectory.jsonl", 40)
-                assert world.poll() is None and bridge.poll() is None  # mid-run, both up
-                bridge.signal(signal.SIGKILL)  # no goodbye
-                assert bridge.wait(5) == -signal.SIGKILL
-            assert world.wait(120) == 0, la.log("world")
-        finally:
-            la.stop_all()
-        metrics = json.loads((out / "metrics.json").read_text())
+    for k in range(2):
+        metrics = json.loads((tmp_path / f"run{k}" / "metrics.json").read_text())
         assert metrics["ticks"] == 400 and metrics["finish_reason"] == "max_time"
-        runs.append(_steps(out))
+        runs.append(_steps(tmp_path / f"run{k}"))
     assert runs[0] == runs[1]  # tick by tick: poses, commands, way-points
