@@ -338,7 +338,11 @@ def test_culled_equals_brute_force_at_1000_robots() -> None:
 
 def test_bench_scale_in_process(tmp_path: Path) -> None:
     # the planner question without processes: N = 2 and 8 swaps on the 4 m circle all reach
-    done = _bench("--out", str(tmp_path), "--in-process", "--n", "2,8")
+    # (and at the same time: --world-only with it, refused)
+    done, both = _benches(
+        ["--out", str(tmp_path), "--in-process", "--n", "2,8"],
+        ["--out", str(tmp_path / "refused"), "--in-process", "--world-only", "--n", "2"],
+    )
     assert done.returncode == 0, done.stderr
     rows = _rows(tmp_path / "scale_inproc.csv")
     assert [r["n"] for r in rows] == ["2", "8"]
@@ -349,5 +353,4 @@ def test_bench_scale_in_process(tmp_path: Path) -> None:
         assert float(r["path_m_mean"]) >= 8.0 - 0.02  # at least the diameter (less tolerance)
     assert (tmp_path / "scale_inproc.png").stat().st_size > 0
     assert "in process" in (tmp_path / "scale_inproc.md").read_text()
-    both = _bench("--out", str(tmp_path), "--in-process", "--world-only", "--n", "2")
     assert both.returncode == 2 and "exclude each other" in both.stderr
