@@ -78,7 +78,7 @@ def seed() -> int:
 
 class Launcher:
     """The processes a test starts, in a ``Fleet`` (logs in the test's folder; the fixture
-    stops them all, the last started first), and the argv of a world and its agents on a
+    stops them all together: ``Fleet.stop``), and the argv of a world and its agents on a
     free loopback port."""
 
     def __init__(self, tmp: Path) -> None:
