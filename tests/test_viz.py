@@ -311,15 +311,15 @@ def _wait_ticks(la: Launcher, world: Proc, traj: Path, n: int) -> None:
 
 def test_killing_the_bridge_changes_nothing(tmp_path: Path) -> None:
     scen = _short_fig13(tmp_path)
-    # the run without a bridge goes on at the same time, on its own port
-    (tmp_path / "l1").mkdir()
-    plain = Launcher(tmp_path / "l1")
     (tmp_path / "l0").mkdir()
     la = Launcher(tmp_path / "l0")
+    (tmp_path / "l1").mkdir()
+    plain = Launcher(tmp_path / "l1")  # the run without a bridge, at the same time
     try:
+        # each world listens on the port its launcher found free, at once
         worlds = [la.world(str(scen), record=tmp_path / "run0")]
-        bridge = _start_viz(la, tmp_path / "r0.rrd")
         worlds.append(plain.world(str(scen), record=tmp_path / "run1"))
+        bridge = _start_viz(la, tmp_path / "r0.rrd")
         for launcher in (la, plain):
             launcher.agent("0")
             launcher.agent("1")
