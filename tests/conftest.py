@@ -3,17 +3,22 @@ stopped by group; and ``wait_for``, the one way a test waits for something to ha
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import random
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import pytest
 
+from vtpc.tools.launch import inproc
 from vtpc.tools.launch.fleet import Fleet, FleetSpec, Member
-from vtpc.tools.launch.procs import Proc, free_port
+from vtpc.tools.launch.procs import Proc, free_port, wait_all
+from vtpc.world.scenario import load
+from vtpc.world.scenario_types import Scenario
 
 T = TypeVar("T")
 
@@ -36,6 +41,33 @@ def wait_for(
     return value
 
 
+def small_fig13(tmp: Path) -> str:
+    """Fig. 13's room and robots with goals 2.8 m away (both reach them in 141 ticks), as
+    a TOML file in ``tmp``: a short real run where the crossing's length proves nothing."""
+    text = load("fig13_crossing").source
+    for old, new in (
+        ("max_time = 120.0", "max_time = 20.0"),
+        ("goal = [17.5, 17.5]", "goal = [4.5, 4.5]"),
+        ("goal = [17.0, 3.0]", "goal = [4.0, 16.0]"),
+    ):
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp / "small.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def inproc_runs(scenarios: Sequence[Scenario]) -> list[dict[str, Any]]:
+    """``inproc.run`` of each scenario (its default planners), as many at a time as the
+    machine has cores, each in a worker process of its own (spawned, not forked: the test
+    process may hold Zenoh's threads); the results in order. A run is a function of its
+    scenario alone, wherever it runs."""
+    ctx = multiprocessing.get_context("spawn")
+    workers = max(1, min(len(scenarios), os.cpu_count() or 1))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        return list(pool.map(inproc.run, scenarios))
+
+
 @pytest.fixture
 def seed() -> int:
     """A random seed printed with the test so a failure can be replayed."""
@@ -46,7 +78,7 @@ def seed() -> int:
 
 class Launcher:
     """The processes a test starts, in a ``Fleet`` (logs in the test's folder; the fixture
-    stops them all, the last started first), and the argv of a world and its agents on a
+    stops them all together: ``Fleet.stop``), and the argv of a world and its agents on a
     free loopback port."""
 
     def __init__(self, tmp: Path) -> None:
@@ -93,3 +125,29 @@ def launcher(tmp_path: Path) -> Iterator[Launcher]:
         yield la
     finally:
         la.stop_all()
+
+
+def run_fig13(la: Launcher, out: Path) -> None:
+    """Fig. 13 in lockstep: vtpc-world recording to ``out`` and vtpc-agent --id 0 and --id 1
+    connected to it; asserts the world and both agents exit 0, the agents by themselves
+    within 5 s of the world's Finished."""
+    world = la.world("fig13_crossing", record=out)
+    a0 = la.agent("0")
+    a1 = la.agent("1")
+    assert world.wait(120) == 0, la.log("world")
+    assert wait_all([a0, a1], 5.0), "agents did not exit after the world finished"
+    assert a0.wait() == 0 and a1.wait() == 0
+
+
+@pytest.fixture(scope="session")
+def fig13_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The record folder of one uninterrupted ``run_fig13``, made once for the session: the
+    reference run tests/test_e2e.py checks and that other runs (routed, a second one) are
+    compared with tick by tick."""
+    tmp = tmp_path_factory.mktemp("fig13")
+    la = Launcher(tmp)
+    try:
+        run_fig13(la, tmp / "run")
+    finally:
+        la.stop_all()
+    return tmp / "run"

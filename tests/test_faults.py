@@ -107,16 +107,11 @@ def _ticks(path: Path) -> list[dict[str, Any]]:
     return [json.loads(x) for x in path.read_text().splitlines()]
 
 
-def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path) -> None:
-    # reference: an uninterrupted run
-    ref = Launcher(tmp_path / "ref")
-    (tmp_path / "ref").mkdir()
-    try:
-        w = ref.world("fig13_crossing", record=tmp_path / "ref-run")
-        ref.agent("0,1")
-        assert w.wait(60) == 0
-    finally:
-        ref.stop_all()
+def test_killed_world_resumes_from_its_checkpoint_without_gap(
+    fig13_run: Path, tmp_path: Path
+) -> None:
+    # reference: an uninterrupted run (conftest's, its robots in two agent processes: the
+    # trajectory is the same as with both in one)
     la = Launcher(tmp_path / "crash")
     (tmp_path / "crash").mkdir()
     out = tmp_path / "run"
@@ -135,7 +130,7 @@ def test_killed_world_resumes_from_its_checkpoint_without_gap(tmp_path: Path) ->
         assert agents.wait(10) == 0  # the same agent process, never restarted
     finally:
         la.stop_all()
-    got, want = _ticks(out / "trajectory.jsonl"), _ticks(tmp_path / "ref-run" / "trajectory.jsonl")
+    got, want = _ticks(out / "trajectory.jsonl"), _ticks(fig13_run / "trajectory.jsonl")
     assert [r["tick"] for r in got] == list(range(len(got)))  # no gap, no duplicate tick
     assert got == want  # lockstep: the resumed run is the uninterrupted one, tick by tick
     m = json.loads((out / "metrics.json").read_text())
@@ -156,9 +151,11 @@ def test_interrupted_vtpc_run_stops_everything_it_started(
     t0 = time.monotonic()
     run.signal(signal.SIGINT)
     assert run.wait(5) == 130
-    # vtpc-run stops its agents and world one after another (Fleet.stop), each within 1 s:
-    # 2.02 s was measured on a slow day, so 3 s, as README's promise table says
-    assert time.monotonic() - t0 < 3.0
+    took = time.monotonic() - t0
+    # vtpc-run stops its world and agents together (Fleet.stop: 0.2-0.3 s), then draws
+    # paths.png (0.5-1.2 s on a loaded machine): 0.9-1.8 s measured, so 3 s, as README's
+    # promise table says
+    assert took < 3.0, took
     _gone, alive = psutil.wait_procs(children, timeout=1.0)
     assert not alive, f"left behind: {alive}"
     m = json.loads((out / "metrics.json").read_text())

@@ -254,6 +254,29 @@ def _bench(*argv: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+def _benches(*argvs: list[str]) -> list[subprocess.CompletedProcess[str]]:
+    """``_bench`` of each argv, all started at once (each its own folder and ports)."""
+    procs = [
+        subprocess.Popen(
+            [script("vtpc-bench"), "scale", *argv],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for argv in argvs
+    ]
+    done = []
+    try:
+        for p, argv in zip(procs, argvs, strict=True):
+            out, err = p.communicate(timeout=300)
+            done.append(subprocess.CompletedProcess(argv, p.returncode, out, err))
+    finally:
+        for p in procs:
+            p.kill()  # (a no-op for those that exited)
+            p.wait()
+    return done
+
+
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open() as f:
         return list(csv.DictReader(f))
@@ -262,10 +285,13 @@ def _rows(path: Path) -> list[dict[str, str]]:
 def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
     # real world + one agent process per robot over Zenoh; the default time limit,
     # 4 * 2R / v + 60 s = 4 * 8 / 0.5 + 60 = 124 s of sim time for the 4 m circle
-    done = _bench("--out", str(tmp_path / "a"), "--n", "2,8")
+    # and at the same time, a limit too short to cross the circle (8 m at 0.5 m/s needs
+    # >= 16 s)
+    done, short = _benches(
+        ["--out", str(tmp_path / "a"), "--n", "2,8"],
+        ["--out", str(tmp_path / "b"), "--n", "2", "--max-time", "3"],
+    )
     assert done.returncode == 0, done.stderr
-    # a limit too short to cross the circle (8 m at 0.5 m/s needs >= 16 s): exit 1
-    short = _bench("--out", str(tmp_path / "b"), "--n", "2", "--max-time", "3")
     assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
     a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
     assert [r["n"] for r in a + b] == ["2", "8", "2"]
@@ -312,7 +338,11 @@ def test_culled_equals_brute_force_at_1000_robots() -> None:
 
 def test_bench_scale_in_process(tmp_path: Path) -> None:
     # the planner question without processes: N = 2 and 8 swaps on the 4 m circle all reach
-    done = _bench("--out", str(tmp_path), "--in-process", "--n", "2,8")
+    # (and at the same time: --world-only with it, refused)
+    done, both = _benches(
+        ["--out", str(tmp_path), "--in-process", "--n", "2,8"],
+        ["--out", str(tmp_path / "refused"), "--in-process", "--world-only", "--n", "2"],
+    )
     assert done.returncode == 0, done.stderr
     rows = _rows(tmp_path / "scale_inproc.csv")
     assert [r["n"] for r in rows] == ["2", "8"]
@@ -323,5 +353,4 @@ def test_bench_scale_in_process(tmp_path: Path) -> None:
         assert float(r["path_m_mean"]) >= 8.0 - 0.02  # at least the diameter (less tolerance)
     assert (tmp_path / "scale_inproc.png").stat().st_size > 0
     assert "in process" in (tmp_path / "scale_inproc.md").read_text()
-    both = _bench("--out", str(tmp_path), "--in-process", "--world-only", "--n", "2")
     assert both.returncode == 2 and "exclude each other" in both.stderr

@@ -269,14 +269,16 @@ def _start_viz(la: Launcher, rrd: Path) -> Proc:
 
 
 def test_64_hosted_robots_every_tick_logged(launcher: Launcher, tmp_path: Path) -> None:
-    scen = _ring(tmp_path, 64, max_time=3.0)
+    # 30 ticks: the load on the bridge is each tick's 64 states, traces and beam sets; the
+    # run's length adds none (and one tick of 64 planners takes ~0.3 s on 2 loaded cores)
+    scen = _ring(tmp_path, 64, max_time=1.5)
     world = launcher.world(str(scen), record=tmp_path / "run")
     bridge = _start_viz(launcher, tmp_path / "ring.rrd")
     agents = launcher.agent("0-63")
     assert world.wait(120) == 0, launcher.log("world")
     assert wait_all([agents, bridge], 30), launcher.log("viz")
     ticks = json.loads((tmp_path / "run" / "metrics.json").read_text())["ticks"]
-    assert ticks == 60  # 3 s at 0.05 s
+    assert ticks == 30  # 1.5 s at 0.05 s
     assert _logged(launcher.log("viz")) == (ticks, ticks)  # ticks logged == ticks simulated
     body = _rows(tmp_path / "ring.rrd", "/world/robots/body", "Points2D:positions")
     assert sorted(body) == list(range(1, ticks + 1)) and len(body[ticks]) == 64
@@ -309,25 +311,30 @@ def _wait_ticks(la: Launcher, world: Proc, traj: Path, n: int) -> None:
 
 def test_killing_the_bridge_changes_nothing(tmp_path: Path) -> None:
     scen = _short_fig13(tmp_path)
+    (tmp_path / "l0").mkdir()
+    la = Launcher(tmp_path / "l0")
+    (tmp_path / "l1").mkdir()
+    plain = Launcher(tmp_path / "l1")  # the run without a bridge, at the same time
+    try:
+        # each world listens on the port its launcher found free, at once
+        worlds = [la.world(str(scen), record=tmp_path / "run0")]
+        worlds.append(plain.world(str(scen), record=tmp_path / "run1"))
+        bridge = _start_viz(la, tmp_path / "r0.rrd")
+        for launcher in (la, plain):
+            launcher.agent("0")
+            launcher.agent("1")
+        _wait_ticks(la, worlds[0], tmp_path / "run0" / "trajectory.jsonl", 40)
+        assert worlds[0].poll() is None and bridge.poll() is None  # mid-run, both up
+        bridge.signal(signal.SIGKILL)  # no goodbye
+        assert bridge.wait(5) == -signal.SIGKILL
+        for world, launcher in zip(worlds, (la, plain), strict=True):
+            assert world.wait(120) == 0, launcher.log("world")
+    finally:
+        la.stop_all()
+        plain.stop_all()
     runs = []
-    for k, with_bridge in enumerate((True, False)):
-        (tmp_path / f"l{k}").mkdir()
-        la = Launcher(tmp_path / f"l{k}")
-        out = tmp_path / f"run{k}"
-        try:
-            world = la.world(str(scen), record=out)
-            bridge = _start_viz(la, tmp_path / f"r{k}.rrd") if with_bridge else None
-            la.agent("0")
-            la.agent("1")
-            if bridge is not None:
-                _wait_ticks(la, world, out / "trajectory.jsonl", 40)
-                assert world.poll() is None and bridge.poll() is None  # mid-run, both up
-                bridge.signal(signal.SIGKILL)  # no goodbye
-                assert bridge.wait(5) == -signal.SIGKILL
-            assert world.wait(120) == 0, la.log("world")
-        finally:
-            la.stop_all()
-        metrics = json.loads((out / "metrics.json").read_text())
+    for k in range(2):
+        metrics = json.loads((tmp_path / f"run{k}" / "metrics.json").read_text())
         assert metrics["ticks"] == 400 and metrics["finish_reason"] == "max_time"
-        runs.append(_steps(out))
+        runs.append(_steps(tmp_path / f"run{k}"))
     assert runs[0] == runs[1]  # tick by tick: poses, commands, way-points
