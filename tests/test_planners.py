@@ -329,6 +329,29 @@ def test_dstar_lite_weights_in_one_call_repair_as_one_call_per_weight() -> None:
     assert one.cost() < math.inf and one.expanded == per.expanded
 
 
+def test_dstar_lite_rhs_stays_the_exact_neighbour_minimum() -> None:
+    """After every weight change and search, rhs of each cell but the goal is exactly the
+    minimum over its neighbours of length x weight + g: the invariant `_repair` updates
+    rhs from (weights that fall or rise off the minimum) instead of scanning."""
+    rng = np.random.default_rng(5)
+    ds = DStarLite(10, 10, 0.2, _cell(0, 0), _cell(9, 9))
+    ds.compute_shortest_path()
+    for _ in range(40):
+        cells = rng.choice(100, size=int(rng.integers(1, 20)), replace=False).tolist()
+        weights = rng.choice([1.0, 2.0, 5.0, 20.0, math.inf], size=len(cells)).tolist()
+        ds.set_weights(zip(cells, weights, strict=True))
+        _assert_rhs_exact(ds)
+        ds.move_start(int(rng.integers(0, 100)))
+        ds.compute_shortest_path()
+        _assert_rhs_exact(ds)
+
+
+def _assert_rhs_exact(ds: DStarLite) -> None:
+    for u in range(ds.nx * ds.ny):
+        if u != ds.goal:
+            assert ds.rhs[u] == min(ln * ds.weight[u + d] + ds.g[u + d] for d, ln in ds._nbrs[u])
+
+
 def test_dstar_lite_kept_path_follows_every_change() -> None:
     """`path` keeps its last answer until the start, an expansion or a weight changes: the
     kept one equals a fresh extraction after each kind of change."""

@@ -188,15 +188,29 @@ class DStarLite:
         neighbour of the changed cells once, where one call per weight would repeat those
         next to cells of two weights (the same result: rhs depends on the final weights)."""
         changed = []
+        before: dict[int, float] = {}  # each changed cell's weight before this call
         for c, weight in weights:
             if c != self.goal and self.weight[c] != weight:
+                before.setdefault(c, self.weight[c])
                 self.weight[c] = weight
                 changed.append(c)
         if changed:
             self._reweighed += 1
-        # an edge u -> c changed for every neighbour u of a changed cell c; each such u once
-        # (its rhs depends only on the weights, all set by now, and the unchanged g):
-        # `update_vertex` inline
+        self._repair(before)
+        return changed
+
+    def _repair(self, before: dict[int, float]) -> None:
+        """Bring every neighbour u of the cells of `before` (cell -> its weight before they
+        changed) up to date: rhs and its place in the open list, each u once, in order of
+        first appearance (`update_vertex` inline).
+
+        rhs[u] is always exactly min over u's neighbours v of len(u, v)·weight[v] + g[v]
+        (every step of the search keeps it so), and a min is exact in any order. So a
+        neighbour whose weight fell only lowers its term: rhs[u] = min(rhs[u], new term),
+        the same number as the 8-neighbour scan; one whose weight rose changes nothing
+        when its old term lay above rhs[u]. Only when a risen term was the minimum is rhs[u]
+        scanned afresh (most changes are cells seen for the first time, whose weight
+        falls)."""
         nbrs, g, rhs, w, open_, goal = (
             self._nbrs,
             self.g,
@@ -205,26 +219,44 @@ class DStarLite:
             self._open,
             self.goal,
         )
+        # u -> the least new term of its fallen neighbours, or None: scan u afresh
+        low: dict[int, float | None] = {}
+        for c, was in before.items():
+            now, gc = w[c], g[c]
+            for d, ln in nbrs[c]:
+                u = c + d
+                m = low.get(u, INF)
+                if m is None:
+                    continue
+                if now < was:
+                    v = ln * now + gc
+                    low[u] = v if v < m else m
+                elif ln * was + gc > rhs[u]:  # rose, but was not the minimum
+                    low[u] = m
+                else:
+                    low[u] = None
         heap, ny, res, km = self._heap, self.ny, self.res, self.km
         si, sj = self.start // ny, self.start % ny
-        for u in dict.fromkeys(c + d for c in changed for d, _ in nbrs[c]):
+        for u, m in low.items():
             if u != goal:
-                best = INF
-                for d, ln in nbrs[u]:
-                    v = ln * w[u + d] + g[u + d]
-                    if v < best:
-                        best = v
-                rhs[u] = best
+                if m is None:
+                    best = INF
+                    for d, ln in nbrs[u]:
+                        v = ln * w[u + d] + g[u + d]
+                        if v < best:
+                            best = v
+                    rhs[u] = best
+                elif m < rhs[u]:
+                    rhs[u] = m
             open_.pop(u, None)
             gu, ru = g[u], rhs[u]
             if gu != ru:  # `_push(u)` inline
-                m = ru if ru < gu else gu
+                mk = ru if ru < gu else gu
                 di, dj = abs(si - u // ny), abs(sj - u % ny)
                 h = res * ((di if di >= dj else dj) + _DIAG * (dj if di >= dj else di))
-                k = (round(m + h + km, _KEY_DIGITS), round(m, _KEY_DIGITS))
+                k = (round(mk + h + km, _KEY_DIGITS), round(mk, _KEY_DIGITS))
                 open_[u] = k
                 heappush(heap, (k, u))
-        return changed
 
     def set_blocked(self, cells: Iterable[int], value: bool) -> list[int]:
         """Block (weight ∞) or free (weight 1) `cells`; returns those that changed."""
