@@ -328,8 +328,9 @@ class SonarRoute:
         x, y, th = np.asarray(pose, dtype=float).reshape(3).tolist()
         sx, sy, sh = self._sonar_cols
         c, s = math.cos(th), math.sin(th)
-        ox = x + c * sx - s * sy
-        oy = y + s * sx + c * sy
+        xy = np.empty((2, sx.size))  # each beam's origin, x and y side by side
+        xy[0] = x + c * sx - s * sy
+        xy[1] = y + s * sx + c * sy
         heading = th + sh
         r = clipped(ranges, self.max_range, self.max_range)
         echo = r < self.max_range
@@ -339,33 +340,34 @@ class SonarRoute:
         along = t[None, :] <= free_len[:, None]  # (S, T)
         ang = heading[None, :] + self._offsets[:, None]  # (R, S) sub-ray headings
         # the samples short of each beam's free length, x and y side by side: (2, R, N)
-        rows, cols = np.nonzero(along)  # each sample's beam and distance
-        xy = np.empty((2, ox.size))
-        xy[0], xy[1] = ox, oy
-        o = np.take(xy, rows, axis=1)  # (2, N) its beam's origin
+        rows, cols = along.nonzero()  # each sample's beam and distance
+        o = xy.take(rows, axis=1)  # (2, N) its beam's origin
         trig = np.empty((2, *ang.shape))
         np.cos(ang, out=trig[0])
         np.sin(ang, out=trig[1])
-        f = o[:, None, :] + np.take(trig, rows, axis=2) * t[cols]
+        f = o[:, None, :] + trig.take(rows, axis=2) * t[cols]
         n = self.nx * self.ny
         mark = np.zeros(n, dtype=bool)
         if self._arc.size == 1:
             mark[self._cells(f[0].ravel(), f[1].ravel())] = True
         else:
-            hc = np.take(np.stack((np.cos(heading), np.sin(heading))), rows, axis=1)
-            mark[self._free_cells(f, o, hc, (r - CENTRE_SLACK)[rows])] = True
-        hit_cells, where = self._hit_cells(ox[hit], oy[hit], heading[hit], r[hit])
+            hc = np.empty((2, heading.size))  # the beam axes' cos and sin, per sample
+            np.cos(heading, out=hc[0])
+            np.sin(heading, out=hc[1])
+            reach = (r - CENTRE_SLACK).take(rows)
+            mark[self._free_cells(f, o, hc.take(rows, axis=1), reach)] = True
+        hit_cells, where = self._hit_cells(xy[:, hit], heading[hit], r[hit])
         touched_mask = mark.copy()
         touched_mask[hit_cells] = True
         mark[hit_cells] = False  # a hit wins within one scan
         self.pulse += 1
-        self.carved.reshape(-1)[mark] = self.pulse
-        free = np.flatnonzero(mark)  # unique and sorted, as np.unique would give
-        hits = np.flatnonzero(touched_mask & ~mark)
+        free = mark.nonzero()[0]  # unique and sorted, as np.unique would give
+        self.carved.reshape(-1)[free] = self.pulse
+        hits = (touched_mask & ~mark).nonzero()[0]
         ev = self.evidence.reshape(-1)
         ev[free] = np.maximum(ev[free] - _MISS, 0)
         ev[hits] = np.minimum(ev[hits] + _HIT, _EVIDENCE_MAX)
-        touched = np.flatnonzero(touched_mask)
+        touched = touched_mask.nonzero()[0]
         occ = self.occupied.reshape(-1)
         now = ev[touched] >= _OCCUPIED
         changed = touched[now != occ[touched]]
@@ -373,7 +375,7 @@ class SonarRoute:
         since = self.since.reshape(-1)
         settled = np.zeros(0, dtype=np.int64)
         if self.transient_hold > 0:
-            held = np.flatnonzero(tr)  # few cells: test their age only
+            held = tr.nonzero()[0]  # few cells: test their age only
             settled = held[since[held] <= self.pulse - self.transient_hold]
         newly = np.zeros(0, dtype=np.int64)
         if self.unknown_weight != 1.0:
@@ -421,31 +423,41 @@ class SonarRoute:
         `hc` (2, N)) nearer than `reach` (N,) [m], its reading less `CENTRE_SLACK`: no
         obstacle's inside is ever there, while a sample near a wall seen at a grazing angle
         may share a cell with it (and would wear the wall away)."""
-        ij = np.floor(f / self.res).astype(np.int64)
-        c = (ij + 0.5) * self.res - o[:, None, :]  # (2, R, N) cell centre from the origin
+        fl = f / self.res
+        np.floor(fl, out=fl)  # (2, R, N) each sample's cell, as floats (exact integers)
+        c = fl + 0.5  # (the same numbers as the int64 cell + 0.5)
+        c *= self.res
+        c -= o[:, None, :]  # (2, R, N) cell centre from the origin
         cx, cy = c[0], c[1]
         ch, sh = hc[0], hc[1]
         along = cx * ch + cy * sh
         across = np.abs(cy * ch - cx * sh)
         free = (np.hypot(cx, cy) < reach) & (across <= along * math.tan(0.5 * self.beam_width))
-        i, j = ij[0][free] - self.i0, ij[1][free] - self.j0
-        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)
-        out: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
+        ij = fl[:, free].astype(np.int64)  # (2, K) the free samples' cells
+        ij -= np.array([[self.i0], [self.j0]])
+        inside = ij.view(np.uint64) < np.array([[self.nx], [self.ny]], dtype=np.uint64)
+        ok = inside[0] & inside[1]
+        i, j = ij[0][ok], ij[1][ok]
+        out: npt.NDArray[np.int64] = i * self.ny + j
         return out
 
     def _hit_cells(
         self,
-        ox: npt.NDArray[np.float64],
-        oy: npt.NDArray[np.float64],
+        o: npt.NDArray[np.float64],
         heading: npt.NDArray[np.float64],
         r: npt.NDArray[np.float64],
     ) -> tuple[npt.NDArray[np.int64], dict[int, tuple[float, float]]]:
-        """Cells to credit with a hit for echoes at range `r` of beams from (ox, oy) along
-        `heading` (module docstring, "Occupancy"): the axis cell of an ideal ray; for a cone,
-        the occupied cells of the echo's arc when it has any (the echo is one already on the
-        map), else the arc cell nearest the axis that no beam has seen empty in the last
-        `RECENT` pulses (none if every one has: something moving). Also where in each
-        newly credited cell the echo lies [m] (the point that cell's discs are drawn round)."""
+        """Cells to credit with a hit for echoes at range `r` of beams from `o` (2, H) [m]
+        along `heading` (module docstring, "Occupancy"): the axis cell of an ideal ray; for
+        a cone, the occupied cells of the echo's arc when it has any (the echo is one already
+        on the map), else the arc cell nearest the axis that no beam has seen empty in the
+        last `RECENT` pulses (none if every one has: something moving). Also where in each
+        newly credited cell the echo lies [m] (the point that cell's discs are drawn round).
+
+        x and y go through one (2, H, A) array each step, and array methods stand for the
+        numpy functions that wrap them: at 16 x 22 points a call costs more than its
+        arithmetic (the numbers are the same)."""
+        ox, oy = o[0], o[1]
         if self._arc.size == 1:
             ex, ey = ox + np.cos(heading) * r, oy + np.sin(heading) * r
             i = np.floor(ex / self.res).astype(np.int64) - self.i0
@@ -457,32 +469,35 @@ class SonarRoute:
             )
             return flat1, where
         ang = heading[:, None] + self._arc[None, :]  # (H, A), arc offsets sorted by |offset|
-        ax = ox[:, None] + r[:, None] * np.cos(ang)
-        ay = oy[:, None] + r[:, None] * np.sin(ang)
-        i = np.floor(ax / self.res).astype(np.int64)
-        j = np.floor(ay / self.res).astype(np.int64)
-        i -= self.i0
-        j -= self.j0
-        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)  # 0 <= i < nx, ...
-        flat = np.where(ok, i * self.ny + j, 0)
-        occupied = np.asarray(self.occupied).reshape(-1)
-        occ = ok & occupied[flat]
-        known: npt.NDArray[np.bool_] = np.asarray(occ.any(axis=1))  # (H,)
-        out = [flat[known][occ[known]]]
-        fresh = self.carved.reshape(-1)[flat] >= self.pulse - RECENT
-        cand = ok & ~fresh & ~known[:, None]
+        e = np.empty((2, *ang.shape))  # (2, H, A) the arcs' points: origin + r (cos, sin)
+        np.cos(ang, out=e[0])
+        np.sin(ang, out=e[1])
+        e *= r[:, None]
+        e += o[:, :, None]
+        fl = e / self.res
+        np.floor(fl, out=fl)
+        ij = fl.astype(np.int64)
+        ij -= np.array([self.i0, self.j0]).reshape(2, 1, 1)
+        inside = ij.view(np.uint64) < np.array([self.nx, self.ny], dtype=np.uint64).reshape(2, 1, 1)
+        ok = inside[0] & inside[1]  # 0 <= i < nx, 0 <= j < ny
+        flat = ij[0] * self.ny
+        flat += ij[1]
+        flat[~ok] = 0
+        occ = self.occupied.reshape(-1)[flat]
+        occ &= ok
+        known = occ.any(axis=1)  # (H,)
+        cand = self.carved.reshape(-1)[flat] < self.pulse - RECENT  # not seen empty lately
+        cand &= ok
+        cand[known] = False
         if self.sure_range > 0.0:  # a far echo's arc is too wide to place a new wall on
-            cand &= (r <= self.sure_range)[:, None]
-        first = np.argmax(cand, axis=1)  # the candidate nearest the axis
-        some = cand.any(axis=1)
-        rows = np.flatnonzero(some)
-        new = flat[rows, first[rows]]
-        out.append(new)
-        cells: npt.NDArray[np.int64] = np.concatenate(out)
-        px, py = ax[rows, first[rows]], ay[rows, first[rows]]
-        return cells, dict(
-            zip(new.tolist(), zip(px.tolist(), py.tolist(), strict=True), strict=True)
-        )
+            cand[r > self.sure_range] = False
+        first = cand.argmax(axis=1)  # the candidate nearest the axis
+        rows = cand.any(axis=1).nonzero()[0]
+        at = first[rows]
+        new = flat[rows, at]
+        cells: npt.NDArray[np.int64] = np.concatenate((flat[occ], new))  # known rows' first
+        px, py = e[:, rows, at].tolist()
+        return cells, dict(zip(new.tolist(), zip(px, py, strict=True), strict=True))
 
     def _cells(
         self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]
