@@ -433,12 +433,12 @@ class SonarRoute:
         along = cx * ch + cy * sh
         across = np.abs(cy * ch - cx * sh)
         free = (np.hypot(cx, cy) < reach) & (across <= along * math.tan(0.5 * self.beam_width))
-        ij = fl[:, free].astype(np.int64)  # (2, K) the free samples' cells
-        ij -= np.array([[self.i0], [self.j0]])
-        inside = ij.view(np.uint64) < np.array([[self.nx], [self.ny]], dtype=np.uint64)
-        ok = inside[0] & inside[1]
-        i, j = ij[0][ok], ij[1][ok]
-        out: npt.NDArray[np.int64] = i * self.ny + j
+        i = fl[0][free].astype(np.int64)  # the free samples' cells
+        i -= self.i0
+        j = fl[1][free].astype(np.int64)
+        j -= self.j0
+        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)
+        out: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
         return out
 
     def _hit_cells(
