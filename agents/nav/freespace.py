@@ -106,7 +106,7 @@ class EmptySpace:
             inside &= across <= along
         else:
             inside &= np.abs(across) <= self.lateral
-        seen: BoolArray = np.asarray(inside.any(axis=1), dtype=bool)
+        seen: BoolArray = inside.any(axis=1)
         return seen
 
     def _all_seen(self, px: FloatArray, py: FloatArray) -> BoolArray:
@@ -118,7 +118,7 @@ class EmptySpace:
         n_arc = px.shape[1]
         ends = [0, n_arc - 1] if n_arc > 1 else [0]
         ok: BoolArray = self._seen_rows(px[:, ends], py[:, ends])
-        rows = np.flatnonzero(ok)
+        rows = ok.nonzero()[0]
         if rows.size and n_arc > 2:
             ok[rows] = self._seen_rows(px[rows, 1:-1], py[rows, 1:-1])
         return ok
@@ -126,7 +126,8 @@ class EmptySpace:
     def _seen_rows(self, px: FloatArray, py: FloatArray) -> BoolArray:
         """(E,) whether all points of each row of (E, K) `px`, `py` lie in seen-empty space."""
         seen = self._inside(px.reshape(-1, 1), py.reshape(-1, 1))
-        return np.asarray(seen.reshape(px.shape).all(axis=1), dtype=bool)
+        out: BoolArray = seen.reshape(px.shape).all(axis=1)
+        return out
 
     def _keep(self, beams: FloatArray) -> None:
         """Keep this scan's sectors (those that reach beyond the slack) for later tests."""

@@ -76,7 +76,7 @@ def free_length(
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if pts.shape[0] == 0 or length <= 0.0:
         return math.inf
-    x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
+    x, y, th = np.asarray(pose, dtype=float).reshape(3).tolist()
     # no sample lies farther from the pose than the last arc length (< length + step):
     # echoes beyond that plus `clearance` (and 1 mm for rounding) cannot be met
     pts = pts[np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= length + step + clearance + 1e-3]
@@ -99,10 +99,9 @@ def free_length(
     behind = (d2[0] < c2) & (
         sign * ((pts[:, 0] - x) * math.cos(th) + (pts[:, 1] - y) * math.sin(th)) <= 0.0
     )
-    hit = np.flatnonzero((d2 < np.where(behind, d2[0], c2)).any(axis=1))
-    if hit.size == 0:
-        return math.inf
-    return float(s[int(hit[0])])
+    hit = (d2 < np.where(behind, d2[0], c2)).any(axis=1)
+    k = int(hit.argmax())  # the first sample that meets an echo, if any does
+    return float(s[k]) if hit[k] else math.inf
 
 
 def govern(
