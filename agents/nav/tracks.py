@@ -110,6 +110,9 @@ class EchoTracker:
             return self.tracks
         groups = clusters(pts, self.link)
         rows: list[list[float]] = pts.tolist()
+        # [m] each point's distance to the robot, for `_attach`: one np.hypot for all (it
+        # gives each element the same number whatever array it is in)
+        dist: list[float] = np.hypot(*(pts - here).T).tolist()
         # plain floats, the same arithmetic as numpy's on the (2,) vectors: a cluster's
         # centroid is its points summed in order over their number (`mean(axis=0)`)
         cents = [_centroid([rows[i] for i in g]) for g in groups]
@@ -140,7 +143,7 @@ class EchoTracker:
             t.vel = np.array((float(t.vel[0]) + gain * rx, float(t.vel[1]) + gain * ry))
             t.seen += 1
             t.missed = 0
-            self._attach(t, pts[groups[ci]], here)
+            self._attach(t, pts, groups[ci], dist)
         for ti, t in enumerate(self.tracks):
             if ti not in used_t:
                 t.pos = np.array(pred[ti])
@@ -149,11 +152,13 @@ class EchoTracker:
             if ci not in used_c:
                 t = Track(self._next, np.array(c), np.zeros(2), np.array(c))
                 self._next += 1
-                self._attach(t, pts[groups[ci]], here)
+                self._attach(t, pts, groups[ci], dist)
                 self.tracks.append(t)
         self.tracks = [t for t in self.tracks if t.missed <= self.max_miss]
         return self.tracks
 
     @staticmethod
-    def _attach(t: Track, pts: FloatArray, here: FloatArray) -> None:
-        t.near = pts[int(np.argmin(np.hypot(*(pts - here).T)))].copy()
+    def _attach(t: Track, pts: FloatArray, group: list[int], dist: list[float]) -> None:
+        """`t.near`: the point of `group` (indices into `pts`, ascending) nearest the robot
+        by `dist`, the first of equals (as np.argmin over the group's points picks it)."""
+        t.near = pts[min(group, key=dist.__getitem__)].copy()
