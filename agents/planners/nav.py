@@ -123,7 +123,7 @@ class NavPlanner:
             if task.dynamics == "kinematic"
             else (task.max_accel, task.max_decel, task.max_rot_accel)
         )
-        self._last: np.ndarray | None = None
+        self._last: tuple[float, float, float] | None = None  # the last pulse's pose
         self._pulse = -1
         self.escapes = 0  # pulses at which the moving-echo layer changed the command
         self.guards = 0  # pulses at which `_guard` turned VTPC's way-point
@@ -132,14 +132,22 @@ class NavPlanner:
         self._met: int | None = None  # pulse of the last confirmed moving track
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
-        """(v [m/s], ω [rad/s]) over the last pulse, from the odometry."""
-        last, self._last = self._last, pose.copy()
+        """(v [m/s], ω [rad/s]) over the last pulse, from the odometry (plain floats: the
+        same arithmetic as on the (2,) arrays, without an array per term)."""
+        x, y, th = pose.tolist()
+        last, self._last = self._last, (x, y, th)
         if last is None:
             return 0.0, 0.0
-        d = pose[:2] - last[:2]
-        v = float(d[0] * math.cos(last[2]) + d[1] * math.sin(last[2])) / self.dt
-        w = math.remainder(float(pose[2] - last[2]), math.tau) / self.dt
+        lx, ly, lth = last
+        v = ((x - lx) * math.cos(lth) + (y - ly) * math.sin(lth)) / self.dt
+        w = math.remainder(th - lth, math.tau) / self.dt
         return v, w
+
+    def _to_goal(self, pos: np.ndarray) -> float:
+        """[m] from `pos` (2,) to the goal."""
+        gx, gy = self.goal.tolist()
+        x, y = pos.tolist()
+        return math.hypot(gx - x, gy - y)
 
     def _lane_on(self) -> bool:
         """Whether the standing keep-right lane (SonarRoute.lane) applies this pulse: some
@@ -195,10 +203,12 @@ class NavPlanner:
         large heading error, which moves the centre round a circle of half the wheel base:
         a goal that lies inside that circle (tolerance 1 cm in a circle swap) is orbited
         for ever."""
-        d = self.goal - pose[:2]
-        if math.hypot(*d) > self.final_radius:
+        x, y, th = np.asarray(pose, dtype=float).reshape(3).tolist()
+        gx, gy = self.goal.tolist()
+        dx, dy = gx - x, gy - y
+        if math.hypot(dx, dy) > self.final_radius:
             return vr, vl
-        err = math.remainder(math.atan2(d[1], d[0]) - float(pose[2]), math.tau)
+        err = math.remainder(math.atan2(dy, dx) - th, math.tau)
         if abs(err) <= self.final_angle:
             return vr, vl
         # [m/s] wheel speed of a turn at most 2 rad/s, slower as the error closes
@@ -227,7 +237,7 @@ class NavPlanner:
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
         if target is not None and self._lane_on():
-            to_goal = math.hypot(*(self.goal - pos))
+            to_goal = self._to_goal(pos)
             fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
             target = self.route.lane(pos, target, self.lane_offset * fade)
         routed = target is not None
@@ -240,7 +250,7 @@ class NavPlanner:
         self.plans += 1
         if self.guard_waypoint and routed:
             res = self._guard(pos, target, res)
-        if math.hypot(*(self.goal - pos)) <= self.tol:
+        if self._to_goal(pos) <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = self._final_turn(pose, vr, vl)
