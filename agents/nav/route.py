@@ -66,6 +66,7 @@ What we chose:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 import numpy.typing as npt
@@ -219,7 +220,7 @@ class SonarRoute:
         for i, j in zip(*np.nonzero(self.occupied), strict=True):
             self._cover(int(i), int(j), +1, bool(self.transient[i, j]))
         self._fence()
-        weights = [self._weight(c) for c in range(n)]
+        weights = self._weights(range(n))
         start = self._cell(pos)
         goal = self._cell(self.goal)
         self.ds = DStarLite(nx, ny, self.res, start, goal, weights=weights)
@@ -259,14 +260,26 @@ class SonarRoute:
         i, j = divmod(c, self.ny)
         return ((i + self.i0 + 0.5) * self.res, (j + self.j0 + 0.5) * self.res)
 
-    def _weight(self, c: int) -> float:
-        """Entry weight of cell `c`: ∞ inside a hard disc, TRANSIENT_WEIGHT inside only
-        transient ones, SOFT_WEIGHT inside a soft one; times `unknown_weight` where no beam
-        has been yet."""
-        if self.hard[c]:
-            return INF
-        w = TRANSIENT_WEIGHT if self.hard_t[c] else SOFT_WEIGHT if self.soft[c] else 1.0
-        return w if self._seen[c] else w * self.unknown_weight
+    def _weights(self, cells: Iterable[int]) -> list[float]:
+        """Entry weight of each of `cells`: ∞ inside a hard disc, TRANSIENT_WEIGHT inside
+        only transient ones, SOFT_WEIGHT inside a soft one; times `unknown_weight` where no
+        beam has been yet. One loop over all (not a method call per cell): a scan flips
+        ~100 cells, a rebuild asks for every one."""
+        hard, hard_t, soft, seen, unknown = (
+            self.hard,
+            self.hard_t,
+            self.soft,
+            self._seen,
+            self.unknown_weight,
+        )
+        out = []
+        for c in cells:
+            if hard[c]:
+                out.append(INF)
+                continue
+            w = TRANSIENT_WEIGHT if hard_t[c] else SOFT_WEIGHT if soft[c] else 1.0
+            out.append(w if seen[c] else w * unknown)
+        return out
 
     def _cover(self, i: int, j: int, delta: int, transient: bool = False) -> list[int]:
         """Add `delta` (±1) to the cover counts of the hard (or, `transient`, hard_t) and
@@ -409,7 +422,8 @@ class SonarRoute:
     def _reweigh(self, flipped: set[int]) -> None:
         """Tell D* Lite the new weight of every cell of `flipped`."""
         # sorted: the same update order in every process
-        self.ds.set_weights([(cc, self._weight(cc)) for cc in sorted(flipped)])
+        cells = sorted(flipped)
+        self.ds.set_weights(zip(cells, self._weights(cells), strict=True))
 
     def _free_cells(
         self,
