@@ -60,6 +60,7 @@ class EmptySpace:
         # alone for an ideal ray
         n_arc = max(1, math.ceil(2.0 * self.half * arc_range / arc_step) + 1)
         self._arc = np.linspace(-self.half, self.half, n_arc) if n_arc > 1 else np.zeros(1)
+        self._arc_ends = self._arc[[0, -1]] if n_arc > 1 else self._arc
         self._pulse = 0
 
     def _beams(self, pose: npt.ArrayLike, ranges: npt.ArrayLike) -> FloatArray:
@@ -109,18 +110,23 @@ class EmptySpace:
         seen: BoolArray = inside.any(axis=1)
         return seen
 
-    def _all_seen(self, px: FloatArray, py: FloatArray) -> BoolArray:
-        """(E,) whether every point of each row of the (E, A) arcs `px`, `py` [m] lies inside
+    def _arc_points(self, b: FloatArray, offsets: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(K, A) x, y [m] of the arc points at `offsets` (A,) [rad] of the beams `b` (K, 4)
+        (`_beams` rows): each at its beam's range, its heading plus the offset."""
+        ang = b[:, 2:3] + offsets
+        return b[:, 0:1] + b[:, 3:4] * np.cos(ang), b[:, 1:2] + b[:, 3:4] * np.sin(ang)
+
+    def _all_seen(self, b: FloatArray) -> BoolArray:
+        """(E,) whether every point of the echo arc of each beam of `b` (E, 4) lies inside
         some kept empty sector: the arcs' two ends first, the points between only on the
         arcs whose ends both passed. Most echoes (of walls) fail at an end, so the (points x
-        sectors) test runs on about half the points; each point's test is the same
-        arithmetic as on all of them at once, so the answer is too."""
-        n_arc = px.shape[1]
-        ends = [0, n_arc - 1] if n_arc > 1 else [0]
-        ok: BoolArray = self._seen_rows(px[:, ends], py[:, ends])
+        sectors) test runs on about half the points, and their arcs' middles are never
+        computed; each point is the same number, and its test the same arithmetic, as on
+        all of them at once, so the answer is too."""
+        ok: BoolArray = self._seen_rows(*self._arc_points(b, self._arc_ends))
         rows = ok.nonzero()[0]
-        if rows.size and n_arc > 2:
-            ok[rows] = self._seen_rows(px[rows, 1:-1], py[rows, 1:-1])
+        if rows.size and self._arc.size > 2:
+            ok[rows] = self._seen_rows(*self._arc_points(b[rows], self._arc[1:-1]))
         return ok
 
     def _seen_rows(self, px: FloatArray, py: FloatArray) -> BoolArray:
@@ -147,11 +153,7 @@ class EmptySpace:
         echo = beams[:, 3] < self.max_range
         out = np.zeros(beams.shape[0], dtype=bool)
         if echo.any() and self._stack is not None:
-            b = beams[echo]
-            ang = b[:, 2:3] + self._arc  # (E, A)
-            px = b[:, 0:1] + b[:, 3:4] * np.cos(ang)
-            py = b[:, 1:2] + b[:, 3:4] * np.sin(ang)
-            out[echo] = self._all_seen(px, py)
+            out[echo] = self._all_seen(beams[echo])
         if self._pulse % self.every == 0:
             self._keep(beams)
         self._pulse += 1
