@@ -107,7 +107,7 @@ class EmptySpace:
             inside &= across <= along
         else:
             inside &= np.abs(across) <= self.lateral
-        seen: BoolArray = inside.any(axis=1)
+        seen: BoolArray = np.asarray(inside.any(axis=1))  # (typed as an array)
         return seen
 
     def _arc_points(self, b: FloatArray, offsets: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -132,7 +132,7 @@ class EmptySpace:
     def _seen_rows(self, px: FloatArray, py: FloatArray) -> BoolArray:
         """(E,) whether all points of each row of (E, K) `px`, `py` lie in seen-empty space."""
         seen = self._inside(px.reshape(-1, 1), py.reshape(-1, 1))
-        out: BoolArray = seen.reshape(px.shape).all(axis=1)
+        out: BoolArray = np.asarray(seen.reshape(px.shape).all(axis=1))
         return out
 
     def _keep(self, beams: FloatArray) -> None:
