@@ -11,9 +11,9 @@ echoes, nothing is shared):
    and along slaloms. The target stays in sight (no farther along the route than the
    robot can drive straight to); VTPC's way-point is turned towards it when the way to the
    way-point crosses a mapped wall and the way to the target does not (`_guard`); and
-   within 0.3 m of the goal the robot turns in place to face it (`_final_turn`). While no route exists (every way blocked, e.g. by robots
-   standing in a door) the robot follows its last route; with none ever, VTPC heads for
-   the goal itself, as in the paper.
+   within 0.3 m of the goal the robot turns in place to face it (`_final_turn`). While no
+   route exists (every way blocked, e.g. by robots standing in a door) the robot follows
+   its last route; with none ever, VTPC heads for the goal itself, as in the paper.
 2. **Moving echoes** (agents/nav/freespace.py, tracks.py, avoid.py): echoes inside space
    the robot's own cones saw empty are of something that moved; they stay out of the grid
    and are clustered and tracked from pulse to pulse in the world frame, each with a
