@@ -115,19 +115,21 @@ def test_a_signal_during_stop_waits_until_every_member_is_reaped(tmp_path: Path)
     cast = (Member("a", _py(SLOW_GOODBYE, "0.5"), ready="up"),
             Member("b", _py(CTRL_C_AGAIN), ready="up"),
             Member("c", _py(SLOW_GOODBYE, "0.5"), ready="up"))  # fmt: skip
-    fleet = Fleet(FleetSpec(tmp_path, cast)).start()
-    kids = [psutil.Process(p.pid) for p in fleet.procs]
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    # raised once the stop is done, not in its middle (Python's own, without a message)
-    with pytest.raises(KeyboardInterrupt, match=r"^$"):
-        fleet.stop()
-    assert [p.poll() for p in fleet.procs] == [0, 0, 0]  # none SIGKILLed, none left
-    assert not any(_alive(k) for k in kids)
-    assert signal.getsignal(signal.SIGINT) is before[signal.SIGINT]  # the handler is back
-    # a stop event's handler (vtpc-run's) is called as well, after the stop
-    stop = Stop()
-    stop_on(stop)
+    # Python's own SIGINT handler, whatever an earlier test of the session left installed
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        fleet = Fleet(FleetSpec(tmp_path, cast)).start()
+        kids = [psutil.Process(p.pid) for p in fleet.procs]
+        # raised once the stop is done, not in its middle (Python's own, without a message)
+        with pytest.raises(KeyboardInterrupt, match=r"^$"):
+            fleet.stop()
+        assert [p.poll() for p in fleet.procs] == [0, 0, 0]  # none SIGKILLed, none left
+        assert not any(_alive(k) for k in kids)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # it is back
+        # a stop event's handler (vtpc-run's) is called as well, after the stop
+        stop = Stop()
+        stop_on(stop)
         fleet = Fleet(FleetSpec(tmp_path, cast[1:2])).start()
         fleet.stop()
         assert stop.is_set() and stop.signum == signal.SIGINT
