@@ -460,8 +460,7 @@ def test_a_way_point_into_a_wall_is_turned_until_the_way_is_open() -> None:
     assert full <= a < -70.0, a
     back = math.radians(a - full / 8)  # one step less turned
     assert not route.in_sight((4.5, 2.5), here + 0.6 * np.array([math.cos(back), math.sin(back)]))
-    # a way-point already in sight needs no turn: the first step is taken only when asked,
-    # and a target straight into the wall gives no open point at all
+    # towards a target straight through the wall no direction is open: None
     assert route.turned_into_sight(here, east, np.array([5.5, 2.5])) is None
 
 

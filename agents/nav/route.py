@@ -623,14 +623,15 @@ class SonarRoute:
         if not pts:
             return self.goal.copy()
         here = (float(pos[0]), float(pos[1]))
+        path = [here, *pts]
         if keep > 0.0:
-            self._kept = [here, *pts]
-        point = _along([here, *pts], lookahead)
+            self._kept = path
+        point = _along(path, lookahead)
         if not sight or self.in_sight(here, point):
             return point
         reach = lookahead - 0.5 * self.res
         while reach >= SIGHT_MIN - 1e-9:
-            nearer = _along([here, *pts], reach)
+            nearer = _along(path, reach)
             if self.in_sight(here, nearer):
                 return nearer
             reach -= 0.5 * self.res

@@ -218,6 +218,7 @@ class NavPlanner:
     def step(self, pose: np.ndarray, ranges: np.ndarray) -> tuple[float, float, vtpc.PlanResult]:
         pose = np.asarray(pose, dtype=float).reshape(3)
         pos = pose[:2]
+        to_goal = self._to_goal(pos)
         current = self._velocity(pose)
         self._pulse += 1
         r = np.asarray(ranges, dtype=float)
@@ -237,7 +238,6 @@ class NavPlanner:
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
         if target is not None and self._lane_on():
-            to_goal = self._to_goal(pos)
             fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
             target = self.route.lane(pos, target, self.lane_offset * fade)
         routed = target is not None
@@ -250,7 +250,7 @@ class NavPlanner:
         self.plans += 1
         if self.guard_waypoint and routed:
             res = self._guard(pos, target, res)
-        if self._to_goal(pos) <= self.tol:
+        if to_goal <= self.tol:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = self._final_turn(pose, vr, vl)
