@@ -248,6 +248,51 @@ def test_the_robot_is_not_braked_for_an_echo_it_is_passing() -> None:
     assert vr == pytest.approx(0.6 * ((math.hypot(0.05, 0.4) - 0.25) / 0.5 - 0.05))
 
 
+def test_a_moving_echo_at_the_body_stops_the_way_to_it() -> None:
+    """Movers 4009: two movers closed on a robot from its front and from behind-right, one
+    cluster and no track; it backed away from the first into the second, 0.05 m off (at
+    fault). A moving echo within 0.1 m of the disc on the side the robot drives to zeroes
+    the linear part, tracked or not; the turn part stays. At (0.3, 0): gap 0.05 m, ahead."""
+    ahead = np.array([[0.3, 0.0]])
+    assert close.touch((0, 0, 0), 0.6, 0.4, ahead, 0.25) == pytest.approx((0.1, -0.1))
+    # driving away from it, or it 0.15 m off (outside 0.1), changes nothing
+    assert close.touch((0, 0, 0), -0.3, -0.3, ahead, 0.25) == (-0.3, -0.3)
+    assert close.touch((0, 0, 0), 0.5, 0.5, np.array([[0.4, 0.0]]), 0.25) == (0.5, 0.5)
+    # behind-right, -117° off the heading, 0.05 m off the disc: backing stops
+    behind = 0.3 * np.array([[math.cos(-2.05), math.sin(-2.05)]])
+    assert close.touch((0, 0, 0), -0.2, -0.1, behind, 0.25) == pytest.approx((-0.05, 0.05))
+    assert close.touch((0, 0, 0), 0.2, 0.2, behind, 0.25) == (0.2, 0.2)
+    # backing at 0.25 m/s with 0.6 m/s² of braking the robot needs 0.25 / 0.6 = 0.417 s and
+    # 0.052 m to stop, while an echo closing at 0.25 m/s covers 0.104 m: the reach is
+    # 0.25 + 0.1 + 0.052 + 0.104 = 0.506 m, so an echo 0.45 m behind stops it, 0.55 m not
+    mid, far = np.array([[-0.45, 0.0]]), np.array([[-0.55, 0.0]])
+    assert close.touch((0, 0, 0), -0.5, -0.5, mid, 0.25) == (-0.5, -0.5)
+    assert close.touch((0, 0, 0), -0.5, -0.5, mid, 0.25, -0.25, 0.6) == (0.0, 0.0)
+    assert close.touch((0, 0, 0), -0.5, -0.5, far, 0.25, -0.25, 0.6) == (-0.5, -0.5)
+    # driving forward the reach stays 0.1 m (the brake and the governor act ahead)
+    assert close.touch((0, 0, 0), 0.5, 0.5, -mid, 0.25, 0.25, 0.6) == (0.5, 0.5)
+
+
+@given(
+    st.floats(-0.5, 0.5),
+    st.floats(-0.5, 0.5),
+    st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), max_size=8),
+    st.floats(-math.pi, math.pi),
+)
+def test_touch_keeps_the_turn_and_only_ever_stops(
+    vr: float, vl: float, pts: list[tuple[float, float]], th: float
+) -> None:
+    """Whatever the echoes: the turn part is kept, and the linear part is the command's or
+    0; when it is 0 (and was not), some echo lies within 0.35 m on the driven side."""
+    out_r, out_l = close.touch((0, 0, th), vr, vl, np.array(pts).reshape(-1, 2), 0.25)
+    assert out_r - out_l == pytest.approx(vr - vl)
+    v, w = 0.5 * (vr + vl), 0.5 * (out_r + out_l)
+    assert w == pytest.approx(v) or w == pytest.approx(0.0)
+    if abs(v) > 1e-9 and w == pytest.approx(0.0, abs=1e-12):
+        hx, hy = math.cos(th), math.sin(th)
+        assert any(math.hypot(x, y) <= 0.35 and v * (x * hx + y * hy) > 0.0 for x, y in pts), pts
+
+
 def test_no_threat_no_change() -> None:
     """A track moving away ahead of a robot that follows at its own speed: the roll-out
     keeps the gap, so the planner's command passes unchanged."""
@@ -339,7 +384,8 @@ def test_near_the_goal_the_robot_turns_in_place_to_face_it() -> None:
 def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     """The switches act, not just exist: seed 1 of the U trap is left by the full stack and
     not without its route (VTPC's local minimum, to the time limit); the traffic rule changes
-    the path; without the governor the registry hands out the bare planner."""
+    the path of seed 1 of the L trap (its robot is held by the corner once and backs off);
+    without the governor the registry hands out the bare planner."""
     from vtpc.agents import planners
     from vtpc.agents.nav.governor import Governed
     from vtpc.tools.launch import inproc
@@ -349,9 +395,12 @@ def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     sc = loads(families.text("trap_u", 1))
     full = inproc.run(sc, "vtpc-nav")["robots"][0]
     no_route = inproc.run(sc, "vtpc-nav-no-route")["robots"][0]
-    no_traffic = inproc.run(sc, "vtpc-nav-no-traffic")["robots"][0]
+    trap_l = loads(families.text("trap_l", 1))
+    no_traffic = inproc.run(trap_l, "vtpc-nav-no-traffic")["robots"][0]
     assert full["reached"] and not no_route["reached"]
-    assert no_traffic["path_length_m"] != full["path_length_m"]
+    assert (
+        no_traffic["path_length_m"] != inproc.run(trap_l, "vtpc-nav")["robots"][0]["path_length_m"]
+    )
     assert isinstance(planners.make("vtpc-nav", task_for(sc, 0)), Governed)
     assert not isinstance(planners.make("vtpc-nav-no-governor", task_for(sc, 0)), Governed)
 
@@ -395,9 +444,10 @@ def test_the_fence_keeps_every_route_cell_inside_the_site() -> None:
     assert len(crossing) == 1 and crossing[0] < 1.5, crossing
 
 
-def _wall_end_route() -> SonarRoute:
+def _wall_end_route(**options: float | bool) -> SonarRoute:
     """The route of a robot that mapped the left side of a wall from the top of a 10 x 6 m
-    site down to (5, 1.5), from (4.2, y) for y = 3.0, 2.6, 2.2, on its way to (5.8, 2.2)."""
+    site down to (5, 1.5), from (4.2, y) for y = 3.0, 2.6, 2.2, on its way to (5.8, 2.2);
+    `options` go to SonarRoute."""
     from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
@@ -413,6 +463,7 @@ def _wall_end_route() -> SonarRoute:
         bounds=bounds,
         exact=True,
         sure_range=1.2,
+        **options,  # type: ignore[arg-type]
     )
     poses = [(4.2, y, k * math.pi / 4) for y in (3.0, 2.6, 2.2) for k in range(8)]
     _scan_from(route.update, smap, poses, CONE)
@@ -440,6 +491,64 @@ def test_a_target_in_sight_does_not_lie_behind_a_wall_end() -> None:
     near, near_seen = route.waypoint(here[:2], 0.7), route.waypoint(here[:2], 0.7, sight=True)
     assert near is not None and near_seen is not None
     assert np.array_equal(near, near_seen)
+
+
+def test_a_wide_sight_keeps_the_target_out_of_a_wall_end_s_margin() -> None:
+    """At (4.4, 1.3), below-left of the wall end, on the way round it: the point 0.7 m along
+    the route is in sight of the hard cover only, and the straight way to it crosses the
+    wall end's soft margin (the robot would cut the corner within 0.45 m of it: slalom
+    1005 and 1027 stuck so at wall ends, held by the corner, backing off and coming back).
+    With `sight_wide` the look-ahead first shrinks until the way is out of the margin too:
+    nearer along the route, the same route."""
+    here = (4.4, 1.3)
+    pose = np.array([*here, 0.0])
+    hard, wide = _wall_end_route(), _wall_end_route(sight_wide=True)
+    hard.follow(pose)
+    wide.follow(pose)
+    a = hard.waypoint(pose[:2], 0.7, sight=True)
+    b = wide.waypoint(pose[:2], 0.7, sight=True)
+    assert a is not None and b is not None
+    assert hard.in_sight(here, a) and not hard.in_sight(here, a, wide=True), a
+    assert wide.in_sight(here, b, wide=True), b
+    assert math.dist(here, b) < math.dist(here, a)
+    assert hard.ds.cost() == wide.ds.cost()
+    # where the way is out of every margin both give the full look-ahead's point
+    far = np.array([4.5, 1.6, 0.0])
+    hard.follow(far)
+    wide.follow(far)
+    c, d = hard.waypoint(far[:2], 0.7, True), wide.waypoint(far[:2], 0.7, True)
+    assert c is not None and d is not None and np.array_equal(c, d)
+
+
+def test_the_inner_margin_costs_more_than_the_outer() -> None:
+    """With `near` = 0.1 m, a cell whose centre lies within radius + 0.1 = 0.35 m of a wall's
+    echo costs NEAR_WEIGHT, up to radius + inflation = 0.45 m SOFT_WEIGHT, within the
+    radius ∞: a route through a gap keeps to its middle where it can (slalom 1005: a robot
+    cut round a wall end 0.08 m off it, held there). Cells of the mapped wall end's column
+    x = 4.5..4.9 below it, by their centre's distance to the nearest echo."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.agents.nav.route import NEAR_WEIGHT, SOFT_WEIGHT
+
+    route = _wall_end_route(near=0.1)
+    plain = _wall_end_route()
+    occ = route.occupied.reshape(-1)
+    ex, ey = route._px[occ], route._py[occ]
+    seen = {INF: 0, NEAR_WEIGHT: 0, SOFT_WEIGHT: 0}
+    for c in range(route.nx * route.ny):
+        cx, cy = route._centre(c)
+        if not (4.0 < cx < 5.0 and 0.9 < cy < 3.0) or occ[c]:
+            continue
+        d = float(np.min(np.hypot(ex - cx, ey - cy)))
+        if abs(d - 0.25) < 1e-6 or abs(d - 0.35) < 1e-6 or abs(d - 0.45) < 1e-6:
+            continue  # on a ring's edge
+        want = INF if d < 0.25 else NEAR_WEIGHT if d < 0.35 else SOFT_WEIGHT if d < 0.45 else 1.0
+        got = route._weights([c])[0]
+        assert got == want, (cx, cy, d, got)
+        if want in seen:
+            seen[want] += 1
+        # without `near` the inner margin is the outer one
+        assert plain._weights([c])[0] == (SOFT_WEIGHT if want == NEAR_WEIGHT else want)
+    assert min(seen.values()) > 0, seen
 
 
 def test_a_way_point_into_a_wall_is_turned_until_the_way_is_open() -> None:
@@ -532,7 +641,7 @@ def test_space_no_beam_reached_costs_more_until_a_beam_does() -> None:
     assert route.ds.weight[c] == 1.0
 
 
-def _closed_channel_route(forget_young: int) -> SonarRoute:
+def _closed_channel_route(forget_young: int, forget_wait: int = 0) -> SonarRoute:
     """A route from (2, 0) to (8, 0) in the 1.6 m channel of the forgetting tests (the site
     (-2, -0.8)-(10, 0.8) itself), cones, far echoes only confirming walls."""
     from vtpc.agents.nav.route import SonarRoute
@@ -547,8 +656,31 @@ def _closed_channel_route(forget_young: int) -> SonarRoute:
         CONE,
         bounds=bounds,
         forget_young=forget_young,
+        forget_wait=forget_wait,
         sure_range=1.2,
     )
+
+
+def test_walls_are_forgotten_only_once_no_way_out_has_lasted_forget_wait_scans() -> None:
+    """The closed channel of the test below, with `forget_wait` = 3 scans: the first two
+    scans with no way double the window up to its largest; the wait starts at the third
+    (the first scan back at -1.5 m, where with no wait the walls went at once), so the
+    third, fourth and fifth keep them and the sixth (3 scans after the third) forgets."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -0.8, 10.0, 0.8)
+    blocked = shapes.build_static_map(bounds, walls=[([(3.0, -0.8), (3.0, 0.8)], 0.1)])
+    clear = shapes.build_static_map(bounds)
+    route = _closed_channel_route(100, forget_wait=3)
+    _scan_from(route.update, blocked, [(2.0, 0.0, 0.0)] * 2, CONE)
+    assert route.ds.cost() == INF and route.margin == 16.0
+    back = [(-1.5, 0.0, math.pi)]
+    for _ in range(3):  # scans 3, 4 and 5: waiting
+        _scan_from(route.update, clear, back, CONE)
+        assert route.ds.cost() == INF
+    _scan_from(route.update, clear, back, CONE)  # scan 6: 3 scans since the wait began
+    assert route.ds.cost() < INF
 
 
 def test_with_no_way_out_young_walls_out_of_reach_are_forgotten() -> None:

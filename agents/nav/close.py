@@ -21,6 +21,12 @@ the echo's own (its estimate plus `error`; `worst` while young), takes the body
 (its near point, `body` [m] deeper along the line of sight) behind the axle before T, a
 contact can only come from the side or behind, where the robot is not driving into it.
 With no braking limit (pure kinematics) the robot stops at once and nothing is capped.
+
+Last, `touch`: a moving echo of this pulse within `touch` [m] of the disc on the side the
+robot drives to (backing: plus what it needs to stop) stops the linear part outright,
+tracked or not (two movers closing from front and back at once made one cluster of the one
+and no track of the other: the robot backed into the second). The turn part is kept; a
+robot standing or turning in place that is hit is not driving into it.
 """
 
 from __future__ import annotations
@@ -42,6 +48,10 @@ class CloseParams:
     error: float = 0.15  # [m/s] added to a track's closing speed (its velocity's error)
     min_seen: int = CONFIRMED  # [pulses] a younger track's velocity is not trusted
     body: float = 0.3  # [m] from the near echo to the body's centre (avoid.py's disc)
+    touch: float = 0.1  # [m] a moving echo this near the disc stops the robot's way to it,
+    # ... plus the way the robot needs to stop from its speed now, and what something
+    # closing at `touch_speed` [m/s] covers meanwhile
+    touch_speed: float = 0.25
 
 
 def cap_speed(
@@ -106,3 +116,36 @@ def brake(
     turn = 0.5 * (v_right - v_left)
     v = math.copysign(cap, v)
     return v + turn, v - turn
+
+
+def touch(
+    pose: npt.ArrayLike,
+    v_right: float,
+    v_left: float,
+    points: npt.ArrayLike,
+    radius: float,
+    speed: float = 0.0,
+    decel: float = math.inf,
+    p: CloseParams = CloseParams(),
+) -> tuple[float, float]:
+    """(v_right, v_left) [m/s] with the linear part 0 when a moving echo of `points` (E, 2)
+    [m] lies within `touch` of the disc of `radius` [m] on the side the command drives to
+    (ahead of the axle for v > 0, behind it for v < 0); the turn part kept. Backing at
+    `speed` [m/s] now and braking at `decel` [m/s²], the robot needs |speed| / decel [s]
+    and speed² / (2 decel) [m] to stop, while the echo closes at `touch_speed`: both are
+    added to `touch` (driving forward, `brake` and the governor act ahead; a wider reach
+    there stopped robots meeting robots in corridors and doors)."""
+    v = 0.5 * (v_right + v_left)
+    if v == 0.0:
+        return v_right, v_left
+    x, y, th = (float(a) for a in np.asarray(pose, dtype=float).reshape(3))
+    hx, hy = math.cos(th), math.sin(th)
+    s = abs(speed) if v < 0.0 else 0.0  # backing only: ahead, brake and the governor act
+    stop = s / decel if decel < math.inf else 0.0  # [s]
+    reach = radius + p.touch + 0.5 * s * stop + p.touch_speed * stop
+    for px, py in np.asarray(points, dtype=float).reshape(-1, 2).tolist():
+        dx, dy = px - x, py - y
+        if dx * dx + dy * dy <= reach * reach and v * (dx * hx + dy * hy) > 0.0:
+            turn = 0.5 * (v_right - v_left)
+            return turn, -turn
+    return v_right, v_left

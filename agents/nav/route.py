@@ -27,7 +27,10 @@ What we chose:
   of its centre (the 5-cell cross at 0.2 m cells), in the margin when one lies within radius
   + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m). Entering a margin cell
   costs `SOFT_WEIGHT` times its length: allowed but dear. A hard margin would wall two robots
-  in forever once they stop face to face, each inside the other's margin.
+  in forever once they stop face to face, each inside the other's margin. With `near` > 0
+  (`vtpc-nav`: 0.1 m) the margin's inner part, within radius + `near`, costs `NEAR_WEIGHT`:
+  through a gap the route keeps to the middle where it can, not to the soft edge of a wall
+  end that the robot then rounds 0.1 m off (and is held by).
 - Transient cells (`transient_scans` > 0, `vtpc-nav`): a cell that becomes occupied
   though some beam saw it empty within the last `transient_scans` scans taken in holds something
   that came there — a robot waiting in a corridor, a mover that stopped — not a wall no
@@ -56,11 +59,17 @@ What we chose:
   comes within `sure_range` of them, where the arc is narrow.
 - Forgetting (`forget_young` > 0, `vtpc-nav`): with no way out on the largest window,
   walls younger than `forget_young` scans and farther than `forget_near` from the robot
-  go back to unknown (once per `forget_young` scans). In a site where every goal can be
+  go back to unknown (once per `forget_young` scans), once no way out has lasted
+  `forget_wait` scans: a cone's arc across a gap seen from afar closes it for a moment,
+  until the robot, driving on along its last route, comes near enough to see through.
+  In a site where every goal can be
   reached, no way out means something that came lately blocks it — robots met in a
   corridor the robot then backed out of — and the robot must go and look again.
 - Way-point: the point `lookahead` along the path from the robot, the exact goal when the
   path ends closer than that; cell centres are path vertices, the goal replaces the last.
+  With `sight` it stays where the robot can drive straight to (`in_sight`); with
+  `sight_wide` (`vtpc-nav`) it first stays out of the soft margins too, so that round a
+  wall end the robot does not cut the corner.
 """
 
 from __future__ import annotations
@@ -78,6 +87,7 @@ from vtpc.protocol.types import FloatArray
 # Occupancy evidence and inflation (module docstring).
 _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
+NEAR_WEIGHT = 15.0  # [-] ... of its inner part (`near`), where the body all but touches
 _NEVER = -(1 << 40)  # `carved` of a cell no beam has passed
 RECENT = 40  # [scans taken in] a cell seen empty this recently holds no new wall
 TRANSIENT_WEIGHT = 20.0  # [-] entering a cell blocked only by transient cells
@@ -126,12 +136,19 @@ class SonarRoute:
         unknown_weight: float = 1.0,  # [-] entering a cell no beam has reached costs this
         forget_young: int = 0,  # [scans] with no way out, forget walls this young (0: never)
         forget_near: float = 1.5,  # [m] ... that lie farther than this from the robot
+        forget_wait: int = 0,  # [scans] ... once no way out has lasted this long
         exact: bool = False,  # draw a wall cell's discs round where its echo lay
         sure_range: float = 0.0,  # [m] a cone echo farther than this only confirms walls
+        sight_wide: bool = False,  # `waypoint(sight=True)` keeps out of soft cover first
+        near: float = 0.0,  # [m] beyond the radius: the inner margin, dearer (0: none)
     ) -> None:
         self.sure_range = float(sure_range)
+        self.sight_wide = sight_wide
+        self.near = float(near)
         self.exact = exact
         self.forget_young, self.forget_near = forget_young, float(forget_near)
+        self.forget_wait = forget_wait
+        self._blocked: int | None = None  # scan since which no way out exists
         self._forgot = -(1 << 40)
         self.unknown_weight = float(unknown_weight)
         self.fence = None if bounds is None else np.asarray(bounds, dtype=float).reshape(4)
@@ -157,6 +174,7 @@ class SonarRoute:
         self.radius, self.inflation = float(radius), float(inflation)
         self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
+        self._near = _disc((radius + near) / self.res) if near > 0.0 else []
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
         self.evidence = np.zeros((0, 0), dtype=np.int8)
         self.carved = np.zeros((0, 0), dtype=np.int64)  # pulse of each cell's last miss
@@ -217,6 +235,7 @@ class SonarRoute:
         self.hard = [0] * n  # occupied cells whose hard disc covers each cell
         self.hard_t = [0] * n  # ... transient occupied cells whose hard disc does
         self.soft = [0] * n  # ... whose soft disc does
+        self.close = [0] * n  # ... whose inner margin (`near`) does
         for i, j in zip(*np.nonzero(self.occupied), strict=True):
             self._cover(int(i), int(j), +1, bool(self.transient[i, j]))
         self._fence()
@@ -236,7 +255,10 @@ class SonarRoute:
         xs = (np.arange(self.nx) + self.i0 + 0.5) * self.res  # cell centres [m]
         ys = (np.arange(self.ny) + self.j0 + 0.5) * self.res
         gap = np.minimum.outer(np.minimum(xs - x0, x1 - xs), np.minimum(ys - y0, y1 - ys))
-        for cover, reach in ((self.hard, self.radius), (self.soft, self.radius + self.inflation)):
+        rings = [(self.hard, self.radius), (self.soft, self.radius + self.inflation)]
+        if self.near > 0.0:
+            rings.append((self.close, self.radius + self.near))
+        for cover, reach in rings:
             for c in np.flatnonzero(gap.reshape(-1) < reach).tolist():
                 cover[c] += 1
 
@@ -262,13 +284,15 @@ class SonarRoute:
 
     def _weights(self, cells: Iterable[int]) -> list[float]:
         """Entry weight of each of `cells`: ∞ inside a hard disc, TRANSIENT_WEIGHT inside
-        only transient ones, SOFT_WEIGHT inside a soft one; times `unknown_weight` where no
+        only transient ones, NEAR_WEIGHT inside an inner margin, SOFT_WEIGHT inside a soft
+        one; times `unknown_weight` where no
         beam has been yet. One loop over all (not a method call per cell): a scan flips
         ~100 cells, a rebuild asks for every one."""
-        hard, hard_t, soft, seen, unknown = (
+        hard, hard_t, soft, close, seen, unknown = (
             self.hard,
             self.hard_t,
             self.soft,
+            self.close,
             self._seen,
             self.unknown_weight,
         )
@@ -277,7 +301,14 @@ class SonarRoute:
             if hard[c]:
                 out.append(INF)
                 continue
-            w = TRANSIENT_WEIGHT if hard_t[c] else SOFT_WEIGHT if soft[c] else 1.0
+            if hard_t[c]:
+                w = TRANSIENT_WEIGHT
+            elif close[c]:
+                w = NEAR_WEIGHT
+            elif soft[c]:
+                w = SOFT_WEIGHT
+            else:
+                w = 1.0
             out.append(w if seen[c] else w * unknown)
         return out
 
@@ -290,7 +321,7 @@ class SonarRoute:
         hard = self.hard_t if transient else self.hard
         if self.exact:
             return self._cover_point(i, j, delta, hard)
-        for disc, cover in ((self._hard, hard), (self._soft, self.soft)):
+        for disc, cover in ((self._hard, hard), (self._soft, self.soft), (self._near, self.close)):
             for di, dj in disc:
                 a, b = i + di, j + dj
                 if 0 <= a < nx and 0 <= b < ny:
@@ -309,6 +340,7 @@ class SonarRoute:
         px, py = float(self._px[c0]), float(self._py[c0])
         res, ny, nx = self.res, self.ny, self.nx
         r_hard, r_soft = self.radius, self.radius + self.inflation
+        r_near2 = (self.radius + self.near) ** 2 if self.near > 0.0 else -1.0
         reach = math.ceil(r_soft / res) + 1
         flips = []
         for a in range(max(i - reach, 0), min(i + reach + 1, nx)):
@@ -319,7 +351,13 @@ class SonarRoute:
                 if d2 > r_soft * r_soft:
                     continue
                 c = a * ny + b
-                covers = (hard, self.soft) if d2 <= r_hard * r_hard else (self.soft,)
+                covers = (
+                    (hard, self.soft)
+                    if d2 <= r_hard * r_hard
+                    else (self.soft, self.close)
+                    if d2 <= r_near2
+                    else (self.soft,)
+                )
                 for cover in covers:
                     before = cover[c]
                     cover[c] = before + delta
@@ -546,7 +584,12 @@ class SonarRoute:
             self.margin *= 2.0
             self._build(pos)
         elif self.ds.cost() == INF and self.forget_young > 0:
-            self._forget(pos)
+            if self._blocked is None:
+                self._blocked = self.pulse
+            if self.pulse - self._blocked >= self.forget_wait:
+                self._forget(pos)
+        if self.ds.cost() < INF:
+            self._blocked = None
 
     def _forget(self, pos: npt.NDArray[np.float64]) -> None:
         """No way out even on the largest window: something that came lately blocks every
@@ -627,15 +670,37 @@ class SonarRoute:
         if keep > 0.0:
             self._kept = path
         point = _along(path, lookahead)
-        if not sight or self.in_sight(here, point):
+        if not sight:
             return point
-        reach = lookahead - 0.5 * self.res
-        while reach >= SIGHT_MIN - 1e-9:
-            nearer = _along(path, reach)
-            if self.in_sight(here, nearer):
-                return nearer
-            reach -= 0.5 * self.res
+        # out of the soft margins first, where the route itself keeps out of them that far
+        # (round a wall end), not where it leads through one (into a door, a channel)
+        first_wide = self.sight_wide and not self._soft_ahead(cells, lookahead)
+        for wide in (True, False) if first_wide else (False,):
+            if self.in_sight(here, point, wide):
+                return point
+            reach = lookahead - 0.5 * self.res
+            while reach >= SIGHT_MIN - 1e-9:
+                nearer = _along(path, reach)
+                if self.in_sight(here, nearer, wide):
+                    return nearer
+                reach -= 0.5 * self.res
         return point
+
+    def _soft_ahead(self, cells: list[int], length: float) -> bool:
+        """Whether any of the path's `cells` (the robot's first) within `length` [m] along it
+        lies under soft cover."""
+        soft = self.soft
+        left = length
+        prev = self._centre(cells[0])
+        for c in cells[1:]:
+            q = self._centre(c)
+            left -= math.dist(prev, q)
+            if left < 0.0:
+                return False
+            if soft[c]:
+                return True
+            prev = q
+        return False
 
     def lane(
         self,
@@ -707,12 +772,14 @@ class SonarRoute:
         at = self._at  # plain floats: no array per sample
         return [at(ax + dx * (k / n), ay + dy * (k / n)) for k in range(n + 1)]
 
-    def in_sight(self, a: tuple[float, float], b: npt.ArrayLike) -> bool:
+    def in_sight(self, a: tuple[float, float], b: npt.ArrayLike, wide: bool = False) -> bool:
         """Whether the segment `a`-`b` [m], sampled every half cell, crosses no cell under
-        hard or transient cover once it has left any it starts in (a robot that came within
-        its radius of a wall may still head away from it), and stays inside the window."""
-        hard, hard_t = self.hard, self.hard_t
-        out = False  # left the cover the segment starts in
+        hard or transient cover (`wide`: or soft cover) once it has left any it starts in (a
+        robot that came within its radius of a wall may still head away from it), and stays
+        inside the window."""
+        hard, hard_t, soft = self.hard, self.hard_t, self.soft
+        out = False  # left the hard cover the segment starts in
+        out_soft = False  # ... the soft cover (every hard disc lies in a soft one)
         for c in self._samples(a, _xy(b)):
             if c < 0:
                 return False
@@ -720,6 +787,10 @@ class SonarRoute:
             if covered and out:
                 return False
             out = out or not covered
+            if wide:
+                if soft[c] and out_soft:
+                    return False
+                out_soft = out_soft or not soft[c]
         return True
 
     def turned_into_sight(

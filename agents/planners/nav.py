@@ -9,7 +9,9 @@ echoes, nothing is shared):
    variable target, so the paper's force model (eqs. 6-9) still picks the way-point the
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
    and along slaloms. The target stays in sight (no farther along the route than the
-   robot can drive straight to); VTPC's way-point is turned towards it when the way to the
+   robot can drive straight to, and where it can, not through a wall's margin, so round
+   a wall end the robot does not cut the corner); the route itself keeps to the middle of
+   gaps (a dearer inner margin); VTPC's way-point is turned towards it when the way to the
    way-point crosses a mapped wall and the way to the target does not (`_guard`); and
    within 0.3 m of the goal the robot turns in place to face it (`_final_turn`). While no
    route exists (every way blocked, e.g. by robots standing in a door) the robot follows
@@ -22,8 +24,9 @@ echoes, nothing is shared):
    ahead also moves the target to the robot's right (keep right, pass left to left), and
    once the robot has met moving echoes the target keeps a standing lane right of the route
    in channels (`SonarRoute.lane`). Last, the robot brakes so it could stop before a moving
-   echo close ahead reaches it (agents/nav/close.py): a mover that turns into the robot
-   meets one standing, not driving into it.
+   echo close ahead reaches it (agents/nav/close.py), and stops driving towards any moving
+   echo, tracked or not, nearer than it could stop short of (`close.touch`): a mover that
+   turns into the robot meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing.
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
@@ -56,6 +59,7 @@ class NavPlanner:
     use_traffic = True
     governed = True  # read by agents/planners/__init__.py `make`
     use_close = True  # brake for moving echoes close ahead (agents/nav/close.py)
+    use_touch = True  # ... and never drive on towards one within 0.1 m (close.touch)
     # [m] how far along the route VTPC's variable target lies: near enough that the target
     # circle (its diameter robot-target) leaves out the edges of a door the robot is centred in
     route_lookahead = 0.7
@@ -65,6 +69,10 @@ class NavPlanner:
     transient_hold_s = 10.0  # [s] ... until it has stood this long
     unknown_weight = 2.0  # [-] a route through space no beam has reached costs this much more
     forget_young_s = 30.0  # [s] with no way out, walls this young and out of reach go
+    # [s] ... once no way out has lasted this long: a far cone's arc across a channel
+    # closed it for a pulse, and forgetting then opened false gaps all over the map, each
+    # a tour (slalom 3004); meanwhile the robot follows its last route and sees through
+    forget_wait_s = 5.0
     exact_walls = True  # a wall cell blocks round where its echo lay, not round its centre
     # [m] a cone echo farther than this only confirms walls already on the grid: its arc
     # (0.63 m at 1.2 m) is too wide to place a new one (a corridor's walls, met at the
@@ -80,6 +88,13 @@ class NavPlanner:
     # the target is no farther along the route than the robot can drive straight to
     # (SonarRoute.waypoint `sight`): round a wall end it does not lie behind the end
     target_in_sight = True
+    # ... and first out of the walls' soft margins (`SonarRoute.waypoint` `sight_wide`):
+    # a straight way that grazes a wall end's hard cover cut the corner, and the robot was
+    # held by it (slaloms 1005, 1027: back-off, back, again, out of time)
+    target_wide = True
+    # [m] the inner part of the margin, dearer (SonarRoute `near`): routes keep to the
+    # middle of a gap where it has room
+    near_margin = 0.1
     # VTPC's way-point never leads into a mapped wall while the target is in sight
     # (`_guard`): in a channel narrower than about 1 m the repulsion of the nearer side
     # pointed the robot into the other
@@ -110,8 +125,11 @@ class NavPlanner:
             bounds=task.bounds,
             unknown_weight=self.unknown_weight,
             forget_young=round(self.forget_young_s / (task.dt * self.map_every)),
+            forget_wait=round(self.forget_wait_s / (task.dt * self.map_every)),
             exact=self.exact_walls,
             sure_range=self.sure_range,
+            sight_wide=self.target_wide,
+            near=self.near_margin,
         )
 
         self.tracker = tracks.EchoTracker(task.dt)
@@ -281,6 +299,10 @@ class NavPlanner:
             self._escape = None
         if self.use_close and self.use_tracks:
             vr, vl = close.brake(pose, vr, vl, live, self.radius, self.accel[1], self.dt)
+        if self.use_touch and self.use_tracks:
+            vr, vl = close.touch(
+                pose, vr, vl, points[fresh], self.radius, current[0], self.accel[1]
+            )
         return vr, vl, res
 
 
