@@ -4,10 +4,28 @@ random during repeated real runs; every run completes and nothing is left behind
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from tests.conftest import small_fig13
+from vtpc.tools.bench.rss import RssSampler
 from vtpc.tools.launch.procs import Proc, script
+
+
+def test_a_process_that_ends_before_it_settles_is_still_measured(tmp_path: Path) -> None:
+    # a soak run can be over before its processes are `settle` s old (the first run of the
+    # test below, on a fast machine): its RSS is then its last look before
+    pr = Proc("short", [sys.executable, "-c", "import time; time.sleep(0.3)"], tmp_path / "log")
+    rss = RssSampler(settle=60.0)
+    try:
+        rss.sample([pr])
+        assert pr.wait(10) == 0
+    finally:
+        pr.stop()
+    assert rss.series == {}  # nothing settled
+    assert rss.names() == ["short"]
+    assert 0.0 < rss.first("short") == rss.last("short") == rss.peak("short") < 1000.0  # [MB]
+    assert rss.first("never") == 0.0
 
 
 def test_short_soak_completes_and_leaves_no_process(tmp_path: Path) -> None:

@@ -75,7 +75,7 @@ def soak_run(scenario: str, out: Path, rng: random.Random, kill_every: float) ->
     pids = [pr.pid for pr in fleet.procs]
     left = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != "zombie"]
     m = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").exists() else {}
-    agent_series = [k for k in rss.series if k.startswith("agent")]
+    agent_series = [k for k in rss.names() if k.startswith("agent")]
     return {
         "completed": world.poll() == 0 and bool(m),
         "reached": sum(1 for r in m.get("robots", []) if r["reached"]),
