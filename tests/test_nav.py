@@ -210,6 +210,49 @@ def test_a_threat_from_the_side_makes_the_robot_move_out_of_its_path() -> None:
     assert abs(0.5 * (vr + vl)) > 0.2  # it drives, forward or back, out of the way
 
 
+def test_keep_gets_a_mover_alongside_farther_off() -> None:
+    """A mover 0.75 m to the robot's left (centre; its disc 0.3 m behind the echo), going
+    the robot's way at 0.3 m/s while the robot drives on at 0.3 m/s: the gap stays
+    0.75 - 0.25 - 0.3 = 0.2 m >= `safe` all along, so without `keep` the planner's command
+    stands. With `keep` = 0.8 m it is nearer than that: the command chosen ends farther from
+    the mover after `keep_s` than the planner's would (0.2 m), and meets nothing."""
+    mover = np.array([0.0, 0.75 - 0.3])  # its echo, on the side facing the robot
+    t = tracks.Track(0, mover, np.array([0.3, 0.0]), mover, seen=5)
+    danger = avoid.threats([t], (0.0, 0.0))
+
+    def choose(p: avoid.AvoidParams) -> tuple[float, float]:
+        return avoid.choose(
+            (0, 0, 0), 0.3, 0.3, (0.3, 0.0), danger, [], 0.25, 0.33, 0.5, (0.3, 0.6, 1.74), p
+        )
+
+    assert choose(avoid.AvoidParams()) == (0.3, 0.3)
+    keep = avoid.AvoidParams(keep=0.8)
+    vr, vl = choose(keep)
+    assert (vr, vl) != (0.3, 0.3)
+    # the same roll-out the choice made: the planner's command first, then the grid
+    cand = np.vstack([[0.3, 0.0], avoid._candidates(0.5, 0.33)])
+    gap, _later, _into, dmin = avoid._roll_out(
+        (0.0, 0.0, 0.0), cand, (0.3, 0.0), danger, np.zeros((0, 2)), 0.25, 0.33, 0.5,
+        (0.3, 0.6, 1.74), keep,
+    )  # fmt: skip
+    away = dmin[round(keep.keep_s / keep.step) - 1]
+    v, w = 0.5 * (vr + vl), (vr - vl) / 0.33
+    (row,) = np.flatnonzero((np.abs(cand[1:, 0] - v) < 1e-9) & (np.abs(cand[1:, 1] - w) < 1e-9))
+    assert away[0] == pytest.approx(0.2, abs=0.01)  # the planner's: alongside, 0.2 m
+    assert gap[1 + row] >= 0.0 and away[1 + row] > away[0] + 0.05
+
+
+def test_walled_tells_a_corridor_from_open_ground() -> None:
+    """In a 2 m corridor along x (the fence at |y| = 1, hard cover from |y| = 0.75) a robot
+    at (2, 0) heading along it has walls within 1.6 m on both sides: walled. Heading across
+    it, its sides look along the corridor (the fence 4 m behind, 8 m ahead): not. In a
+    10 m wide site: not."""
+    corridor = _channel_route(1.0)
+    assert corridor.walled(np.array([2.0, 0.0, 0.0]))
+    assert not corridor.walled(np.array([2.0, 0.0, math.pi / 2]))
+    assert not _channel_route(5.0).walled(np.array([2.0, 0.0, 0.0]))
+
+
 def test_the_robot_brakes_for_a_moving_echo_close_ahead() -> None:
     """A young track (seen 2 pulses, its velocity not trusted) 0.5 m ahead and 0.2 m left of
     a robot driving at 0.5 m/s: its gap is √(0.5² + 0.2²) - 0.25 = 0.2885 m, which at the
@@ -772,6 +815,25 @@ def test_the_lane_is_kept_only_after_meeting_a_moving_echo() -> None:
     assert p._lane_on()
     p._pulse += 1
     assert not p._lane_on()
+
+
+def test_keeping_off_waits_for_a_track_to_linger() -> None:
+    """`_lingering`: a track whose near echo stays 0.5 m from the robot's centre (its disc
+    0.25 m off, under `avoid_keep` = 0.8 m) counts from its first pulse; at dt = 0.05 s it
+    lingers from the 30th (30 x 0.05 = 1.5 s = `keep_linger_s`). One that leaves for a pulse
+    starts again from 0; another track's count is its own."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    sc = scenario.load("fig13_crossing")
+    p = NavPlanner(scenario.task_for(sc, 0))
+    assert p.dt == 0.05 and p.keep_linger_s == 1.5
+    pose = np.array([0.0, 0.0, 0.0])
+    near = tracks.Track(7, np.array([0.5, 0.0]), np.zeros(2), np.array([0.5, 0.0]), seen=5)
+    far = tracks.Track(8, np.array([2.0, 0.0]), np.zeros(2), np.array([2.0, 0.0]), seen=5)
+    assert [p._lingering(pose, [near, far]) for _ in range(30)] == [False] * 29 + [True]
+    assert not p._lingering(pose, [far])  # gone for a pulse: its count is dropped
+    assert not p._lingering(pose, [near])
 
 
 def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:

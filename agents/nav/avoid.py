@@ -16,6 +16,14 @@ stands if its gap is at least `safe` [m]; otherwise the candidate with the large
 when every one meets a threat, one that is not driving into it then (a robot hit while it
 stands or backs away is not at fault), and of those the one that meets it latest. The last
 escape keeps a small edge, so that near-equal escapes do not alternate pulse by pulse.
+
+With `keep` > 0 (`vtpc-nav` on open ground, once a track has lingered near) a threat
+already nearer than `keep` [m] is to be got farther off, not only kept from contact: the
+planner's command stands only if its gap after `keep_s` [s] is at least `keep` (and its
+smallest gap at least `safe`); else the candidate with the largest gap after `keep_s` wins
+(capped at `keep` + `slack`), among those that meet no threat. The smallest gap over the
+roll-out cannot tell a robot that gets away from one that stays beside a mover: it is the
+gap now for both.
 """
 
 from __future__ import annotations
@@ -46,6 +54,8 @@ class AvoidParams:
     static_margin: float = 0.05  # [m]
     stick: float = 0.05  # [m] edge of the last escape's gap
     stick_s: float = 0.3  # [s] edge of the last escape's time to contact
+    keep: float = 0.0  # [m] a threat nearer than this now: get it farther off (0: off)
+    keep_s: float = 1.0  # [s] ... judged by the gap this far into the roll-out
 
 
 def threats(
@@ -171,7 +181,7 @@ def _roll_out(
     vmax: float,
     accel: tuple[float, float, float],
     p: AvoidParams,
-) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_], FloatArray]:
     """Every candidate (C, 2) (v, ω) of `choose` rolled out for `horizon`: per candidate the
     smallest predicted gap to a threat (-∞ if it meets a static echo of `stat` within
     `static_s`), the time [s] of its first contact (0 after a static one, `horizon` with
@@ -233,7 +243,7 @@ def _roll_out(
     ]
     driving_in = np.zeros(n, dtype=bool)
     driving_in[rows] = v[k, rows] * toward > 0.0
-    return gap, later, driving_in
+    return gap, later, driving_in, dmin
 
 
 def choose(
@@ -261,18 +271,28 @@ def choose(
     own_gap = _own_gap(
         (x, y, th), v_right, v_left, current, danger, stat, radius, wheel_base, accel, p
     )
-    if own_gap >= p.safe:
+    near = p.keep > 0.0 and any(
+        math.hypot(x - float(c[0]), y - float(c[1])) - radius - p.obstacle_radius < p.keep
+        for c, _ in danger
+    )
+    if own_gap >= p.safe and not near:
         return v_right, v_left  # the common case, in plain floats: no escape needed
     own = np.array([[0.5 * (v_right + v_left), (v_right - v_left) / wheel_base]])
     cand = np.vstack([own, _candidates(vmax, wheel_base)])  # (C, 2)
-    gap, later, driving_in = _roll_out(
+    gap, later, driving_in, dmin = _roll_out(
         (x, y, th), cand, current, danger, stat, radius, wheel_base, vmax, accel, p
     )
-    if gap[0] >= p.safe:
+    if near:
+        away = dmin[min(round(p.keep_s / p.step), dmin.shape[0]) - 1]
+        if gap[0] >= p.safe and away[0] >= p.keep:
+            return v_right, v_left
+        score = np.where(gap >= 0.0, np.minimum(away, p.keep + p.slack), -1.0)
+    elif gap[0] >= p.safe:
         return v_right, v_left
-    # first the gap (capped: beyond safe + slack all are as good); candidates that meet a
-    # threat all share the lowest rank and go by the time they gain before contact
-    score = np.where(gap >= 0.0, np.minimum(gap, p.safe + p.slack), -1.0)
+    else:
+        # first the gap (capped: beyond safe + slack all are as good); candidates that
+        # meet a threat all share the lowest rank and go by the time they gain before contact
+        score = np.where(gap >= 0.0, np.minimum(gap, p.safe + p.slack), -1.0)
     if last is not None:
         lv, lw = 0.5 * (last[0] + last[1]), (last[0] - last[1]) / wheel_base
         same = (np.abs(cand[:, 0] - lv) < 1e-9) & (np.abs(cand[:, 1] - lw) < 1e-9)

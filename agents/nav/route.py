@@ -743,6 +743,12 @@ class SonarRoute:
             best = q
         return best
 
+    def walled(self, pose: npt.NDArray[np.float64], reach: float = 1.6) -> bool:
+        """Whether the robot at `pose` (3,) stands between walls: hard cover within `reach`
+        [m] on both sides, square to its heading (a corridor, a channel; not open ground)."""
+        th = float(pose[2])
+        return self._walled(pose[:2], np.array([math.sin(th), -math.cos(th)]), reach)
+
     def _walled(
         self, p: npt.NDArray[np.float64], right: npt.NDArray[np.float64], reach: float
     ) -> bool:

@@ -20,13 +20,16 @@ echoes, nothing is shared):
    the robot's own cones saw empty are of something that moved; they stay out of the grid
    and are clustered and tracked from pulse to pulse in the world frame, each with a
    velocity estimate; the command is rolled out against every moving track and, when the
-   gap would close, the escape that keeps the largest one is sent. Something coming from
-   ahead also moves the target to the robot's right (keep right, pass left to left), and
-   once the robot has met moving echoes the target keeps a standing lane right of the route
-   in channels (`SonarRoute.lane`). Last, the robot brakes so it could stop before a moving
-   echo close ahead reaches it (agents/nav/close.py), and stops driving towards any moving
-   echo, tracked or not, nearer than it could stop short of (`close.touch`): a mover that
-   turns into the robot meets one standing, not driving into it.
+   gap would close, the escape that keeps the largest one is sent; on open ground (no walls
+   within 1.6 m either side) a moving echo that stays nearer than `avoid_keep` is got
+   farther off.
+   Something coming from ahead also moves the target to the robot's right (keep right,
+   pass left to left), and once the robot has met moving echoes the target keeps a
+   standing lane right of the route in channels (`SonarRoute.lane`). Last, the robot
+   brakes so it could stop before a moving echo close ahead reaches it
+   (agents/nav/close.py), and stops driving towards any moving echo, tracked or not,
+   nearer than it could stop short of (`close.touch`): a mover that turns into the robot
+   meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing.
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
@@ -101,6 +104,15 @@ class NavPlanner:
     guard_waypoint = True
     final_radius = 0.3  # [m] ... near the goal, turn in place to face it (`_final_turn`)
     final_angle = 0.35  # [rad] ... when it lies more than this off the heading
+    # [m] on open ground (no walls within 1.6 m either side, `SonarRoute.walled`), a moving
+    # echo nearer than this is to be got farther off, not only kept from contact
+    # (`AvoidParams.keep`): a random mover circling a robot that pivots towards its
+    # way-point hit it in the end, after 2-8 s of being a threat; in a corridor robots must
+    # pass closer than this, and the lane and the traffic rule sort them out
+    avoid_keep = 0.8
+    # [s] ... once a track has stayed that near this long: robots crossing in a circle swap
+    # pass within it for a moment, and keeping off them made the swaps 29 % longer
+    keep_linger_s = 1.5
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -132,6 +144,10 @@ class NavPlanner:
             near=self.near_margin,
         )
 
+        self.avoid_walled = avoid.AvoidParams()
+        self._near: dict[int, int] = {}  # track id -> pulses within `avoid_keep` in a row
+        self._linger = False  # some track has (`_lingering`)
+        self.avoid_open = dataclasses.replace(self.avoid_walled, keep=self.avoid_keep)
         self.tracker = tracks.EchoTracker(task.dt)
         self.empty = freespace.EmptySpace(self.sonar_poses, self.max_range, beam_width(task))
         self.radius, self.wheel_base, self.dt = task.radius, task.wheel_base, task.dt
@@ -215,6 +231,27 @@ class NavPlanner:
         self.guards += 1
         return dataclasses.replace(res, waypoint=wp)
 
+    def _lingering(self, pose: np.ndarray, live: list[tracks.Track]) -> bool:
+        """Whether some track has stayed within `avoid_keep` of the robot's disc for
+        `keep_linger_s` or longer (counted per track id, pulse by pulse)."""
+        x, y = float(pose[0]), float(pose[1])
+        near: dict[int, int] = {}
+        for t in live:
+            if t.missed:
+                continue
+            gap = math.hypot(x - float(t.near[0]), y - float(t.near[1])) - self.radius
+            if gap < self.avoid_keep:
+                near[t.id] = self._near.get(t.id, 0) + 1
+        self._near = near
+        return any(n * self.dt >= self.keep_linger_s for n in near.values())
+
+    def _avoid_params(self, pose: np.ndarray) -> avoid.AvoidParams:
+        """The escape's parameters: with `avoid_keep` on open ground and a track lingering
+        near, the defaults otherwise (between walls, or with no map)."""
+        if self._linger and self.use_route and not self.route.walled(pose):
+            return self.avoid_open
+        return self.avoid_walled
+
     def _final_turn(self, pose: np.ndarray, vr: float, vl: float) -> tuple[float, float]:
         """Within `final_radius` of the goal and facing more than `final_angle` away from
         it, turn in place towards it instead. The fuzzy controller pivots on one wheel for a
@@ -255,6 +292,7 @@ class NavPlanner:
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
+        self._linger = self.avoid_keep > 0.0 and self._lingering(pose, live)
         if target is not None and self._lane_on():
             fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
             target = self.route.lane(pos, target, self.lane_offset * fade)
@@ -287,6 +325,7 @@ class NavPlanner:
                 self.wheel_base,
                 self.vmax,
                 self.accel,
+                self._avoid_params(pose),
                 last=self._escape,
             )
             if (nr, nl) != (vr, vl):
