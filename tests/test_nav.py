@@ -820,18 +820,18 @@ def test_the_lane_is_kept_only_after_meeting_a_moving_echo() -> None:
 def test_keeping_off_waits_for_a_track_to_linger() -> None:
     """`_lingering`: a track whose near echo stays 0.5 m from the robot's centre (its disc
     0.25 m off, under `avoid_keep` = 0.8 m) counts from its first pulse; at dt = 0.05 s it
-    lingers from the 30th (30 x 0.05 = 1.5 s = `keep_linger_s`). One that leaves for a pulse
+    lingers from the 20th (20 x 0.05 = 1.0 s = `keep_linger_s`). One that leaves for a pulse
     starts again from 0; another track's count is its own."""
     from vtpc.agents.planners.nav import NavPlanner
     from vtpc.world import scenario
 
     sc = scenario.load("fig13_crossing")
     p = NavPlanner(scenario.task_for(sc, 0))
-    assert p.dt == 0.05 and p.keep_linger_s == 1.5
+    assert p.dt == 0.05 and p.keep_linger_s == 1.0
     pose = np.array([0.0, 0.0, 0.0])
     near = tracks.Track(7, np.array([0.5, 0.0]), np.zeros(2), np.array([0.5, 0.0]), seen=5)
     far = tracks.Track(8, np.array([2.0, 0.0]), np.zeros(2), np.array([2.0, 0.0]), seen=5)
-    assert [p._lingering(pose, [near, far]) for _ in range(30)] == [False] * 29 + [True]
+    assert [p._lingering(pose, [near, far]) for _ in range(20)] == [False] * 19 + [True]
     assert not p._lingering(pose, [far])  # gone for a pulse: its count is dropped
     assert not p._lingering(pose, [near])
 

@@ -111,8 +111,8 @@ class NavPlanner:
     # pass closer than this, and the lane and the traffic rule sort them out
     avoid_keep = 0.8
     # [s] ... once a track has stayed that near this long: robots crossing in a circle swap
-    # pass within it for a moment, and keeping off them made the swaps 29 % longer
-    keep_linger_s = 1.5
+    # pass within it for a moment, and keeping off them at once made the swaps 29 % longer
+    keep_linger_s = 1.0
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
