@@ -836,6 +836,29 @@ def test_keeping_off_waits_for_a_track_to_linger() -> None:
     assert not p._lingering(pose, [near])
 
 
+def test_keeping_off_stays_off_in_a_crowd() -> None:
+    """`_lingering` with `keep_crowd` = 2: one track 0.5 m off lingers from its 20th pulse,
+    as above; with two more confirmed tracks within `keep_crowd_range` = 2 m of the disc
+    (centres 1.5 m off: discs 1.25 m off) three are near and no pulse lingers, the near
+    one's count still kept; once the crowd thins to two, it lingers at once (count 25)."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    sc = scenario.load("fig13_crossing")
+    p = NavPlanner(scenario.task_for(sc, 0))
+    assert p.keep_crowd == 2 and p.keep_crowd_range == 2.0
+    pose = np.array([0.0, 0.0, 0.0])
+
+    def track(k: int, x: float, y: float) -> tracks.Track:
+        return tracks.Track(k, np.array([x, y]), np.zeros(2), np.array([x, y]), seen=5)
+
+    near = track(7, 0.5, 0.0)
+    crowd = [near, track(8, 0.0, 1.5), track(9, 0.0, -1.5)]
+    assert [p._lingering(pose, crowd) for _ in range(24)] == [False] * 24
+    assert p._near[7] == 24
+    assert p._lingering(pose, crowd[:2])  # two near: 25 pulses >= 20
+
+
 def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
     """A channel 0.76 m wide (faces at y = ±0.38, ideal rays): a robot of radius 0.25 fits
     on the cells whose centres are at y = ±0.1 (0.28 m from each face). Discs drawn round

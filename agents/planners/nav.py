@@ -22,7 +22,7 @@ echoes, nothing is shared):
    velocity estimate; the command is rolled out against every moving track and, when the
    gap would close, the escape that keeps the largest one is sent; on open ground (no walls
    within 1.6 m either side) a moving echo that stays nearer than `avoid_keep` is got
-   farther off.
+   farther off, unless more than `keep_crowd` tracks are near (a crowd).
    Something coming from ahead also moves the target to the robot's right (keep right,
    pass left to left), and once the robot has met moving echoes the target keeps a
    standing lane right of the route in channels (`SonarRoute.lane`). Last, the robot
@@ -113,6 +113,11 @@ class NavPlanner:
     # [s] ... once a track has stayed that near this long: robots crossing in a circle swap
     # pass within it for a moment, and keeping off them at once made the swaps 29 % longer
     keep_linger_s = 1.0
+    # [tracks] ... and only while at most this many confirmed tracks are within
+    # `keep_crowd_range` [m] of the disc: in a crowd every neighbour lingers near, and
+    # getting farther off each made the 64-robot swap take 264 s instead of 220
+    keep_crowd = 2
+    keep_crowd_range = 2.0
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -233,16 +238,23 @@ class NavPlanner:
 
     def _lingering(self, pose: np.ndarray, live: list[tracks.Track]) -> bool:
         """Whether some track has stayed within `avoid_keep` of the robot's disc for
-        `keep_linger_s` or longer (counted per track id, pulse by pulse)."""
+        `keep_linger_s` or longer (counted per track id, pulse by pulse), with at most
+        `keep_crowd` confirmed tracks within `keep_crowd_range` of it (the counts go on
+        in a crowd; only the answer is no)."""
         x, y = float(pose[0]), float(pose[1])
         near: dict[int, int] = {}
+        crowd = 0
         for t in live:
             if t.missed:
                 continue
             gap = math.hypot(x - float(t.near[0]), y - float(t.near[1])) - self.radius
             if gap < self.avoid_keep:
                 near[t.id] = self._near.get(t.id, 0) + 1
+            if gap < self.keep_crowd_range and t.seen >= tracks.CONFIRMED:
+                crowd += 1
         self._near = near
+        if crowd > self.keep_crowd:
+            return False
         return any(n * self.dt >= self.keep_linger_s for n in near.values())
 
     def _avoid_params(self, pose: np.ndarray) -> avoid.AvoidParams:
