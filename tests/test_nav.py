@@ -931,3 +931,29 @@ def test_bench_pulse_times_every_pulse_of_each_planner() -> None:
         ("vtpc", "clutter", 120),
     ], out
     assert float(rows[0][6]) == 1.0 and all(float(r[3]) > 0.0 for r in rows), out
+
+
+def test_passing_right_is_for_robots_met_lately() -> None:
+    """`_vtpc_params`: while the traffic rule yields (10 s after a back-off), VTPC plans
+    with the pass-on-the-right share only if a moving echo was tracked within
+    `yield_met_s` = 10 s: never met, the plain parameters; met 200 pulses ago (200 x 0.05 =
+    10 s), the share; 201 pulses ago (10.05 s), the plain ones again. Not yielding: plain."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    sc = scenario.load("fig13_crossing")
+    p = NavPlanner(scenario.task_for(sc, 0))
+    rule = p.traffic
+    assert rule is not None and p.yield_met_s == 10.0 and p.dt == 0.05
+    assert p.yield_params != p.params
+    rule._yield = 5.0  # [s] of passing right left, as after a back-off
+    assert rule.yielding
+    p._pulse = 1000
+    assert p._vtpc_params(rule) is p.params  # no track ever
+    p._met = 800
+    assert p._vtpc_params(rule) is p.yield_params
+    p._met = 799
+    assert p._vtpc_params(rule) is p.params
+    p._met = 1000
+    rule._yield = 0.0
+    assert p._vtpc_params(rule) is p.params

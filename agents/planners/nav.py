@@ -31,7 +31,8 @@ echoes, nothing is shared):
    nearer than it could stop short of (`close.touch`): a mover that turns into the robot
    meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
-   pass-on-the-right, so robots meeting robots give way instead of pushing.
+   pass-on-the-right, so robots meeting robots give way instead of pushing (passing right
+   only once the robot has tracked a moving echo lately: a wall end backs it off too).
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
    registry: no forward speed that cannot stop before the nearest echo in the swept path.
 """
@@ -43,7 +44,7 @@ import math
 
 import numpy as np
 
-from vtpc.agents import fuzzy, vtpc
+from vtpc.agents import fuzzy, traffic, vtpc
 from vtpc.agents.nav import avoid, close, freespace, tracks
 from vtpc.agents.nav.route import SonarRoute
 from vtpc.agents.planners import register, traffic_rule, vtpc_params
@@ -118,6 +119,10 @@ class NavPlanner:
     # getting farther off each made the 64-robot swap take 264 s instead of 220
     keep_crowd = 2
     keep_crowd_range = 2.0
+    # [s] the traffic rule's pass-on-the-right share (`_vtpc_params`) only with a moving
+    # echo tracked this recently: slaloms 3401 and 3407 (a robot alone, held at a wall end
+    # and backed off) reach with it, 57 -> 59 of 63 tuning slaloms, 56 -> 55 of 60 others
+    yield_met_s = 10.0
     keep_right = 0.6  # [m] target offset while something comes at the robot from ahead
     ahead_range = 4.0  # [m]
     ahead_angle = 0.8  # [rad]
@@ -188,14 +193,23 @@ class NavPlanner:
         x, y = pos.tolist()
         return math.hypot(gx - x, gy - y)
 
+    def _met_lately(self, memory_s: float) -> bool:
+        """Whether some moving echo was tracked (confirmed) within the last `memory_s` [s]."""
+        return self._met is not None and (self._pulse - self._met) * self.dt <= memory_s
+
+    def _vtpc_params(self, rule: traffic.TrafficRule | None) -> vtpc.VtpcParams:
+        """What VTPC plans with: the pass-on-the-right share while the traffic rule yields
+        and a moving echo was tracked within `yield_met_s` — passing right is for robots
+        meeting robots, and a robot alone that backed off a wall end went on pushed round
+        it, its way-point flipping between the share's side and the target's."""
+        if rule is not None and rule.yielding and self._met_lately(self.yield_met_s):
+            return self.yield_params
+        return self.params
+
     def _lane_on(self) -> bool:
         """Whether the standing keep-right lane (SonarRoute.lane) applies this pulse: some
         moving echo was tracked within `lane_memory_s`."""
-        return (
-            self.lane_offset > 0.0
-            and self._met is not None
-            and (self._pulse - self._met) * self.dt <= self.lane_memory_s
-        )
+        return self.lane_offset > 0.0 and self._met_lately(self.lane_memory_s)
 
     def _keep_right(
         self, pose: np.ndarray, target: np.ndarray, live: list[tracks.Track]
@@ -313,7 +327,7 @@ class NavPlanner:
             target = self.goal
         target = self._keep_right(pose, target, live)
         rule = self.traffic if self.use_traffic else None
-        params = self.yield_params if rule is not None and rule.yielding else self.params
+        params = self._vtpc_params(rule)
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
         self.plans += 1
         if self.guard_waypoint and routed:
