@@ -836,6 +836,24 @@ def test_keeping_off_waits_for_a_track_to_linger() -> None:
     assert not p._lingering(pose, [near])
 
 
+def test_keeping_off_applies_on_open_ground_while_a_track_lingers() -> None:
+    """`_avoid_params`: the escape keeps off (`keep` = `avoid_keep` = 0.8 m) only while a
+    track lingers and the robot stands on open ground (a 10 m wide site); in a 2 m corridor
+    (walls 1 m either side, `SonarRoute.walled`), or with nothing lingering, the defaults
+    (`keep` = 0: off)."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    sc = scenario.load("fig13_crossing")
+    p = NavPlanner(scenario.task_for(sc, 0))
+    pose = np.array([2.0, 0.0, 0.0])
+    p.route = _channel_route(5.0)
+    assert p._avoid_params(pose, True).keep == p.avoid_keep == 0.8
+    assert p._avoid_params(pose, False).keep == 0.0
+    p.route = _channel_route(1.0)
+    assert p._avoid_params(pose, True).keep == 0.0
+
+
 def test_keeping_off_stays_off_in_a_crowd() -> None:
     """`_lingering` with `keep_crowd` = 2: one track 0.5 m off lingers from its 20th pulse,
     as above; with two more confirmed tracks within `keep_crowd_range` = 2 m of the disc

@@ -156,7 +156,6 @@ class NavPlanner:
 
         self.avoid_walled = avoid.AvoidParams()
         self._near: dict[int, int] = {}  # track id -> pulses within `avoid_keep` in a row
-        self._linger = False  # some track has (`_lingering`)
         self.avoid_open = dataclasses.replace(self.avoid_walled, keep=self.avoid_keep)
         self.tracker = tracks.EchoTracker(task.dt)
         self.empty = freespace.EmptySpace(self.sonar_poses, self.max_range, beam_width(task))
@@ -271,10 +270,11 @@ class NavPlanner:
             return False
         return any(n * self.dt >= self.keep_linger_s for n in near.values())
 
-    def _avoid_params(self, pose: np.ndarray) -> avoid.AvoidParams:
-        """The escape's parameters: with `avoid_keep` on open ground and a track lingering
-        near, the defaults otherwise (between walls, or with no map)."""
-        if self._linger and self.use_route and not self.route.walled(pose):
+    def _avoid_params(self, pose: np.ndarray, linger: bool) -> avoid.AvoidParams:
+        """The escape's parameters: with `avoid_keep` on open ground while a track lingers
+        near (`linger`, this pulse's `_lingering`), the defaults otherwise (between walls,
+        or with no map)."""
+        if linger and self.use_route and not self.route.walled(pose):
             return self.avoid_open
         return self.avoid_walled
 
@@ -318,7 +318,7 @@ class NavPlanner:
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
-        self._linger = self.avoid_keep > 0.0 and self._lingering(pose, live)
+        linger = self.avoid_keep > 0.0 and self._lingering(pose, live)
         if target is not None and self._lane_on():
             fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
             target = self.route.lane(pos, target, self.lane_offset * fade)
@@ -351,7 +351,7 @@ class NavPlanner:
                 self.wheel_base,
                 self.vmax,
                 self.accel,
-                self._avoid_params(pose),
+                self._avoid_params(pose, linger),
                 last=self._escape,
             )
             if (nr, nl) != (vr, vl):
