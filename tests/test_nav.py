@@ -3,6 +3,7 @@ worked out by hand, then the composed planner on maps a reactive planner cannot 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -831,9 +832,9 @@ def test_keeping_off_waits_for_a_track_to_linger() -> None:
     pose = np.array([0.0, 0.0, 0.0])
     near = tracks.Track(7, np.array([0.5, 0.0]), np.zeros(2), np.array([0.5, 0.0]), seen=5)
     far = tracks.Track(8, np.array([2.0, 0.0]), np.zeros(2), np.array([2.0, 0.0]), seen=5)
-    assert [p._lingering(pose, [near, far]) for _ in range(20)] == [False] * 19 + [True]
-    assert not p._lingering(pose, [far])  # gone for a pulse: its count is dropped
-    assert not p._lingering(pose, [near])
+    assert [p._lingering(pose, [near, far], False) for _ in range(20)] == [False] * 19 + [True]
+    assert not p._lingering(pose, [far], False)  # gone for a pulse: its count is dropped
+    assert not p._lingering(pose, [near], False)
 
 
 def test_keeping_off_applies_on_open_ground_while_a_track_lingers() -> None:
@@ -872,9 +873,37 @@ def test_keeping_off_stays_off_in_a_crowd() -> None:
 
     near = track(7, 0.5, 0.0)
     crowd = [near, track(8, 0.0, 1.5), track(9, 0.0, -1.5)]
-    assert [p._lingering(pose, crowd) for _ in range(24)] == [False] * 24
+    assert p._crowded(pose, crowd) and not p._crowded(pose, crowd[:2])
+    assert [p._lingering(pose, crowd, p._crowded(pose, crowd)) for _ in range(24)] == [False] * 24
     assert p._near[7] == 24
-    assert p._lingering(pose, crowd[:2])  # two near: 25 pulses >= 20
+    assert p._lingering(pose, crowd[:2], p._crowded(pose, crowd[:2]))  # 25 pulses >= 20
+    # a track 2.24 m from the centre (1.99 m from the disc) counts, one 2.26 m off does not
+    # (2.01 m); a missed or unconfirmed one never does
+    edge = [near, track(8, 0.0, 2.24), track(9, 0.0, -1.5)]
+    assert p._crowded(pose, edge)
+    edge[1] = track(8, 0.0, 2.26)
+    assert not p._crowded(pose, edge)
+    for t in (dataclasses.replace(crowd[1], missed=1), dataclasses.replace(crowd[1], seen=1)):
+        assert not p._crowded(pose, [near, t, crowd[2]])
+
+
+def test_a_crowd_on_open_ground_turns_the_target_right() -> None:
+    """`_roundabout`: robot at (2, 0) facing +x, target 1 m ahead at (3, 0): on open ground
+    (a 10 m wide site) and 5 m from the goal it turns 0.8 rad clockwise about the robot, to
+    (2 + cos 0.8, -sin 0.8) = (2.6967, -0.7174); within `roundabout_goal` = 3 m of the goal,
+    or between walls 1 m either side, it stays."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    sc = scenario.load("fig13_crossing")
+    p = NavPlanner(scenario.task_for(sc, 0))
+    assert p.roundabout == 0.8 and p.roundabout_goal == 3.0
+    pose, target = np.array([2.0, 0.0, 0.0]), np.array([3.0, 0.0])
+    p.route = _channel_route(5.0)
+    assert p._roundabout(pose, target, 5.0) == pytest.approx([2.6967, -0.7174], abs=1e-4)
+    assert p._roundabout(pose, target, 3.0) == pytest.approx([3.0, 0.0])
+    p.route = _channel_route(1.0)
+    assert p._roundabout(pose, target, 5.0) == pytest.approx([3.0, 0.0])
 
 
 def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
@@ -975,3 +1004,50 @@ def test_passing_right_is_for_robots_met_lately() -> None:
     p._met = 1000
     rule._yield = 0.0
     assert p._vtpc_params(rule) is p.params
+
+
+def _swap_sweeps(n: int, roundabout: float) -> tuple[float, int, int, list[float]]:
+    """The n-robot circle swap (`vtpc-bench scale`'s, seed 1) with `vtpc-nav` turning a
+    crowd's target `roundabout` [rad]: (makespan [s], robots reached, collisions, each
+    robot's angle [rad] swept about the circle's centre, counterclockwise positive)."""
+    from vtpc.agents import planners
+    from vtpc.agents.nav.governor import Governed
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import swaps
+    from vtpc.world.scenario import loads, task_for
+    from vtpc.world.sim import DRIVING, World
+
+    sc = loads(swaps.text(n, cluttered=False, max_time=None, seed=1, sonar_model=None))
+    w, c = World(sc), sc.bounds[2] / 2
+    robots = [planners.make("vtpc-nav", task_for(sc, i, "vtpc-nav")) for i in range(w.n)]
+    for r in robots:
+        assert isinstance(r, Governed) and isinstance(r.planner, NavPlanner)
+        r.planner.roundabout = roundabout
+    prev = np.arctan2(w.poses[:, 1] - c, w.poses[:, 0] - c)
+    swept, collisions = np.zeros(w.n), 0
+    while not w.done() and w.tick < round(sc.max_time / sc.dt):
+        scans = w.scans()
+        vr, vl = np.zeros(w.n), np.zeros(w.n)
+        for i in np.flatnonzero(w.status == DRIVING).tolist():
+            vr[i], vl[i], _ = robots[i].step(w.poses[i].copy(), scans[i])
+        collisions += len(w.step(vr, vl).collided)
+        a = np.arctan2(w.poses[:, 1] - c, w.poses[:, 0] - c)
+        swept += np.remainder(a - prev + math.pi, math.tau) - math.pi
+        prev = a
+    return w.t, int(np.count_nonzero(w.status == 1)), collisions, swept.tolist()
+
+
+def test_a_crowd_swap_turns_into_one_roundabout() -> None:
+    """The 16-robot swap (R = 4 m): with the roundabout every robot reaches its goal round
+    the centre counterclockwise, the one sense, sweeping pi + GOAL_TURN (the swap's goals are
+    turned 0.05 rad past antipodal) = 3.19 rad; without it robots pass the centre on either
+    side (some sweep -(pi - 0.05) = -3.09) and the crowd packs the centre: seed 1 takes
+    50.8 s with the roundabout, 98.4 s without, both with no collision."""
+    from vtpc.world.swaps import GOAL_TURN
+
+    t_on, reached_on, coll_on, on = _swap_sweeps(16, 0.8)
+    t_off, reached_off, coll_off, off = _swap_sweeps(16, 0.0)
+    assert (reached_on, coll_on, reached_off, coll_off) == (16, 0, 16, 0)
+    assert on == pytest.approx([math.pi + GOAL_TURN] * 16, abs=0.01)
+    assert min(off) == pytest.approx(-(math.pi - GOAL_TURN), abs=0.01)
+    assert t_on < 0.6 * t_off, (t_on, t_off)

@@ -24,7 +24,9 @@ echoes, nothing is shared):
    within 1.6 m either side) a moving echo that stays nearer than `avoid_keep` is got
    farther off, unless more than `keep_crowd` tracks are near (a crowd).
    Something coming from ahead also moves the target to the robot's right (keep right,
-   pass left to left), and once the robot has met moving echoes the target keeps a
+   pass left to left); in a crowd on open ground the target turns `roundabout` rad right
+   (`_roundabout`), so a crowd converging on one point circles it as one roundabout
+   instead of packing it; and once the robot has met moving echoes the target keeps a
    standing lane right of the route in channels (`SonarRoute.lane`). Last, the robot
    brakes so it could stop before a moving echo close ahead reaches it
    (agents/nav/close.py), and stops driving towards any moving echo, tracked or not,
@@ -119,6 +121,13 @@ class NavPlanner:
     # getting farther off each made the 64-robot swap take 264 s instead of 220
     keep_crowd = 2
     keep_crowd_range = 2.0
+    # [rad] in such a crowd on open ground, farther than `roundabout_goal` [m] from the
+    # goal, the target turns this far right about the robot: every robot of a crowd that
+    # converges on one point turns the same way and the crowd circles the point as one
+    # roundabout instead of packing it (the 64-robot swap: 220 s -> 146 s; 0.5 rad 163 s,
+    # 0.65 150-158 s, 0.95 158-165 s)
+    roundabout = 0.8
+    roundabout_goal = 3.0
     # [s] the traffic rule's pass-on-the-right share (`_vtpc_params`) only with a moving
     # echo tracked this recently: slaloms 3401 and 3407 (a robot alone, held at a wall end
     # and backed off) reach with it, 57 -> 59 of 63 tuning slaloms, 56 -> 55 of 60 others
@@ -249,34 +258,59 @@ class NavPlanner:
         self.guards += 1
         return dataclasses.replace(res, waypoint=wp)
 
-    def _lingering(self, pose: np.ndarray, live: list[tracks.Track]) -> bool:
+    def _crowded(self, pose: np.ndarray, live: list[tracks.Track]) -> bool:
+        """Whether more than `keep_crowd` confirmed tracks seen this pulse lie within
+        `keep_crowd_range` [m] of the robot's disc (by their nearest echo)."""
+        x, y = float(pose[0]), float(pose[1])
+        reach = self.keep_crowd_range + self.radius
+        crowd = 0
+        for t in live:
+            if not t.missed and t.seen >= tracks.CONFIRMED:
+                crowd += math.hypot(x - float(t.near[0]), y - float(t.near[1])) < reach
+        return crowd > self.keep_crowd
+
+    def _lingering(self, pose: np.ndarray, live: list[tracks.Track], crowded: bool) -> bool:
         """Whether some track has stayed within `avoid_keep` of the robot's disc for
-        `keep_linger_s` or longer (counted per track id, pulse by pulse), with at most
-        `keep_crowd` confirmed tracks within `keep_crowd_range` of it (the counts go on
-        in a crowd; only the answer is no)."""
+        `keep_linger_s` or longer (counted per track id, pulse by pulse), and the robot is
+        not `crowded` (`_crowded`; the counts go on in a crowd, only the answer is no)."""
         x, y = float(pose[0]), float(pose[1])
         near: dict[int, int] = {}
-        crowd = 0
         for t in live:
             if t.missed:
                 continue
             gap = math.hypot(x - float(t.near[0]), y - float(t.near[1])) - self.radius
             if gap < self.avoid_keep:
                 near[t.id] = self._near.get(t.id, 0) + 1
-            if gap < self.keep_crowd_range and t.seen >= tracks.CONFIRMED:
-                crowd += 1
         self._near = near
-        if crowd > self.keep_crowd:
+        if crowded:
             return False
         return any(n * self.dt >= self.keep_linger_s for n in near.values())
+
+    def _open_ground(self, pose: np.ndarray) -> bool:
+        """Whether the robot's own grid shows no walls either side (`SonarRoute.walled`);
+        never without a route (no map)."""
+        return self.use_route and not self.route.walled(pose)
 
     def _avoid_params(self, pose: np.ndarray, linger: bool) -> avoid.AvoidParams:
         """The escape's parameters: with `avoid_keep` on open ground while a track lingers
         near (`linger`, this pulse's `_lingering`), the defaults otherwise (between walls,
         or with no map)."""
-        if linger and self.use_route and not self.route.walled(pose):
+        if linger and self._open_ground(pose):
             return self.avoid_open
         return self.avoid_walled
+
+    def _roundabout(self, pose: np.ndarray, target: np.ndarray, to_goal: float) -> np.ndarray:
+        """`target` (2,) turned `roundabout` [rad] clockwise about the robot, on open ground
+        farther than `roundabout_goal` from the goal; called only when `_crowded`. Keep right
+        for a crowd: robots converging on one point pass it all turning the same way."""
+        if self.roundabout == 0.0 or to_goal <= self.roundabout_goal:
+            return target
+        if not self._open_ground(pose):
+            return target
+        x, y = float(pose[0]), float(pose[1])
+        dx, dy = float(target[0]) - x, float(target[1]) - y
+        c, s = math.cos(self.roundabout), math.sin(self.roundabout)
+        return np.array((x + c * dx + s * dy, y - s * dx + c * dy))
 
     def _final_turn(self, pose: np.ndarray, vr: float, vl: float) -> tuple[float, float]:
         """Within `final_radius` of the goal and facing more than `final_angle` away from
@@ -318,7 +352,8 @@ class NavPlanner:
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
         if any(t.seen >= tracks.CONFIRMED for t in live):
             self._met = self._pulse
-        linger = self.avoid_keep > 0.0 and self._lingering(pose, live)
+        crowded = self._crowded(pose, live)
+        linger = self.avoid_keep > 0.0 and self._lingering(pose, live, crowded)
         if target is not None and self._lane_on():
             fade = min(max((to_goal - self.tol) / self.lane_fade, 0.0), 1.0)
             target = self.route.lane(pos, target, self.lane_offset * fade)
@@ -326,6 +361,8 @@ class NavPlanner:
         if target is None:
             target = self.goal
         target = self._keep_right(pose, target, live)
+        if crowded:
+            target = self._roundabout(pose, target, to_goal)
         rule = self.traffic if self.use_traffic else None
         params = self._vtpc_params(rule)
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
