@@ -1015,7 +1015,7 @@ def _swap_sweeps(n: int, roundabout: float) -> tuple[float, int, int, list[float
     from vtpc.agents.planners.nav import NavPlanner
     from vtpc.world import swaps
     from vtpc.world.scenario import loads, task_for
-    from vtpc.world.sim import DRIVING, World
+    from vtpc.world.sim import DRIVING, REACHED, World
 
     sc = loads(swaps.text(n, cluttered=False, max_time=None, seed=1, sonar_model=None))
     w, c = World(sc), sc.bounds[2] / 2
@@ -1034,7 +1034,7 @@ def _swap_sweeps(n: int, roundabout: float) -> tuple[float, int, int, list[float
         a = np.arctan2(w.poses[:, 1] - c, w.poses[:, 0] - c)
         swept += np.remainder(a - prev + math.pi, math.tau) - math.pi
         prev = a
-    return w.t, int(np.count_nonzero(w.status == 1)), collisions, swept.tolist()
+    return w.t, int(np.count_nonzero(w.status == REACHED)), collisions, swept.tolist()
 
 
 def test_a_crowd_swap_turns_into_one_roundabout() -> None:
