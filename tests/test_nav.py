@@ -1043,10 +1043,16 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     turned 0.05 rad past antipodal) = 3.19 rad; without it robots pass the centre on either
     side (some sweep -(pi - 0.05) = -3.09) and the crowd packs the centre: seed 1 takes
     50.8 s with the roundabout, 98.4 s without, both with no collision."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from vtpc.world.swaps import GOAL_TURN
 
-    t_on, reached_on, coll_on, on = _swap_sweeps(16, 0.8)
-    t_off, reached_off, coll_off, off = _swap_sweeps(16, 0.0)
+    # the two runs side by side, each in a spawned worker (as conftest's inproc_runs)
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
+        runs = list(pool.map(_swap_sweeps, [16, 16], [0.8, 0.0]))
+    (t_on, reached_on, coll_on, on), (t_off, reached_off, coll_off, off) = runs
     assert (reached_on, coll_on, reached_off, coll_off) == (16, 0, 16, 0)
     assert on == pytest.approx([math.pi + GOAL_TURN] * 16, abs=0.01)
     assert min(off) == pytest.approx(-(math.pi - GOAL_TURN), abs=0.01)
