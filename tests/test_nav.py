@@ -904,6 +904,9 @@ def test_a_crowd_on_open_ground_turns_the_target_right() -> None:
     assert p._roundabout(pose, target, 3.0) == pytest.approx([3.0, 0.0])
     p.route = _channel_route(1.0)
     assert p._roundabout(pose, target, 5.0) == pytest.approx([3.0, 0.0])
+    # with no route (the `-no-route` ablation) there is no map to call open ground
+    p.route, p.use_route = _channel_route(5.0), False
+    assert p._roundabout(pose, target, 5.0) == pytest.approx([3.0, 0.0])
 
 
 def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
