@@ -292,6 +292,35 @@ def test_the_robot_is_not_braked_for_an_echo_it_is_passing() -> None:
     assert vr == pytest.approx(0.6 * ((math.hypot(0.05, 0.4) - 0.25) / 0.5 - 0.05))
 
 
+def test_the_robot_brakes_for_the_body_ahead_of_a_cluster_of_two() -> None:
+    """Movers 5728: a robot between two movers, 0.13 m from one behind its axle and closing
+    on the other ahead; their echoes made one cluster, one track, whose nearest point was
+    the one behind, and nothing braked the robot driving into the one ahead (at fault).
+    The brake takes, per track, the nearest of its cluster's points on the side driven to:
+    here (0.45, 0.2), gap √(0.45² + 0.2²) - 0.25 = 0.2424 m, young (0.5 m/s worst), so
+    0.6 x (0.2424 / 0.5 - 0.05) = 0.2609 m/s; the point behind, (-0.3, 0.1), caps nothing
+    by itself, and backing, the one behind is the one that counts."""
+    behind, ahead = np.array([-0.3, 0.1]), np.array([0.45, 0.2])
+    pair = tracks.Track(0, 0.5 * (behind + ahead), np.zeros(2), behind, seen=2)
+    pair.points = np.array([behind, ahead])
+    vr, vl = close.brake((0, 0, 0), 0.5, 0.5, [pair], 0.25, 0.6, 0.05)
+    assert vr == vl == pytest.approx(0.6 * ((math.hypot(0.45, 0.2) - 0.25) / 0.5 - 0.05))
+    alone = tracks.Track(1, behind, np.zeros(2), behind, seen=2)  # no points: `near` only
+    assert close.brake((0, 0, 0), 0.5, 0.5, [alone], 0.25, 0.6, 0.05) == (0.5, 0.5)
+    vr, _ = close.brake((0, 0, 0), -0.5, -0.5, [pair], 0.25, 0.6, 0.05)
+    assert vr == pytest.approx(-0.6 * ((math.hypot(0.3, 0.1) - 0.25) / 0.5 - 0.05))
+
+
+def test_a_track_keeps_its_clusters_points() -> None:
+    """The tracker gives each track this pulse's points of its cluster, in index order, and
+    its nearest one as `near`: two echoes 0.2 m apart (one cluster, link 0.35 m) seen from
+    the origin."""
+    tr = tracks.EchoTracker(0.05)
+    (t,) = tr.update(np.array([[1.0, 0.1], [0.9, -0.1]]), np.zeros(2))
+    assert t.points.tolist() == [[1.0, 0.1], [0.9, -0.1]]
+    assert t.near.tolist() == [0.9, -0.1]
+
+
 def test_a_moving_echo_at_the_body_stops_the_way_to_it() -> None:
     """Movers 4009: two movers closed on a robot from its front and from behind-right, one
     cluster and no track; it backed away from the first into the second, 0.05 m off (at

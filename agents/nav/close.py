@@ -8,11 +8,14 @@ young track, or one just re-formed because its body turned), or known badly: a m
 turns into the robot's flank meets a robot still rolling forward, and the world counts
 that contact the robot's (its velocity had a component towards the contact).
 
-So, per pulse, for every moving echo seen this pulse whose nearest point lies `close` [m]
-or less from the robot's disc, on the side the robot is driving to (ahead of the axle when
-v > 0, behind it when v < 0): take its closing speed c towards the robot as the track's
-radial speed plus `error` [m/s] (the tracker's velocity is good to about that), or `worst`
-[m/s] while the track is younger than `min_seen` pulses; it can close the gap g in T = g / c.
+So, per pulse, for every moving echo seen this pulse whose nearest point on the side the
+robot is driving to (ahead of the axle when v > 0, behind it when v < 0) lies `close` [m]
+or less from the robot's disc (the nearest of its cluster's points on that side: one
+cluster can hold two bodies, and a robot between two movers had the one behind as its
+nearest point while it drove into the other, movers 5728): take its closing speed c
+towards the robot as the track's radial speed plus `error` [m/s] (the tracker's velocity
+is good to about that), or `worst` [m/s] while the track is younger than `min_seen`
+pulses; it can close the gap g in T = g / c.
 The linear speed is capped so the robot can stop within T, one pulse `dt` of latency first,
 then braking at `decel`: |v| <= decel * (T - dt). The turn part of the command is kept, so
 the robot still turns away.
@@ -54,6 +57,25 @@ class CloseParams:
     touch_speed: float = 0.25
 
 
+def _nearest_ahead(
+    t: Track, x: float, y: float, hx: float, hy: float
+) -> tuple[float, float, float, float] | None:
+    """(distance, dx, dy, along) [m] from (x, y) to the point of `t`'s cluster (`points`,
+    or `near` when it holds none) nearest to it among those ahead along (hx, hy): along > 0;
+    the first of equals. None when every point lies behind."""
+    pts = t.points if len(t.points) else t.near.reshape(1, 2)
+    best: tuple[float, float, float, float] | None = None
+    for px, py in pts.tolist():
+        dx, dy = px - x, py - y
+        along = dx * hx + dy * hy
+        if along <= 0.0:
+            continue
+        dist = math.hypot(dx, dy)
+        if best is None or dist < best[0]:
+            best = (dist, dx, dy, along)
+    return best
+
+
 def cap_speed(
     pose: npt.ArrayLike,
     v: float,
@@ -74,11 +96,12 @@ def cap_speed(
     for t in tracks:
         if t.missed:
             continue
-        dx, dy = float(t.near[0]) - x, float(t.near[1]) - y
-        dist = math.hypot(dx, dy)
+        side = _nearest_ahead(t, x, y, hx, hy)
+        if side is None:
+            continue
+        dist, dx, dy, along = side  # along: [m] ahead of the axle, on the side driven to
         gap = dist - radius
-        along = dx * hx + dy * hy  # [m] ahead of the axle, on the side driven to
-        if dist <= 0.0 or gap > p.close or along <= 0.0:
+        if dist <= 0.0 or gap > p.close:
             continue
         if t.seen >= p.min_seen:  # radial speed towards the robot plus its error
             ux, uy = float(t.vel[0]), float(t.vel[1])

@@ -23,7 +23,7 @@ body, hence the slow velocity gain (`beta`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +41,8 @@ class Track:
     near: FloatArray  # (2,) [m] this pulse's point of the cluster nearest to the robot
     seen: int = 1  # pulses with an associated cluster
     missed: int = 0  # pulses since the last one
+    # (k, 2) [m] this pulse's points of the cluster (empty: `near` stands for them)
+    points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def speed(self) -> float:
@@ -160,5 +162,7 @@ class EchoTracker:
     @staticmethod
     def _attach(t: Track, pts: FloatArray, group: list[int], dist: list[float]) -> None:
         """`t.near`: the point of `group` (indices into `pts`, ascending) nearest the robot
-        by `dist`, the first of equals (as np.argmin over the group's points picks it)."""
+        by `dist`, the first of equals (as np.argmin over the group's points picks it);
+        `t.points`: all of them."""
         t.near = pts[min(group, key=dist.__getitem__)].copy()
+        t.points = pts[group]
