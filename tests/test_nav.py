@@ -49,6 +49,22 @@ def test_free_length_straight_ahead() -> None:
     )
 
 
+def test_free_length_follows_a_reversing_arc() -> None:
+    """Backing at 0.4 m/s while turning at -0.5 rad/s, the centre runs back round a circle
+    of R = 0.8 m on the robot's left, its heading turning -1.25 rad per metre: after s
+    metres x = -sin(1.25 s) / 1.25, y = (1 - cos(1.25 s)) / 1.25. An echo on that arc at
+    s = 1 m is within the 0.3 m clearance from s = 1 - 2R asin(0.3 / 2R) = 1 - 1.6 x
+    asin(0.1875) = 0.698 m on: the 0.70 m sample. An echo 0.5 m ahead of the robot is never
+    met. Forward on the mirror arc (0.4 m/s, +0.5 rad/s) the same. The reversing arc had
+    come out mirrored ahead of the robot: an echo ahead capped robots backing away from a
+    mover at 0.16 m/s (movers and mixed seeds 5700-5899), and one behind went unchecked."""
+    back = [[-math.sin(1.25) / 1.25, (1 - math.cos(1.25)) / 1.25]]
+    assert governor.free_length((0, 0, 0), -0.4, -0.5, back, 0.3, 2.0, 0.05) == pytest.approx(0.7)
+    ahead = [[0.5, 0.0]]
+    assert governor.free_length((0, 0, 0), -0.4, -0.5, ahead, 0.3, 2.0, 0.05) == math.inf
+    fore = [[math.sin(1.25) / 1.25, (1 - math.cos(1.25)) / 1.25]]
+    assert governor.free_length((0, 0, 0), 0.4, 0.5, fore, 0.3, 2.0, 0.05) == pytest.approx(0.7)
+
 def test_a_disc_touching_an_echo_may_move_away_from_it_only() -> None:
     # robot at the origin facing +x, clearance 0.3, an echo 0.28 m away: already inside.
     # Abeam and 0.05 m ahead of the centre (0.05, 0.2755): ahead of a forward move, so going

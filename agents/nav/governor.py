@@ -87,8 +87,10 @@ def free_length(
     kappa = omega / v if v != 0.0 else 0.0  # [1/m] curvature of the path travelled
     dth = sign * kappa * s  # heading change along the arc
     if abs(kappa) > 1e-9:
-        px = x + (np.sin(th + dth) - math.sin(th)) / (sign * kappa)
-        py = y - (np.cos(th + dth) - math.cos(th)) / (sign * kappa)
+        # x = x0 + sign·∫cos(th + sign·κ·s') ds' = x0 + (sin(th + dth) - sin th)/κ: the
+        # signs cancel, backwards too (over sign·κ the arc came out mirrored ahead)
+        px = x + (np.sin(th + dth) - math.sin(th)) / kappa
+        py = y - (np.cos(th + dth) - math.cos(th)) / kappa
     else:
         px = x + sign * s * math.cos(th)
         py = y + sign * s * math.sin(th)
