@@ -65,6 +65,7 @@ def test_free_length_follows_a_reversing_arc() -> None:
     fore = [[math.sin(1.25) / 1.25, (1 - math.cos(1.25)) / 1.25]]
     assert governor.free_length((0, 0, 0), 0.4, 0.5, fore, 0.3, 2.0, 0.05) == pytest.approx(0.7)
 
+
 def test_a_disc_touching_an_echo_may_move_away_from_it_only() -> None:
     # robot at the origin facing +x, clearance 0.3, an echo 0.28 m away: already inside.
     # Abeam and 0.05 m ahead of the centre (0.05, 0.2755): ahead of a forward move, so going
