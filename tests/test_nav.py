@@ -319,7 +319,7 @@ def test_the_robot_brakes_for_the_body_ahead_of_a_cluster_of_two() -> None:
     by itself, and backing, the one behind is the one that counts."""
     behind, ahead = np.array([-0.3, 0.1]), np.array([0.45, 0.2])
     pair = tracks.Track(0, 0.5 * (behind + ahead), np.zeros(2), behind, seen=2)
-    pair.points = np.array([behind, ahead])
+    pair.points = [behind.tolist(), ahead.tolist()]
     vr, vl = close.brake((0, 0, 0), 0.5, 0.5, [pair], 0.25, 0.6, 0.05)
     assert vr == vl == pytest.approx(0.6 * ((math.hypot(0.45, 0.2) - 0.25) / 0.5 - 0.05))
     alone = tracks.Track(1, behind, np.zeros(2), behind, seen=2)  # no points: `near` only
@@ -334,7 +334,7 @@ def test_a_track_keeps_its_clusters_points() -> None:
     the origin."""
     tr = tracks.EchoTracker(0.05)
     (t,) = tr.update(np.array([[1.0, 0.1], [0.9, -0.1]]), np.zeros(2))
-    assert t.points.tolist() == [[1.0, 0.1], [0.9, -0.1]]
+    assert t.points == [[1.0, 0.1], [0.9, -0.1]]
     assert t.near.tolist() == [0.9, -0.1]
 
 

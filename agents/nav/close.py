@@ -62,10 +62,10 @@ def _nearest_ahead(
 ) -> tuple[float, float, float, float] | None:
     """(distance, dx, dy, along) [m] from (x, y) to the point of `t`'s cluster (`points`,
     or `near` when it holds none) nearest to it among those ahead along (hx, hy): along > 0;
-    the first of equals. None when every point lies behind."""
-    pts = t.points if len(t.points) else t.near.reshape(1, 2)
+    the first of equals (at a positive distance, as along > 0). None when every point lies
+    behind."""
     best: tuple[float, float, float, float] | None = None
-    for px, py in pts.tolist():
+    for px, py in t.points or [t.near.tolist()]:
         dx, dy = px - x, py - y
         along = dx * hx + dy * hy
         if along <= 0.0:
@@ -101,7 +101,7 @@ def cap_speed(
             continue
         dist, dx, dy, along = side  # along: [m] ahead of the axle, on the side driven to
         gap = dist - radius
-        if dist <= 0.0 or gap > p.close:
+        if gap > p.close:
             continue
         if t.seen >= p.min_seen:  # radial speed towards the robot plus its error
             ux, uy = float(t.vel[0]), float(t.vel[1])

@@ -41,8 +41,8 @@ class Track:
     near: FloatArray  # (2,) [m] this pulse's point of the cluster nearest to the robot
     seen: int = 1  # pulses with an associated cluster
     missed: int = 0  # pulses since the last one
-    # (k, 2) [m] this pulse's points of the cluster (empty: `near` stands for them)
-    points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    # [m] this pulse's points (x, y) of the cluster (empty: `near` stands for them)
+    points: list[list[float]] = field(default_factory=list)
 
     @property
     def speed(self) -> float:
@@ -145,7 +145,7 @@ class EchoTracker:
             t.vel = np.array((float(t.vel[0]) + gain * rx, float(t.vel[1]) + gain * ry))
             t.seen += 1
             t.missed = 0
-            self._attach(t, pts, groups[ci], dist)
+            self._attach(t, pts, rows, groups[ci], dist)
         for ti, t in enumerate(self.tracks):
             if ti not in used_t:
                 t.pos = np.array(pred[ti])
@@ -154,15 +154,18 @@ class EchoTracker:
             if ci not in used_c:
                 t = Track(self._next, np.array(c), np.zeros(2), np.array(c))
                 self._next += 1
-                self._attach(t, pts, groups[ci], dist)
+                self._attach(t, pts, rows, groups[ci], dist)
                 self.tracks.append(t)
         self.tracks = [t for t in self.tracks if t.missed <= self.max_miss]
         return self.tracks
 
     @staticmethod
-    def _attach(t: Track, pts: FloatArray, group: list[int], dist: list[float]) -> None:
+    def _attach(
+        t: Track, pts: FloatArray, rows: list[list[float]], group: list[int], dist: list[float]
+    ) -> None:
         """`t.near`: the point of `group` (indices into `pts`, ascending) nearest the robot
         by `dist`, the first of equals (as np.argmin over the group's points picks it);
-        `t.points`: all of them."""
+        `t.points`: all of them, from `rows` (`pts` as lists, which the tracker has already:
+        no array per track and pulse)."""
         t.near = pts[min(group, key=dist.__getitem__)].copy()
-        t.points = pts[group]
+        t.points = [rows[i] for i in group]
