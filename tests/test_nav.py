@@ -1091,7 +1091,8 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     the centre counterclockwise, the one sense, sweeping pi + GOAL_TURN (the swap's goals are
     turned 0.05 rad past antipodal) = 3.19 rad; without it robots pass the centre on either
     side (some sweep -(pi - 0.05) = -3.09) and the crowd packs the centre: seed 1 takes
-    50.8 s with the roundabout, 98.4 s without, both with no collision."""
+    61.6 s with the roundabout, 100.4 s without, both with no collision (50.8 and 98.4 s
+    before the route's hard disc shrank to 0.15 m, `NavPlanner.route_squeeze`)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -1105,4 +1106,63 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     assert (reached_on, coll_on, reached_off, coll_off) == (16, 0, 16, 0)
     assert on == pytest.approx([math.pi + GOAL_TURN] * 16, abs=0.01)
     assert min(off) == pytest.approx(-(math.pi - GOAL_TURN), abs=0.01)
-    assert t_on < 0.6 * t_off, (t_on, t_off)
+    assert t_on < 0.7 * t_off, (t_on, t_off)
+
+
+def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:
+    """A channel 0.66 m wide (faces at y = ±0.33, ideal rays, exact walls): the cells
+    nearest its middle have their centres at y = ±0.1, 0.23 m from each face, under the
+    robot radius (0.25 m): the route is closed. With `hard` = 0.15 m (the radius less half
+    a cell, `vtpc-nav`) they are inner margin (within radius + `near` = 0.35 m: dear, not
+    blocked), and the route runs through the neck."""
+    from vtpc.agents.nav.dstar_lite import INF
+    from vtpc.agents.nav.route import SOFT_WEIGHT, SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -0.33, 10.0, 0.33)
+    smap = shapes.build_static_map(bounds)
+    costs = []
+    for hard in (None, 0.15):
+        route = SonarRoute(
+            (0, 0, 0),
+            (8.0, 0.0),
+            0.25,
+            P3DX_SONAR,
+            4.0,
+            bounds=bounds,
+            exact=True,
+            near=0.1,
+            hard=hard,
+        )
+        _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(30)])
+        costs.append(route.ds.cost())
+    assert costs[0] == INF and costs[1] < INF, costs
+    # the neck is inner margin (NEAR_WEIGHT), dearer than 8 m of plain margin (SOFT_WEIGHT)
+    assert costs[1] > 8.0 * SOFT_WEIGHT, costs
+
+
+def test_the_governor_lets_a_disc_squeeze_past_an_echo_it_is_already_near() -> None:
+    # robot at the origin facing +x, clearance 0.3 (radius 0.25 + margin 0.05), contact 0.28
+    # (radius + squeeze 0.03). An echo 0.05 m ahead and 0.285 m to the left is 0.2894 m
+    # away (sqrt(0.05² + 0.285²)): inside the clearance and ahead, so without `contact`
+    # going forward is blocked at once; with it, straight on never comes nearer than the
+    # 0.285 m abeam, over 0.28: nothing in the way.
+    beside = [[0.05, 0.285]]
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, beside, 0.3, 1.0, 0.05) == 0.0
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, beside, 0.3, 1.0, 0.05, 0.28) == math.inf
+    # 0.13 m ahead, 0.27 m to the left: 0.2997 m away, inside; within 0.28 once
+    # |dx| < 0.0742 (sqrt(0.28² - 0.27²)), after 0.0558 m. On samples 0.01 m apart (a fifth
+    # of the step) the first within is s = 0.06: the disc may go to the one before, 0.05
+    nearer = [[0.13, 0.27]]
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, nearer, 0.3, 1.0, 0.05, 0.28) == (
+        pytest.approx(0.05)
+    )
+    # already within contact (0.2648 m: 0.05 ahead, 0.26 to the left): no nearer than now,
+    # and the first sample on (0.01 m) is nearer, so no way on; reversing moves away from it
+    close = [[0.05, 0.26]]
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, close, 0.3, 1.0, 0.05, 0.28) == 0.0
+    assert governor.free_length((0, 0, 0), -0.5, 0.0, close, 0.3, 1.0, 0.05, 0.28) == math.inf
+    # an echo not yet inside the clearance still blocks at the clearance: dead ahead at
+    # 0.5 m, the first sample nearer than 0.3 m is s = 0.25 (at s = 0.2 it is exactly 0.3)
+    ahead = [[0.5, 0.0]]
+    assert governor.free_length((0, 0, 0), 0.5, 0.0, ahead, 0.3, 1.0, 0.05, 0.28) == 0.25

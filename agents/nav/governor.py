@@ -12,10 +12,15 @@ The check, per pulse, from the robot's own echoes (world-frame points) only:
    `step` [m] out to the distance needed to stop from v plus `reach` [m].
 2. The free length d is the arc length of the first sample whose disc of radius
    ``radius + margin`` holds an echo (∞ if none does). An echo the disc already holds
-   blocks at once if it lies ahead of the way the disc moves; one behind it (a wall the
-   robot backs away from, or drives away from) blocks only at a sample nearer to it than
-   the robot is now. Else a robot that once came within the margin could never move again,
-   only turn, and a robot wedged at a wall end whose way-point lies straight ahead never turns.
+   blocks, if it lies ahead of the way the disc moves, at the last sample (1/5 `step`
+   apart) before the disc comes within ``radius + squeeze`` of it, or nearer it than the
+   robot is now if it already is; one behind it (a wall the robot backs away from, or
+   drives away from) blocks only at a sample nearer to it than the robot is now. Else a robot that once came within the margin
+   could never move again, only turn, and a robot wedged at a wall end whose way-point lies
+   straight ahead never turns. And a robot in a neck 0.65-0.75 m wide (the suite's
+   slaloms have them) has a wall echo within the margin on one side or the other at every
+   pulse: blocked at once, it stood there, its way-point straight ahead, until the traffic
+   rule backed it off.
 3. v is capped (ω kept, and the tighter arc checked again) at the largest speed that can
    stop within d - `buffer`: a command holds for one pulse `dt` before the next one can
    brake, then the robot brakes at `decel`, so
@@ -46,6 +51,7 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class GovernorParams:
     margin: float = 0.05  # [m] kept between the disc and an echo when stopped
+    squeeze: float = 0.02  # [m] ... or, from an echo already within it ahead, this
     buffer: float = 0.02  # [m] distance left over after stopping
     step: float = 0.05  # [m] arc sampling step
     reach: float = 0.3  # [m] looked beyond the stopping distance
@@ -69,10 +75,14 @@ def free_length(
     clearance: float,
     length: float,
     step: float,
+    contact: float | None = None,
 ) -> float:
     """[m] arc length the disc can travel along the arc (sign of `v` picks forward or back,
     curvature omega/v) from `pose` (3,) before an echo of `points` (E, 2) comes within
-    `clearance` [m] of its centre, looking `length` [m] ahead; ∞ if none does."""
+    `clearance` [m] of its centre, looking `length` [m] ahead; ∞ if none does. An echo
+    already within `clearance` and ahead of the way the disc moves counts from `contact`
+    [m] instead (or from where it is, if nearer), up to the last sample clear of that; at
+    once when `contact` is None."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if pts.shape[0] == 0 or length <= 0.0:
         return math.inf
@@ -83,27 +93,51 @@ def free_length(
     if pts.shape[0] == 0:
         return math.inf
     s = np.arange(0.0, length + step, step)  # (T,) arc lengths [m]
-    sign = 1.0 if v >= 0.0 else -1.0
-    kappa = omega / v if v != 0.0 else 0.0  # [1/m] curvature of the path travelled
-    dth = sign * kappa * s  # heading change along the arc
-    if abs(kappa) > 1e-9:
-        # x = x0 + sign·∫cos(th + sign·κ·s') ds' = x0 + (sin(th + dth) - sin th)/κ: the
-        # signs cancel, backwards too (over sign·κ the arc came out mirrored ahead)
-        px = x + (np.sin(th + dth) - math.sin(th)) / kappa
-        py = y - (np.cos(th + dth) - math.cos(th)) / kappa
-    else:
-        px = x + sign * s * math.cos(th)
-        py = y + sign * s * math.sin(th)
+    px, py = _arc(x, y, th, v, omega, s)
     d2 = (px[:, None] - pts[None, :, 0]) ** 2 + (py[:, None] - pts[None, :, 1]) ** 2  # (T, E)
     # an echo already within `clearance` but behind the way the disc moves (a wall it
     # backs away from) blocks only where the disc would come nearer it than it is now
     c2 = clearance * clearance
-    behind = (d2[0] < c2) & (
+    sign = 1.0 if v >= 0.0 else -1.0
+    inside = d2[0] < c2
+    behind = inside & (
         sign * ((pts[:, 0] - x) * math.cos(th) + (pts[:, 1] - y) * math.sin(th)) <= 0.0
     )
-    hit = (d2 < np.where(behind, d2[0], c2)).any(axis=1)
+    squeezed = inside & ~behind & (contact is not None)
+    hit = (d2[:, ~squeezed] < np.where(behind, d2[0], c2)[~squeezed]).any(axis=1)
     k = int(hit.argmax())  # the first sample that meets an echo, if any does
-    return float(s[k]) if hit[k] else math.inf
+    free = float(s[k]) if hit[k] else math.inf
+    if squeezed.any():
+        # ahead and inside: up to the sample before the first that comes within `contact`
+        # (or nearer than now, if it already is), on samples a fifth of `step` apart, so
+        # stopping there never gets that near
+        fine = np.arange(0.0, min(length, free) + step, 0.2 * step)
+        fx, fy = _arc(x, y, th, v, omega, fine)
+        sq = pts[squeezed]
+        f2 = (fx[:, None] - sq[None, :, 0]) ** 2 + (fy[:, None] - sq[None, :, 1]) ** 2
+        cut = (f2 < np.minimum(f2[0], (contact or 0.0) ** 2)).any(axis=1)
+        k = int(cut.argmax())  # >= 1: no echo is nearer than itself at the first sample
+        if cut[k]:
+            free = min(free, float(fine[k - 1]))
+    return free
+
+
+def _arc(
+    x: float, y: float, th: float, v: float, omega: float, s: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """[m] the points at arc lengths `s` (T,) [m] along the arc from (x, y, th) that the
+    command (v, omega) drives (backwards for v < 0)."""
+    sign = 1.0 if v >= 0.0 else -1.0
+    kappa = omega / v if v != 0.0 else 0.0  # [1/m] curvature of the path travelled
+    if abs(kappa) > 1e-9:
+        # x = x0 + sign·∫cos(th + sign·κ·s') ds' = x0 + (sin(th + dth) - sin th)/κ: the
+        # signs cancel, backwards too (over sign·κ the arc came out mirrored ahead)
+        dth = sign * kappa * s  # heading change along the arc
+        return (
+            x + (np.sin(th + dth) - math.sin(th)) / kappa,
+            y - (np.cos(th + dth) - math.cos(th)) / kappa,
+        )
+    return x + sign * s * math.cos(th), y + sign * s * math.sin(th)
 
 
 def govern(
@@ -131,7 +165,16 @@ def govern(
         av = abs(v)
         t_stop = dt + (av / decel if 0.0 < decel < math.inf else 0.0)
         need = av * t_stop + params.reach
-        free = free_length(pose, v, omega, points, radius + params.margin, need, params.step)
+        free = free_length(
+            pose,
+            v,
+            omega,
+            points,
+            radius + params.margin,
+            need,
+            params.step,
+            radius + params.squeeze,
+        )
         if not math.isfinite(free):
             break
         cap = stop_speed(free - params.buffer, decel, dt)

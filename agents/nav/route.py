@@ -23,14 +23,19 @@ What we chose:
   neighbours carve the rest). Evidence is kept in [0, 4] and a cell is occupied at >= 2. One
   echo marks a cell at once; two to three beams through it clear it, so the trail of another
   robot fades once the sonars see through it. Misses are applied before hits within a scan.
-- Inflation: a cell is blocked when an occupied cell's centre lies within the robot radius
-  of its centre (the 5-cell cross at 0.2 m cells), in the margin when one lies within radius
-  + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m). Entering a margin cell
-  costs `SOFT_WEIGHT` times its length: allowed but dear. A hard margin would wall two robots
-  in forever once they stop face to face, each inside the other's margin. With `near` > 0
+- Inflation: a cell is blocked when an occupied cell's centre lies within `hard` (the robot
+  radius unless given) of its centre (the 5-cell cross at 0.2 m cells), in the margin when
+  one lies within radius + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m).
+  Entering a margin cell costs `SOFT_WEIGHT` times its length: allowed but dear. A hard
+  margin would wall two robots in forever once they stop face to face, each inside the
+  other's margin. With `near` > 0
   (`vtpc-nav`: 0.1 m) the margin's inner part, within radius + `near`, costs `NEAR_WEIGHT`:
   through a gap the route keeps to the middle where it can, not to the soft edge of a wall
-  end that the robot then rounds 0.1 m off (and is held by).
+  end that the robot then rounds 0.1 m off (and is held by). With `hard` under the radius
+  (`vtpc-nav`: 0.15 m, the radius less half a cell) the cells between the two are inner
+  margin too: a cell's centre is up to 0.14 m from where the robot is in it, and a neck
+  0.65-0.75 m wide (the suite's slaloms have them) holds no row of centres 0.25 m from
+  both sides, so the route closed it and went looking elsewhere.
 - Transient cells (`transient_scans` > 0, `vtpc-nav`): a cell that becomes occupied
   though some beam saw it empty within the last `transient_scans` scans taken in holds something
   that came there — a robot waiting in a corridor, a mover that stopped — not a wall no
@@ -141,6 +146,7 @@ class SonarRoute:
         sure_range: float = 0.0,  # [m] a cone echo farther than this only confirms walls
         sight_wide: bool = False,  # `waypoint(sight=True)` keeps out of soft cover first
         near: float = 0.0,  # [m] beyond the radius: the inner margin, dearer (0: none)
+        hard: float | None = None,  # [m] blocked within this of an echo (None: `radius`)
     ) -> None:
         self.sure_range = float(sure_range)
         self.sight_wide = sight_wide
@@ -172,7 +178,8 @@ class SonarRoute:
         step = 0.5 * self.res
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
         self.radius, self.inflation = float(radius), float(inflation)
-        self._hard = _disc(radius / self.res)  # centre there: the disc touches the echo
+        self.hard_r = float(radius if hard is None else hard)
+        self._hard = _disc(self.hard_r / self.res)  # centre there: the disc touches the echo
         self._soft = _disc((radius + inflation) / self.res)
         self._near = _disc((radius + near) / self.res) if near > 0.0 else []
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
@@ -246,16 +253,16 @@ class SonarRoute:
         self.ds.compute_shortest_path()
 
     def _fence(self) -> None:
-        """Cover the cells whose centre lies within the robot radius of the fence (or beyond
-        it) as hard, within radius + inflation as soft: walls from the start, that no scan
-        undoes. Exact to the cell centre, so a wall that meets the fence leaves no gap."""
+        """Cover the cells whose centre lies within `hard_r` of the fence (or beyond it) as
+        hard, within radius + inflation as soft: walls from the start, that no scan undoes.
+        Exact to the cell centre, so a wall that meets the fence leaves no gap."""
         if self.fence is None:
             return
         x0, y0, x1, y1 = self.fence
         xs = (np.arange(self.nx) + self.i0 + 0.5) * self.res  # cell centres [m]
         ys = (np.arange(self.ny) + self.j0 + 0.5) * self.res
         gap = np.minimum.outer(np.minimum(xs - x0, x1 - xs), np.minimum(ys - y0, y1 - ys))
-        rings = [(self.hard, self.radius), (self.soft, self.radius + self.inflation)]
+        rings = [(self.hard, self.hard_r), (self.soft, self.radius + self.inflation)]
         if self.near > 0.0:
             rings.append((self.close, self.radius + self.near))
         for cover, reach in rings:
@@ -334,12 +341,12 @@ class SonarRoute:
 
     def _cover_point(self, i: int, j: int, delta: int, hard: list[int]) -> list[int]:
         """`_cover` with `exact`: the discs are drawn round where the echo lay in cell (i, j),
-        not round the cell's centre; a cell is covered when its centre lies within the
-        robot radius (hard) or radius + inflation (soft) of that point."""
+        not round the cell's centre; a cell is covered when its centre lies within `hard_r`
+        (hard), radius + `near` (inner margin) or radius + inflation (soft) of that point."""
         c0 = i * self.ny + j
         px, py = float(self._px[c0]), float(self._py[c0])
         res, ny, nx = self.res, self.ny, self.nx
-        r_hard, r_soft = self.radius, self.radius + self.inflation
+        r_hard, r_soft = self.hard_r, self.radius + self.inflation
         r_near2 = (self.radius + self.near) ** 2 if self.near > 0.0 else -1.0
         reach = math.ceil(r_soft / res) + 1
         flips = []

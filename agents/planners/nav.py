@@ -34,7 +34,8 @@ echoes, nothing is shared):
    meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing (passing right
-   only once the robot has tracked a moving echo lately: a wall end backs it off too).
+   only once the robot has tracked a moving echo lately: a wall end backs it off too; the
+   side-ahead slow-down only for moving echoes: a wall beside the robot does not converge).
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
    registry: no forward speed that cannot stop before the nearest echo in the swept path.
 """
@@ -101,6 +102,11 @@ class NavPlanner:
     # [m] the inner part of the margin, dearer (SonarRoute `near`): routes keep to the
     # middle of a gap where it has room
     near_margin = 0.1
+    # [m] a cell is blocked only where an echo lies within the robot radius less this of its
+    # centre (`SonarRoute` `hard`); nearer than the radius it is inner margin: a slalom's
+    # 0.65-0.75 m neck holds no row of cell centres a full radius from both sides, and the
+    # route closed it and toured the map instead
+    route_squeeze = 0.1
     # VTPC's way-point never leads into a mapped wall while the target is in sight
     # (`_guard`): in a channel narrower than about 1 m the repulsion of the nearer side
     # pointed the robot into the other
@@ -161,6 +167,7 @@ class NavPlanner:
             sure_range=self.sure_range,
             sight_wide=self.target_wide,
             near=self.near_margin,
+            hard=task.radius - self.route_squeeze,
         )
 
         self.avoid_walled = avoid.AvoidParams()
@@ -374,7 +381,7 @@ class NavPlanner:
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = self._final_turn(pose, vr, vl)
         if rule is not None:
-            vr, vl = rule.apply(pose, res.points, vr, vl)
+            vr, vl = rule.apply(pose, res.points, vr, vl, points[fresh])
         danger = avoid.threats(live, pos)
         if danger:
             nr, nl = avoid.choose(
