@@ -13,10 +13,7 @@ figures do not):
    k in [0, 1]: linear in the gap to the nearest echo in the robot's lane (body-frame
    |y| < radius, ahead of the centre), 1 at ``slow_gap`` and beyond, 0 at ``stop_gap``; and
    likewise for echoes beside and ahead of it (x > 0) on ``side_slow``..``side_stop``, which
-   catches robots converging side by side (the caller may give this test other echoes
-   than the lane's: ``vtpc-nav`` gives it only its moving ones, since a wall beside the
-   robot does not converge, and 0.1 m off each side of a slalom's 0.7 m neck it held the
-   robot until it backed off). The turning part (vR - vL)/2 is kept, so a
+   catches robots converging side by side. The turning part (vR - vL)/2 is kept, so a
    stopped robot still turns in place towards its way-point.
 2. **Randomised back-off.** A robot that has been held (k < ``blocked_k``) for its
    *patience* reverses straight back, at ``backoff_speed`` of its top speed scaled like
@@ -37,7 +34,7 @@ only echoes. It is a pure core: no I/O, no clock, state advanced once per pulse.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -149,20 +146,12 @@ class TrafficRule:
         return self._yield > 0.0
 
     def apply(
-        self,
-        pose: npt.ArrayLike,
-        points: npt.ArrayLike,
-        v_right: float,
-        v_left: float,
-        side_points: npt.ArrayLike | None = None,
+        self, pose: npt.ArrayLike, points: npt.ArrayLike, v_right: float, v_left: float
     ) -> tuple[float, float]:
         """(v_right, v_left) [m/s] to send, given the controller's for this pulse, the pose
-        (3,) and this pulse's echo points (E, 2) [m]; the side-ahead test reads
-        `side_points` (F, 2) [m] instead when given. Advances the rule's state by one dt."""
+        (3,) and this pulse's echo points (E, 2) [m]. Advances the rule's state by one dt."""
         p = self.p
         g = gaps(pose, points, self.radius)
-        if side_points is not None:
-            g = replace(g, side=gaps(pose, side_points, self.radius).side)
         if self._backoff > 0.0:
             self._backoff -= self.dt
             k_back = min(

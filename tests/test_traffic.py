@@ -246,16 +246,3 @@ def test_traffic_flag_reaches_the_task() -> None:
     off = task_for(loads(generate.dumps(generate.circle(2, 4.0, seed=9, traffic=False))), 1)
     assert off.params.traffic is False and off.params.traffic_seed == 9
     assert traffic.TrafficParams().vortex > 0  # the share the planner switches on
-
-
-def test_the_side_test_reads_the_side_points_when_given() -> None:
-    # the echo of the test above (gap 0.11 m beside and ahead: k = 0.5) given as a wall:
-    # `vtpc-nav` hands the side test only its moving echoes, none here, so the command
-    # stands; given as a moving echo it halves the forward speed as before
-    x, y = 0.36 * math.cos(1.2), 0.36 * math.sin(1.2)
-    wall = [(x, y)]
-    assert rule().apply((0.0, 0.0, 0.0), wall, 0.4, 0.4, np.zeros((0, 2))) == (0.4, 0.4)
-    vr, vl = rule().apply((0.0, 0.0, 0.0), wall, 0.4, 0.4, wall)
-    assert (vr, vl) == pytest.approx((0.2, 0.2), abs=1e-12)
-    # the lane ahead still reads every echo: a wall 0.03 m ahead holds the robot (k = 0)
-    assert rule().apply((0.0, 0.0, 0.0), [(0.28, 0.0)], 0.4, 0.4, np.zeros((0, 2))) == (0.0, 0.0)

@@ -15,12 +15,12 @@ The check, per pulse, from the robot's own echoes (world-frame points) only:
    blocks, if it lies ahead of the way the disc moves, at the last sample (1/5 `step`
    apart) before the disc comes within ``radius + squeeze`` of it, or nearer it than the
    robot is now if it already is; one behind it (a wall the robot backs away from, or
-   drives away from) blocks only at a sample nearer to it than the robot is now. Else a robot that once came within the margin
-   could never move again, only turn, and a robot wedged at a wall end whose way-point lies
-   straight ahead never turns. And a robot in a neck 0.65-0.75 m wide (the suite's
-   slaloms have them) has a wall echo within the margin on one side or the other at every
-   pulse: blocked at once, it stood there, its way-point straight ahead, until the traffic
-   rule backed it off.
+   drives away from) blocks only at a sample nearer to it than the robot is now. Else a
+   robot that once came within the margin could never move again, only turn, and a robot
+   wedged at a wall end whose way-point lies straight ahead never turns. And a robot in a
+   neck 0.65-0.75 m wide (the suite's slaloms have them) has a wall echo within the margin
+   on one side or the other at every pulse: blocked at once, it stood there, its way-point
+   straight ahead, until the traffic rule backed it off.
 3. v is capped (ω kept, and the tighter arc checked again) at the largest speed that can
    stop within d - `buffer`: a command holds for one pulse `dt` before the next one can
    brake, then the robot brakes at `decel`, so

@@ -34,8 +34,7 @@ echoes, nothing is shared):
    meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing (passing right
-   only once the robot has tracked a moving echo lately: a wall end backs it off too; the
-   side-ahead slow-down only for moving echoes: a wall beside the robot does not converge).
+   only once the robot has tracked a moving echo lately: a wall end backs it off too).
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
    registry: no forward speed that cannot stop before the nearest echo in the swept path.
 """
@@ -381,7 +380,7 @@ class NavPlanner:
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = self._final_turn(pose, vr, vl)
         if rule is not None:
-            vr, vl = rule.apply(pose, res.points, vr, vl, points[fresh])
+            vr, vl = rule.apply(pose, res.points, vr, vl)
         danger = avoid.threats(live, pos)
         if danger:
             nr, nl = avoid.choose(
