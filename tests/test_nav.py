@@ -1143,10 +1143,10 @@ def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:
 
 def test_the_governor_lets_a_disc_squeeze_past_an_echo_it_is_already_near() -> None:
     # robot at the origin facing +x, clearance 0.3 (radius 0.25 + margin 0.05), contact 0.28
-    # (radius + squeeze 0.03). An echo 0.05 m ahead and 0.285 m to the left is 0.2894 m
-    # away (sqrt(0.05² + 0.285²)): inside the clearance and ahead, so without `contact`
-    # going forward is blocked at once; with it, straight on never comes nearer than the
-    # 0.285 m abeam, over 0.28: nothing in the way.
+    # (radius + a squeeze of 0.03; the governor's default is 0.02). An echo 0.05 m ahead and
+    # 0.285 m to the left is 0.2894 m away (sqrt(0.05² + 0.285²)): inside the clearance and
+    # ahead, so without `contact` going forward is blocked at once; with it, straight on
+    # never comes nearer than the 0.285 m abeam, over 0.28: nothing in the way.
     beside = [[0.05, 0.285]]
     assert governor.free_length((0, 0, 0), 0.5, 0.0, beside, 0.3, 1.0, 0.05) == 0.0
     assert governor.free_length((0, 0, 0), 0.5, 0.0, beside, 0.3, 1.0, 0.05, 0.28) == math.inf

@@ -24,7 +24,7 @@ What we chose:
   echo marks a cell at once; two to three beams through it clear it, so the trail of another
   robot fades once the sonars see through it. Misses are applied before hits within a scan.
 - Inflation: a cell is blocked when an occupied cell's centre lies within `hard` (the robot
-  radius unless given) of its centre (the 5-cell cross at 0.2 m cells), in the margin when
+  radius unless given: the 5-cell cross at 0.2 m cells) of its centre, in the margin when
   one lies within radius + `inflation` (the 21-cell disc of radius 2.25 cells at 0.2 m).
   Entering a margin cell costs `SOFT_WEIGHT` times its length: allowed but dear. A hard
   margin would wall two robots in forever once they stop face to face, each inside the
