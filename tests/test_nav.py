@@ -961,17 +961,31 @@ def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
     the wall cells' centres (y = ±0.3) cover those cells and close the channel; discs drawn
     round where the echoes lay (y = ±0.38) leave it open."""
     from vtpc.agents.nav.dstar_lite import INF
+
+    costs = [_scanned_channel_cost(0.38, exact=exact) for exact in (False, True)]
+    assert costs[0] == INF and costs[1] < INF, costs
+
+
+def _scanned_channel_cost(half_width: float, **options: float | bool | None) -> float:
+    """Route cost from the origin to (8, 0) along a straight channel |y| < `half_width` [m]
+    (the site's bounds, x in [-2, 10]) after ideal-ray scans from x = 0 to 2.9 m on its axis;
+    `options` go to SonarRoute."""
     from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
-    bounds = (-2.0, -0.38, 10.0, 0.38)
+    bounds = (-2.0, -half_width, 10.0, half_width)
+    route = SonarRoute(
+        (0, 0, 0),
+        (8.0, 0.0),
+        0.25,
+        P3DX_SONAR,
+        4.0,
+        bounds=bounds,
+        **options,  # type: ignore[arg-type]
+    )
     smap = shapes.build_static_map(bounds)
-    costs = []
-    for exact in (False, True):
-        route = SonarRoute((0, 0, 0), (8.0, 0.0), 0.25, P3DX_SONAR, 4.0, bounds=bounds, exact=exact)
-        _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(30)])
-        costs.append(route.ds.cost())
-    assert costs[0] == INF and costs[1] < INF, costs
+    _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(30)])
+    return float(route.ds.cost())
 
 
 def test_far_cone_echoes_put_no_wall_across_a_corridor() -> None:
@@ -1116,26 +1130,9 @@ def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:
     a cell, `vtpc-nav`) they are inner margin (within radius + `near` = 0.35 m: dear, not
     blocked), and the route runs through the neck."""
     from vtpc.agents.nav.dstar_lite import INF
-    from vtpc.agents.nav.route import SOFT_WEIGHT, SonarRoute
-    from vtpc.world import shapes
+    from vtpc.agents.nav.route import SOFT_WEIGHT
 
-    bounds = (-2.0, -0.33, 10.0, 0.33)
-    smap = shapes.build_static_map(bounds)
-    costs = []
-    for hard in (None, 0.15):
-        route = SonarRoute(
-            (0, 0, 0),
-            (8.0, 0.0),
-            0.25,
-            P3DX_SONAR,
-            4.0,
-            bounds=bounds,
-            exact=True,
-            near=0.1,
-            hard=hard,
-        )
-        _scan_from(route.update, smap, [(0.1 * k, 0.0, 0.0) for k in range(30)])
-        costs.append(route.ds.cost())
+    costs = [_scanned_channel_cost(0.33, exact=True, near=0.1, hard=h) for h in (None, 0.15)]
     assert costs[0] == INF and costs[1] < INF, costs
     # the neck is inner margin (NEAR_WEIGHT), dearer than 8 m of plain margin (SOFT_WEIGHT)
     assert costs[1] > 8.0 * SOFT_WEIGHT, costs
