@@ -955,6 +955,24 @@ def test_a_crowd_on_open_ground_turns_the_target_right() -> None:
     assert p._roundabout(pose, target, 5.0) == pytest.approx([3.0, 0.0])
 
 
+def test_the_roundabout_turn_rises_and_falls_with_the_crowd() -> None:
+    """`_crowd_turn` with dt = 0.05 s: 10 crowded pulses raise the share by 0.05 / 1 s each,
+    to 0.5 (0.4 rad of the 0.8); 10 more and it is full (0.8 rad), and stays so; then each
+    pulse out of the crowd takes 0.05 / 3 s off: 30 pulses leave 0.5 (0.4 rad), 60 leave 0.
+    One pulse out of a crowd, as `_crowded` flickers, costs 0.0133 rad, not the whole turn."""
+    from vtpc.agents.planners.nav import NavPlanner
+    from vtpc.world import scenario
+
+    p = NavPlanner(scenario.task_for(scenario.load("fig13_crossing"), 0))
+    assert (p.dt, p.roundabout, p.roundabout_rise_s, p.roundabout_fall_s) == (0.05, 0.8, 1.0, 3.0)
+    turns = [p._crowd_turn(True) for _ in range(10)]
+    assert turns[0] == pytest.approx(0.04) and turns[-1] == pytest.approx(0.4)
+    assert [p._crowd_turn(True) for _ in range(15)][-1] == pytest.approx(0.8)
+    assert p._crowd_turn(False) == pytest.approx(0.8 - 0.8 * 0.05 / 3.0)
+    assert [p._crowd_turn(False) for _ in range(29)][-1] == pytest.approx(0.4)
+    assert [p._crowd_turn(False) for _ in range(40)][-1] == 0.0
+
+
 def test_exact_walls_keep_a_channel_the_cell_centres_close() -> None:
     """A channel 0.76 m wide (faces at y = ±0.38, ideal rays): a robot of radius 0.25 fits
     on the cells whose centres are at y = ±0.1 (0.28 m from each face). Discs drawn round
@@ -1105,8 +1123,9 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     the centre counterclockwise, the one sense, sweeping pi + GOAL_TURN (the swap's goals are
     turned 0.05 rad past antipodal) = 3.19 rad; without it robots pass the centre on either
     side (some sweep -(pi - 0.05) = -3.09) and the crowd packs the centre: seed 1 takes
-    61.6 s with the roundabout, 100.4 s without, both with no collision (50.8 and 98.4 s
-    before the route's hard disc shrank to 0.15 m, `NavPlanner.route_squeeze`)."""
+    49.8 s with the roundabout, 100.4 s without, both with no collision (61.6 s with a
+    full turn at every crowded pulse, before `_crowd_turn`; 50.8 and 98.4 s before the
+    route's hard disc shrank to 0.15 m, `NavPlanner.route_squeeze`)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -1120,7 +1139,7 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     assert (reached_on, coll_on, reached_off, coll_off) == (16, 0, 16, 0)
     assert on == pytest.approx([math.pi + GOAL_TURN] * 16, abs=0.01)
     assert min(off) == pytest.approx(-(math.pi - GOAL_TURN), abs=0.01)
-    assert t_on < 0.7 * t_off, (t_on, t_off)
+    assert t_on < 0.6 * t_off, (t_on, t_off)
 
 
 def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:

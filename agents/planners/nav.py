@@ -25,7 +25,8 @@ echoes, nothing is shared):
    farther off, unless more than `keep_crowd` tracks are near (a crowd).
    Something coming from ahead also moves the target to the robot's right (keep right,
    pass left to left); in a crowd on open ground the target turns `roundabout` rad right
-   (`_roundabout`), so a crowd converging on one point circles it as one roundabout
+   (`_roundabout`; the turn rises over 1 s of crowd and falls over 3 s out of it,
+   `_crowd_turn`), so a crowd converging on one point circles it as one roundabout
    instead of packing it; and once the robot has met moving echoes the target keeps a
    standing lane right of the route in channels (`SonarRoute.lane`). Last, the robot
    brakes so it could stop before a moving echo close ahead reaches it
@@ -133,6 +134,12 @@ class NavPlanner:
     # 0.65 150-158 s, 0.95 158-165 s)
     roundabout = 0.8
     roundabout_goal = 3.0
+    # [s] ... the turn grows from 0 to `roundabout` over this while the robot is crowded
+    # and shrinks back over `roundabout_fall_s` once it is not (`_crowd_turn`): `_crowded`
+    # flickers from pulse to pulse as tracks come and go, and a full 0.8 rad step each time
+    # made the robot pivot on one wheel (the fuzzy controller's critical angle is 0.6 rad)
+    roundabout_rise_s = 1.0
+    roundabout_fall_s = 3.0
     # [s] the traffic rule's pass-on-the-right share (`_vtpc_params`) only with a moving
     # echo tracked this recently: slaloms 3401 and 3407 (a robot alone, held at a wall end
     # and backed off) reach with it, 57 -> 59 of 63 tuning slaloms, 56 -> 55 of 60 others
@@ -188,6 +195,7 @@ class NavPlanner:
         self.plans = 0  # VTPC iterations so far: one a pulse (Table III's count)
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
         self._met: int | None = None  # pulse of the last confirmed moving track
+        self._crowd = 0.0  # [-] the roundabout's share of its turn, 0..1 (`_crowd_turn`)
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry (plain floats: the
@@ -305,17 +313,30 @@ class NavPlanner:
             return self.avoid_open
         return self.avoid_walled
 
-    def _roundabout(self, pose: np.ndarray, target: np.ndarray, to_goal: float) -> np.ndarray:
-        """`target` (2,) turned `roundabout` [rad] clockwise about the robot, on open ground
-        farther than `roundabout_goal` from the goal; called only when `_crowded`. Keep right
-        for a crowd: robots converging on one point pass it all turning the same way."""
-        if self.roundabout == 0.0 or to_goal <= self.roundabout_goal:
+    def _crowd_turn(self, crowded: bool) -> float:
+        """[rad] This pulse's roundabout turn: `roundabout` times a share that rises by
+        dt / `roundabout_rise_s` at each `crowded` pulse and falls by dt / `roundabout_fall_s`
+        at each other one, within 0..1."""
+        if crowded:
+            self._crowd = min(1.0, self._crowd + self.dt / self.roundabout_rise_s)
+        else:
+            self._crowd = max(0.0, self._crowd - self.dt / self.roundabout_fall_s)
+        return self.roundabout * self._crowd
+
+    def _roundabout(
+        self, pose: np.ndarray, target: np.ndarray, to_goal: float, turn: float | None = None
+    ) -> np.ndarray:
+        """`target` (2,) turned `turn` [rad] (default `roundabout`) clockwise about the
+        robot, on open ground farther than `roundabout_goal` from the goal. Keep right for a
+        crowd: robots converging on one point pass it all turning the same way."""
+        turn = self.roundabout if turn is None else turn
+        if turn == 0.0 or to_goal <= self.roundabout_goal:
             return target
         if not self._open_ground(pose):
             return target
         x, y = float(pose[0]), float(pose[1])
         dx, dy = float(target[0]) - x, float(target[1]) - y
-        c, s = math.cos(self.roundabout), math.sin(self.roundabout)
+        c, s = math.cos(turn), math.sin(turn)
         return np.array((x + c * dx + s * dy, y - s * dx + c * dy))
 
     def _final_turn(self, pose: np.ndarray, vr: float, vl: float) -> tuple[float, float]:
@@ -367,8 +388,9 @@ class NavPlanner:
         if target is None:
             target = self.goal
         target = self._keep_right(pose, target, live)
-        if crowded:
-            target = self._roundabout(pose, target, to_goal)
+        turn = self._crowd_turn(crowded)
+        if turn > 0.0:
+            target = self._roundabout(pose, target, to_goal, turn)
         rule = self.traffic if self.use_traffic else None
         params = self._vtpc_params(rule)
         res = vtpc.plan(pose, target, ranges, self.sonar_poses, self.max_range, params)
