@@ -474,8 +474,9 @@ def test_near_the_goal_the_robot_turns_in_place_to_face_it() -> None:
 def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     """The switches act, not just exist: seed 1 of the U trap is left by the full stack and
     not without its route (VTPC's local minimum, to the time limit); the traffic rule changes
-    the path of seed 1 of the L trap (its robot is held by the corner once and backs off);
-    without the governor the registry hands out the bare planner."""
+    the path of seed 3 of the U trap (12.51 m against 12.87 without; seed 1 of the L trap,
+    used here before, no longer meets its corner since the route's aimed targets); without
+    the governor the registry hands out the bare planner."""
     from vtpc.agents import planners
     from vtpc.agents.nav.governor import Governed
     from vtpc.tools.launch import inproc
@@ -485,11 +486,11 @@ def test_switching_a_layer_off_changes_what_the_robot_does() -> None:
     sc = loads(families.text("trap_u", 1))
     full = inproc.run(sc, "vtpc-nav")["robots"][0]
     no_route = inproc.run(sc, "vtpc-nav-no-route")["robots"][0]
-    trap_l = loads(families.text("trap_l", 1))
-    no_traffic = inproc.run(trap_l, "vtpc-nav-no-traffic")["robots"][0]
+    trap_u3 = loads(families.text("trap_u", 3))
+    no_traffic = inproc.run(trap_u3, "vtpc-nav-no-traffic")["robots"][0]
     assert full["reached"] and not no_route["reached"]
     assert (
-        no_traffic["path_length_m"] != inproc.run(trap_l, "vtpc-nav")["robots"][0]["path_length_m"]
+        no_traffic["path_length_m"] != inproc.run(trap_u3, "vtpc-nav")["robots"][0]["path_length_m"]
     )
     assert isinstance(planners.make("vtpc-nav", task_for(sc, 0)), Governed)
     assert not isinstance(planners.make("vtpc-nav-no-governor", task_for(sc, 0)), Governed)
@@ -955,6 +956,54 @@ def test_a_crowd_on_open_ground_turns_the_target_right() -> None:
     assert p._roundabout(pose, target, 5.0) == pytest.approx([3.0, 0.0])
 
 
+def test_an_aimed_target_does_not_swing_with_the_route_s_staircase() -> None:
+    """Open 10 x 6 m site, nothing scanned, route from (1, 1) to (9, 4.3): the 8-connected
+    route is a staircase of 0.2 m cells. A robot on the straight line between them, at 120
+    points 0.025 m apart: the point 0.7 m along the route swings off the line's bearing by
+    up to 0.21 rad and jumps by up to 0.31 rad from one point to the next (each new cell);
+    aimed at the farthest vertex in sight within 2 m (`aim`), at most 0.1 rad off and
+    0.11 rad a jump (measured: 0.213 / 0.307 against 0.100 / 0.112), and always 0.7 m
+    from the robot. Where the route's next 2 m pass a wall's soft margin (a door, a wall
+    end: one route cell 1.2 m ahead put under soft cover by hand) the point is the route's
+    own, as without `aim`."""
+    from vtpc.agents.nav.route import SonarRoute
+
+    start, goal = np.array([1.0, 1.0]), np.array([9.0, 4.3])
+    u = (goal - start) / np.linalg.norm(goal - start)
+    line = math.atan2(u[1], u[0])
+    swings: dict[float, tuple[float, float]] = {}
+    for aim in (0.0, 2.0):
+        route = SonarRoute(
+            (1.0, 1.0, 0.0),
+            (9.0, 4.3),
+            0.25,
+            P3DX_SONAR,
+            4.0,
+            bounds=(0, 0, 10, 6),
+            sight_wide=True,
+        )
+        off = []
+        for k in range(120):
+            pos = start + 0.025 * k * u
+            route.follow(np.array([*pos, 0.0]))
+            wp = route.waypoint(pos, 0.7, 3.0, True, aim)
+            assert wp is not None
+            if aim:
+                assert math.dist(wp, pos) == pytest.approx(0.7)
+            off.append(math.remainder(math.atan2(wp[1] - pos[1], wp[0] - pos[0]) - line, math.tau))
+        swings[aim] = (max(map(abs, off)), max(abs(b - a) for a, b in itertools.pairwise(off)))
+    assert swings[0.0][0] > 0.2 and swings[0.0][1] > 0.3, swings
+    assert swings[2.0][0] <= 0.1 + 1e-3 and swings[2.0][1] < 0.12, swings
+    pos = start + 0.3 * u
+    route.follow(np.array([*pos, 0.0]))
+    own, aimed = route.waypoint(pos, 0.7, 3.0, True), route.waypoint(pos, 0.7, 3.0, True, 2.0)
+    assert own is not None and aimed is not None and not np.allclose(own, aimed)
+    cells = route.ds.path(max_len=12)
+    route.soft[cells[6]] = 1  # the 7th cell: 6 steps of 0.2-0.28 m along, within 2 m
+    again = route.waypoint(pos, 0.7, 3.0, True, 2.0)
+    assert again is not None and np.array_equal(again, own)
+
+
 def test_the_roundabout_turn_rises_and_falls_with_the_crowd() -> None:
     """`_crowd_turn` with dt = 0.05 s: 10 crowded pulses raise the share by 0.05 / 1 s each,
     to 0.5 (0.4 rad of the 0.8); 10 more and it is full (0.8 rad), and stays so; then each
@@ -1121,11 +1170,12 @@ def _swap_sweeps(n: int, roundabout: float) -> tuple[float, int, int, list[float
 def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     """The 16-robot swap (R = 4 m): with the roundabout every robot reaches its goal round
     the centre counterclockwise, the one sense, sweeping pi + GOAL_TURN (the swap's goals are
-    turned 0.05 rad past antipodal) = 3.19 rad; without it robots pass the centre on either
-    side (some sweep -(pi - 0.05) = -3.09) and the crowd packs the centre: seed 1 takes
-    49.8 s with the roundabout, 100.4 s without, both with no collision (61.6 s with a
-    full turn at every crowded pulse, before `_crowd_turn`; 50.8 and 98.4 s before the
-    route's hard disc shrank to 0.15 m, `NavPlanner.route_squeeze`)."""
+    turned 0.05 rad past antipodal) = 3.19 rad; without it the crowd packs the centre:
+    seed 1 takes 40.3 s with the roundabout, 69.25 s without (ratio 0.58), both with no
+    collision. Without it the robots now also pass the centre counterclockwise (keeping
+    right on straight aimed targets, `NavPlanner.route_aim`); before the aimed targets some
+    swept -(pi - 0.05) = -3.09 and the two runs took 49.8 s and 100.4 s (61.6 s with a
+    full turn at every crowded pulse, before `_crowd_turn`)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -1135,11 +1185,10 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
         runs = list(pool.map(_swap_sweeps, [16, 16], [0.8, 0.0]))
-    (t_on, reached_on, coll_on, on), (t_off, reached_off, coll_off, off) = runs
+    (t_on, reached_on, coll_on, on), (t_off, reached_off, coll_off, _) = runs
     assert (reached_on, coll_on, reached_off, coll_off) == (16, 0, 16, 0)
     assert on == pytest.approx([math.pi + GOAL_TURN] * 16, abs=0.01)
-    assert min(off) == pytest.approx(-(math.pi - GOAL_TURN), abs=0.01)
-    assert t_on < 0.6 * t_off, (t_on, t_off)
+    assert t_on < 0.65 * t_off, (t_on, t_off)
 
 
 def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:

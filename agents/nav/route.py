@@ -74,11 +74,14 @@ What we chose:
   path ends closer than that; cell centres are path vertices, the goal replaces the last.
   With `sight` it stays where the robot can drive straight to (`in_sight`); with
   `sight_wide` (`vtpc-nav`) it first stays out of the soft margins too, so that round a
-  wall end the robot does not cut the corner.
+  wall end the robot does not cut the corner. With `aim` (`vtpc-nav`), where the next
+  `aim` metres of path keep out of every margin, it lies towards the farthest path vertex
+  in sight within them instead, not on the staircase of cell centres itself.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 
@@ -650,6 +653,7 @@ class SonarRoute:
         lookahead: float,
         keep: float = 0.0,
         sight: bool = False,
+        aim: float = 0.0,
     ) -> FloatArray | None:
         """The point `lookahead` [m] along the path from `pos` (2,) [m]; None with no path.
         With `sight`, the look-ahead shrinks by half cells, down to `SIGHT_MIN`, until the
@@ -660,12 +664,20 @@ class SonarRoute:
         With `keep` > 0 the first `keep` [m] of the path are kept, and while no path exists
         the way-point follows that last one from its point nearest the robot (the way is
         most likely blocked only for a while, by other robots): None only if there never
-        was a path."""
+        was a path.
+        With `sight` and `aim` > `lookahead`, where the look-ahead's point is in sight out of
+        the soft margins and the path's first `aim` [m] keep out of them too, the point lies
+        `lookahead` along the straight way to the farthest path vertex within `aim` along
+        the path that is in sight (`_aimed`): on open ground the path is a staircase of cell
+        centres, and the point `lookahead` along it swung by up to 0.3 rad each time the
+        robot crossed into a new cell (the fuzzy controller slows for every such swing).
+        Near a door or a wall end (soft cover ahead) the route's own point stands: aimed
+        past one, robots came at doors askew and were held at the jamb."""
         if self.ds.cost() == INF:
             if keep <= 0.0 or not self._kept:
                 return None
             return _along(self._from_nearest(pos), lookahead)
-        reach = max(lookahead, keep)
+        reach = max(lookahead, keep, aim if sight else 0.0)
         cells = self.ds.path(max_len=math.ceil(reach / self.res) + 2)
         pts = [self._centre(c) for c in cells[1:]]
         if cells[-1] == self.ds.goal:
@@ -684,6 +696,8 @@ class SonarRoute:
         first_wide = self.sight_wide and not self._soft_ahead(cells, lookahead)
         for wide in (True, False) if first_wide else (False,):
             if self.in_sight(here, point, wide):
+                if wide and aim > lookahead and not self._soft_ahead(cells, aim):
+                    return self._aimed(path, lookahead, aim)
                 return point
             reach = lookahead - 0.5 * self.res
             while reach >= SIGHT_MIN - 1e-9:
@@ -692,6 +706,31 @@ class SonarRoute:
                     return nearer
                 reach -= 0.5 * self.res
         return point
+
+    def _aimed(self, path: list[tuple[float, float]], lookahead: float, aim: float) -> FloatArray:
+        """The point `lookahead` [m] from `path`'s first point (the robot) towards the
+        farthest of its vertices within `aim` [m] along it whose straight way from the robot
+        is `in_sight` out of the soft margins; the point `lookahead` along `path` itself
+        when no vertex beyond `lookahead` is, or when the path ends within `lookahead`."""
+        here = path[0]
+        along = 0.0
+        beyond: list[tuple[float, float]] = []  # vertices past `lookahead`, within `aim`
+        for a, b in itertools.pairwise(path):
+            along += math.dist(a, b)
+            if along > aim:
+                break
+            if along > lookahead:
+                beyond.append(b)
+        for v in reversed(beyond):
+            if self.in_sight(here, v, True):
+                d = math.dist(here, v)
+                return np.array(
+                    (
+                        here[0] + lookahead * (v[0] - here[0]) / d,
+                        here[1] + lookahead * (v[1] - here[1]) / d,
+                    )
+                )
+        return _along(path, lookahead)
 
     def _soft_ahead(self, cells: list[int], length: float) -> bool:
         """Whether any of the path's `cells` (the robot's first) within `length` [m] along it

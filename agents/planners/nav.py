@@ -10,7 +10,9 @@ echoes, nothing is shared):
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
    and along slaloms. The target stays in sight (no farther along the route than the
    robot can drive straight to, and where it can, not through a wall's margin, so round
-   a wall end the robot does not cut the corner); the route itself keeps to the middle of
+   a wall end the robot does not cut the corner; where the route's next 2 m keep out of
+   every margin, aimed at the farthest route vertex in sight within them, not along the
+   route's staircase of cells, `route_aim`); the route itself keeps to the middle of
    gaps (a dearer inner margin); VTPC's way-point is turned towards it when the way to the
    way-point crosses a mapped wall and the way to the target does not (`_guard`); and
    within 0.3 m of the goal the robot turns in place to face it (`_final_turn`). While no
@@ -107,6 +109,10 @@ class NavPlanner:
     # 0.65-0.75 m neck holds no row of cell centres a full radius from both sides, and the
     # route closed it and toured the map instead
     route_squeeze = 0.1
+    # [m] the target lies `route_lookahead` towards the farthest route vertex this far along
+    # it that the robot can drive straight to out of the soft margins (`SonarRoute.waypoint`
+    # `aim`), not on the route's staircase of cell centres
+    route_aim = 2.0
     # VTPC's way-point never leads into a mapped wall while the target is in sight
     # (`_guard`): in a channel narrower than about 1 m the repulsion of the nearer side
     # pointed the robot into the other
@@ -373,7 +379,7 @@ class NavPlanner:
             else:
                 self.route.follow(pose)
             target = self.route.waypoint(
-                pos, self.route_lookahead, self.route_keep, self.target_in_sight
+                pos, self.route_lookahead, self.route_keep, self.target_in_sight, self.route_aim
             )
         points = vtpc.echo_points(pose, r, self.sonar_poses, self.max_range)
         live = self.tracker.update(points[fresh], pos) if self.use_tracks else []
