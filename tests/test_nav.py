@@ -964,8 +964,8 @@ def test_an_aimed_target_does_not_swing_with_the_route_s_staircase() -> None:
     aimed at the farthest vertex in sight within 2 m (`aim`), at most 0.1 rad off and
     0.11 rad a jump (measured: 0.213 / 0.307 against 0.100 / 0.112), and always 0.7 m
     from the robot. Where the route's next 2 m pass a wall's soft margin (a door, a wall
-    end: one route cell 1.2 m ahead put under soft cover by hand) the point is the route's
-    own, as without `aim`."""
+    end: one route cell 6 steps, 1.2-1.7 m, ahead put under soft cover by hand) the point
+    is the route's own, as without `aim`."""
     from vtpc.agents.nav.route import SonarRoute
 
     start, goal = np.array([1.0, 1.0]), np.array([9.0, 4.3])

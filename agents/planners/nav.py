@@ -109,9 +109,10 @@ class NavPlanner:
     # 0.65-0.75 m neck holds no row of cell centres a full radius from both sides, and the
     # route closed it and toured the map instead
     route_squeeze = 0.1
-    # [m] the target lies `route_lookahead` towards the farthest route vertex this far along
-    # it that the robot can drive straight to out of the soft margins (`SonarRoute.waypoint`
-    # `aim`), not on the route's staircase of cell centres
+    # [m] where the route's next this many metres keep out of every margin, the target lies
+    # `route_lookahead` towards the farthest route vertex within them that the robot can
+    # drive straight to out of the soft margins (`SonarRoute.waypoint` `aim`), not on the
+    # route's staircase of cell centres (the 64-robot swap 125.6 s against 137.2)
     route_aim = 2.0
     # VTPC's way-point never leads into a mapped wall while the target is in sight
     # (`_guard`): in a channel narrower than about 1 m the repulsion of the nearer side
