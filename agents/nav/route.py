@@ -697,7 +697,7 @@ class SonarRoute:
         for wide in (True, False) if first_wide else (False,):
             if self.in_sight(here, point, wide):
                 if wide and aim > lookahead and not self._soft_ahead(cells, aim):
-                    return self._aimed(path, lookahead, aim)
+                    return self._aimed(path, lookahead, aim, point)
                 return point
             reach = lookahead - 0.5 * self.res
             while reach >= SIGHT_MIN - 1e-9:
@@ -707,10 +707,12 @@ class SonarRoute:
                 reach -= 0.5 * self.res
         return point
 
-    def _aimed(self, path: list[tuple[float, float]], lookahead: float, aim: float) -> FloatArray:
+    def _aimed(
+        self, path: list[tuple[float, float]], lookahead: float, aim: float, point: FloatArray
+    ) -> FloatArray:
         """The point `lookahead` [m] from `path`'s first point (the robot) towards the
         farthest of its vertices within `aim` [m] along it whose straight way from the robot
-        is `in_sight` out of the soft margins; the point `lookahead` along `path` itself
+        is `in_sight` out of the soft margins; `point` (the one `lookahead` along `path`)
         when no vertex beyond `lookahead` is, or when the path ends within `lookahead`."""
         here = path[0]
         along = 0.0
@@ -730,7 +732,7 @@ class SonarRoute:
                         here[1] + lookahead * (v[1] - here[1]) / d,
                     )
                 )
-        return _along(path, lookahead)
+        return point
 
     def _soft_ahead(self, cells: list[int], length: float) -> bool:
         """Whether any of the path's `cells` (the robot's first) within `length` [m] along it
