@@ -1171,11 +1171,12 @@ def test_a_crowd_swap_turns_into_one_roundabout() -> None:
     """The 16-robot swap (R = 4 m): with the roundabout every robot reaches its goal round
     the centre counterclockwise, the one sense, sweeping pi + GOAL_TURN (the swap's goals are
     turned 0.05 rad past antipodal) = 3.19 rad; without it the crowd packs the centre:
-    seed 1 takes 40.3 s with the roundabout, 69.25 s without (ratio 0.58), both with no
+    seed 1 takes 36.85 s with the roundabout, 69.25 s without (ratio 0.53), both with no
     collision. Without it the robots now also pass the centre counterclockwise (keeping
     right on straight aimed targets, `NavPlanner.route_aim`); before the aimed targets some
     swept -(pi - 0.05) = -3.09 and the two runs took 49.8 s and 100.4 s (61.6 s with a
-    full turn at every crowded pulse, before `_crowd_turn`)."""
+    full turn at every crowded pulse, before `_crowd_turn`; with it 40.3 s while a wall,
+    too, blocked only within 0.15 m: `NavPlanner.route_squeeze`)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -1195,8 +1196,9 @@ def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:
     """A channel 0.66 m wide (faces at y = ±0.33, ideal rays, exact walls): the cells
     nearest its middle have their centres at y = ±0.1, 0.23 m from each face, under the
     robot radius (0.25 m): the route is closed. With `hard` = 0.15 m (the radius less half
-    a cell, `vtpc-nav`) they are inner margin (within radius + `near` = 0.35 m: dear, not
-    blocked), and the route runs through the neck."""
+    a cell; `vtpc-nav` squeezes only transient cells so, `hard_transient`) they are inner
+    margin (within radius + `near` = 0.35 m: dear, not blocked), and the route runs through
+    the neck."""
     from vtpc.agents.nav.dstar_lite import INF
     from vtpc.agents.nav.route import SOFT_WEIGHT
 
@@ -1204,6 +1206,43 @@ def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:
     assert costs[0] == INF and costs[1] < INF, costs
     # the neck is inner margin (NEAR_WEIGHT), dearer than 8 m of plain margin (SOFT_WEIGHT)
     assert costs[1] > 8.0 * SOFT_WEIGHT, costs
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_a_transient_cell_blocks_a_smaller_disc_than_a_wall(exact: bool) -> None:
+    """With `hard_transient` = 0.15 m (`vtpc-nav`: something that came, another robot) a
+    transient cell blocks the cells whose centre lies within 0.15 m of its echo (of its
+    centre without `exact`), a wall's the full radius, 0.25 m: the route keeps a way
+    between two robots passing in a corridor, not between the posts of a fence. Counted
+    against every cell of the window, drawn once for each kind at the same place."""
+    from vtpc.agents.nav.route import SonarRoute
+
+    echo = (2.03, 0.41)  # [m] inside cell (10, 2) of the 0.2 m grid
+    counts = []
+    for transient in (True, False):
+        route = SonarRoute(
+            (0, 0, 0), (8.0, 0.0), 0.25, P3DX_SONAR, 4.0, exact=exact, hard_transient=0.15
+        )
+        i, j = 10 - route.i0, 2 - route.j0
+        c = i * route.ny + j
+        route._px[c], route._py[c] = echo if exact else route._centre(c)
+        route._cover(i, j, +1, transient)
+        cover = route.hard_t if transient else route.hard
+        px, py = float(route._px[c]), float(route._py[c])
+        want = {
+            k
+            for k in range(route.nx * route.ny)
+            if math.dist(route._centre(k), (px, py)) <= (0.15 if transient else 0.25) + 1e-9
+        }
+        got = {k for k, n in enumerate(cover) if n}
+        assert got == want, (transient, sorted(got ^ want))
+        assert not any(route.hard if transient else route.hard_t)  # the other kind untouched
+        counts.append(len(got))
+    # round the centre (2.1, 0.5): its neighbours lie 0.2 m off, so 1 cell within 0.15 m and
+    # the 5-cell cross within 0.25 (the diagonals lie 0.28 m off); round the echo (2.03,
+    # 0.41): the centres (2.1, 0.5) and (2.1, 0.3) lie 0.114 and 0.130 m off, (1.9, 0.5)
+    # and (1.9, 0.3) 0.158 and 0.170 m: 2 cells within 0.15, 4 within 0.25
+    assert counts == ([2, 4] if exact else [1, 5]), counts
 
 
 def test_the_governor_lets_a_disc_squeeze_past_an_echo_it_is_already_near() -> None:

@@ -32,10 +32,12 @@ What we chose:
   (`vtpc-nav`: 0.1 m) the margin's inner part, within radius + `near`, costs `NEAR_WEIGHT`:
   through a gap the route keeps to the middle where it can, not to the soft edge of a wall
   end that the robot then rounds 0.1 m off (and is held by). With `hard` under the radius
-  (`vtpc-nav`: 0.15 m, the radius less half a cell) the cells between the two are inner
-  margin too: a cell's centre is up to 0.14 m from where the robot is in it, and a neck
-  0.65-0.75 m wide (the suite's slaloms have them) holds no row of centres 0.25 m from
-  both sides, so the route closed it and went looking elsewhere.
+  the cells between the two are inner margin too: a cell's centre is up to 0.14 m from
+  where the robot is in it, and a neck 0.65-0.75 m wide holds no row of centres 0.25 m
+  from both sides. `hard_transient` does the same for transient cells only (`vtpc-nav`:
+  0.15 m, the radius less half a cell): two robots passing in a corridor keep a route
+  between them, while a fence of posts, whose echoes lie on the posts' faces 0.5-1 m
+  apart, stays closed.
 - Transient cells (`transient_scans` > 0, `vtpc-nav`): a cell that becomes occupied
   though some beam saw it empty within the last `transient_scans` scans taken in holds something
   that came there — a robot waiting in a corridor, a mover that stopped — not a wall no
@@ -150,6 +152,7 @@ class SonarRoute:
         sight_wide: bool = False,  # `waypoint(sight=True)` keeps out of soft cover first
         near: float = 0.0,  # [m] beyond the radius: the inner margin, dearer (0: none)
         hard: float | None = None,  # [m] blocked within this of an echo (None: `radius`)
+        hard_transient: float | None = None,  # [m] ... of a transient one (None: `hard`)
     ) -> None:
         self.sure_range = float(sure_range)
         self.sight_wide = sight_wide
@@ -182,7 +185,9 @@ class SonarRoute:
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
         self.radius, self.inflation = float(radius), float(inflation)
         self.hard_r = float(radius if hard is None else hard)
+        self.hard_tr = float(self.hard_r if hard_transient is None else hard_transient)
         self._hard = _disc(self.hard_r / self.res)  # centre there: the disc touches the echo
+        self._hard_tr = _disc(self.hard_tr / self.res)
         self._soft = _disc((radius + inflation) / self.res)
         self._near = _disc((radius + near) / self.res) if near > 0.0 else []
         self.i0 = self.j0 = self.nx = self.ny = 0  # the window: first cell, size [cells]
@@ -331,7 +336,8 @@ class SonarRoute:
         hard = self.hard_t if transient else self.hard
         if self.exact:
             return self._cover_point(i, j, delta, hard)
-        for disc, cover in ((self._hard, hard), (self._soft, self.soft), (self._near, self.close)):
+        inner = self._hard_tr if transient else self._hard
+        for disc, cover in ((inner, hard), (self._soft, self.soft), (self._near, self.close)):
             for di, dj in disc:
                 a, b = i + di, j + dj
                 if 0 <= a < nx and 0 <= b < ny:
@@ -345,11 +351,13 @@ class SonarRoute:
     def _cover_point(self, i: int, j: int, delta: int, hard: list[int]) -> list[int]:
         """`_cover` with `exact`: the discs are drawn round where the echo lay in cell (i, j),
         not round the cell's centre; a cell is covered when its centre lies within `hard_r`
-        (hard), radius + `near` (inner margin) or radius + inflation (soft) of that point."""
+        (hard; `hard_tr` for a transient cell's, `hard` is `hard_t`), radius + `near` (inner
+        margin) or radius + inflation (soft) of that point."""
         c0 = i * self.ny + j
         px, py = float(self._px[c0]), float(self._py[c0])
         res, ny, nx = self.res, self.ny, self.nx
-        r_hard, r_soft = self.hard_r, self.radius + self.inflation
+        r_hard = self.hard_tr if hard is self.hard_t else self.hard_r
+        r_soft = self.radius + self.inflation
         r_near2 = (self.radius + self.near) ** 2 if self.near > 0.0 else -1.0
         reach = math.ceil(r_soft / res) + 1
         flips = []

@@ -104,10 +104,13 @@ class NavPlanner:
     # [m] the inner part of the margin, dearer (SonarRoute `near`): routes keep to the
     # middle of a gap where it has room
     near_margin = 0.1
-    # [m] a cell is blocked only where an echo lies within the robot radius less this of its
-    # centre (`SonarRoute` `hard`); nearer than the radius it is inner margin: a slalom's
-    # 0.65-0.75 m neck holds no row of cell centres a full radius from both sides, and the
-    # route closed it and toured the map instead
+    # [m] a transient cell (something that came: another robot) blocks only where its echo
+    # lies within the robot radius less this of a cell's centre (`SonarRoute`
+    # `hard_transient`); nearer than the radius it is inner margin, so two robots that pass
+    # in a corridor keep a route between them. A wall's blocks the full radius: squeezed
+    # too (`hard`, until this version), the route led between the posts of a fence, 0.2-0.4
+    # m apart but with echoes on their faces 0.5-1 m apart, and tried gap after gap
+    # (slaloms 9000-9099 and 9300-9379: 160 / 180 reach squeezed, 170 / 180 not)
     route_squeeze = 0.1
     # [m] where the route's next this many metres keep out of every margin, the target lies
     # `route_lookahead` towards the farthest route vertex within them that the robot can
@@ -180,7 +183,7 @@ class NavPlanner:
             sure_range=self.sure_range,
             sight_wide=self.target_wide,
             near=self.near_margin,
-            hard=task.radius - self.route_squeeze,
+            hard_transient=task.radius - self.route_squeeze,
         )
 
         self.avoid_walled = avoid.AvoidParams()
