@@ -13,9 +13,12 @@ figures do not):
    k in [0, 1]: linear in the gap to the nearest echo in the robot's lane (body-frame
    |y| < radius, ahead of the centre), 1 at ``slow_gap`` and beyond, 0 at ``stop_gap``; and
    likewise for echoes beside and ahead of it (x > 0) on ``side_slow``..``side_stop``, which
-   catches robots converging side by side. The turning part (vR - vL)/2 is kept, so a
-   stopped robot still turns in place towards its way-point.
-2. **Randomised back-off.** A robot that has been held (k < ``blocked_k``) for its
+   catches robots converging side by side (the caller may give this test other echoes
+   than the lane's: ``vtpc-nav`` gives it its moving ones only, since a wall beside the
+   robot does not converge). The turning part (vR - vL)/2 is kept, so a stopped robot
+   still turns in place towards its way-point.
+2. **Randomised back-off.** A robot that has been held (k < ``blocked_k``, or by
+   something after this rule, when the caller says it was ``stalled``) for its
    *patience* reverses straight back, at ``backoff_speed`` of its top speed scaled like
    the governor by the gaps in its rear lane and behind-beside it, for a random
    ``backoff_s``, then draws a new patience. Identical rules in a
@@ -146,12 +149,22 @@ class TrafficRule:
         return self._yield > 0.0
 
     def apply(
-        self, pose: npt.ArrayLike, points: npt.ArrayLike, v_right: float, v_left: float
+        self,
+        pose: npt.ArrayLike,
+        points: npt.ArrayLike,
+        v_right: float,
+        v_left: float,
+        side_points: npt.ArrayLike | None = None,
+        stalled: bool = False,
     ) -> tuple[float, float]:
         """(v_right, v_left) [m/s] to send, given the controller's for this pulse, the pose
-        (3,) and this pulse's echo points (E, 2) [m]. Advances the rule's state by one dt."""
+        (3,) and this pulse's echo points (E, 2) [m]; the side-ahead test reads
+        `side_points` (F, 2) [m] instead when given, and a pulse `stalled` (something after
+        this rule held the robot) counts as held. Advances the rule's state by one dt."""
         p = self.p
         g = gaps(pose, points, self.radius)
+        if side_points is not None:
+            g = Gaps(g.front, g.rear, gaps(pose, side_points, self.radius).side, g.rear_side)
         if self._backoff > 0.0:
             self._backoff -= self.dt
             k_back = min(
@@ -164,7 +177,7 @@ class TrafficRule:
             self._backoff = 0.0  # something behind: give up this back-off
         self._yield = max(0.0, self._yield - self.dt)
         k = min(_ramp(g.front, p.stop_gap, p.slow_gap), _ramp(g.side, p.side_stop, p.side_slow))
-        if k < p.blocked_k:
+        if k < p.blocked_k or stalled:
             self._held += self.dt
             if self._held >= self._patience:
                 self._held = 0.0

@@ -79,6 +79,18 @@ def test_side_gap_ahead_slows_a_robot_squeezed_from_the_side() -> None:
     assert (vr, vl) == pytest.approx((0.2, 0.2), abs=1e-12)
 
 
+def test_side_points_stand_in_for_the_side_test_only() -> None:
+    """`vtpc-nav` gives the side-ahead test its moving echoes only: the echo of the test
+    above, a wall beside the robot, no longer slows it when the moving echoes are none, and
+    the lane test still reads every echo (lane gap 0.275 m: k = 0.5, as above)."""
+    x, y = 0.36 * math.cos(1.2), 0.36 * math.sin(1.2)  # side gap 0.11 m: k = 0.5 if read
+    assert rule().apply((0, 0, 0), [(x, y)], 0.4, 0.4, np.zeros((0, 2))) == (0.4, 0.4)
+    # the same echo among the moving ones slows it as before
+    assert rule().apply((0, 0, 0), [(x, y)], 0.4, 0.4, [(x, y)]) == pytest.approx((0.2, 0.2))
+    vr, vl = rule().apply((0, 0, 0), [(0.525, 0.0), (x, y)], 0.5, 0.3, np.zeros((0, 2)))
+    assert (vr, vl) == pytest.approx((0.3, 0.1), abs=1e-12)
+
+
 # --- back-off --------------------------------------------------------------------------------
 
 
@@ -98,6 +110,27 @@ def test_held_for_its_patience_it_backs_off_then_yields() -> None:
     assert r.backoffs == 1 and r.yielding
     # next pulse: straight back at backoff_speed * vmax = 0.5 * 0.5 = 0.25 m/s, nothing behind
     assert r.apply((0, 0, 0), wall, 0.5, 0.5) == (-0.25, -0.25)
+
+
+def test_a_robot_stalled_after_the_rule_backs_off_after_its_patience() -> None:
+    """Nothing near, but every pulse `stalled` (the governor, after the rule, holds the
+    robot at a wall end): the commands pass unchanged until the held time reaches the
+    patience, and the robot backs off as if the rule itself held it."""
+    r = rule(seed=3, robot=5)
+    held = math.ceil(_patience(3, 5) / DT - 1e-9)
+    for i in range(held - 1):
+        assert r.apply((0, 0, 0), [(3.0, 0.0)], 0.5, 0.5, None, True) == (0.5, 0.5), i
+    assert r.backoffs == 0
+    r.apply((0, 0, 0), [(3.0, 0.0)], 0.5, 0.5, None, True)
+    assert r.backoffs == 1 and r.yielding
+    assert r.apply((0, 0, 0), [(3.0, 0.0)], 0.5, 0.5) == (-0.25, -0.25)
+    # one pulse not stalled in between starts the count again
+    r2 = rule(seed=3, robot=5)
+    for _ in range(held - 1):
+        r2.apply((0, 0, 0), [(3.0, 0.0)], 0.5, 0.5, None, True)
+    r2.apply((0, 0, 0), [(3.0, 0.0)], 0.5, 0.5)
+    r2.apply((0, 0, 0), [(3.0, 0.0)], 0.5, 0.5, None, True)
+    assert r2.backoffs == 0
 
 
 def test_no_back_off_into_something_behind() -> None:

@@ -37,7 +37,9 @@ echoes, nothing is shared):
    meets one standing, not driving into it.
 3. **The fleet traffic rule** (agents/traffic.py): lane governor, randomised back-off and
    pass-on-the-right, so robots meeting robots give way instead of pushing (passing right
-   only once the robot has tracked a moving echo lately: a wall end backs it off too).
+   only once the robot has tracked a moving echo lately: a wall end backs it off too; the
+   side-ahead slow-down for moving echoes only, and a pulse the governor held the robot
+   on counts as held: `side_moving`).
 4. **The safety governor** (agents/nav/governor.py), wrapped around every planner by the
    registry: no forward speed that cannot stop before the nearest echo in the swept path.
 """
@@ -112,6 +114,15 @@ class NavPlanner:
     # m apart but with echoes on their faces 0.5-1 m apart, and tried gap after gap
     # (slaloms 9000-9099 and 9300-9379: 160 / 180 reach squeezed, 170 / 180 not)
     route_squeeze = 0.1
+    # the traffic rule's side-ahead slow-down reads this pulse's moving echoes only (a wall
+    # beside the robot does not converge: 0.1 m off a wall end in a slalom's 0.9 m gap it
+    # held the robot and backed it off, again and again), and a pulse on which the robot,
+    # sent more than `stall_speed` [m/s] forward, moved at under half that (the governor,
+    # after the rule, held it) counts as held, so a robot wedged at a wall end still backs
+    # off (slalom 7204 stood still from 42 s without it): slaloms 9000-9099 and 9300-9379
+    # 172 / 180 against 170, corridors and door swaps 9000-9099 496 / 498 against 495
+    side_moving = True
+    stall_speed = 0.05  # [m/s]
     # [m] where the route's next this many metres keep out of every margin, the target lies
     # `route_lookahead` towards the farthest route vertex within them that the robot can
     # drive straight to out of the soft margins (`SonarRoute.waypoint` `aim`), not on the
@@ -206,6 +217,7 @@ class NavPlanner:
         self._escape: tuple[float, float] | None = None  # the last escape, while it lasts
         self._met: int | None = None  # pulse of the last confirmed moving track
         self._crowd = 0.0  # [-] the roundabout's share of its turn, 0..1 (`_crowd_turn`)
+        self._sent = 0.0  # [m/s] the linear speed this planner sent last pulse
 
     def _velocity(self, pose: np.ndarray) -> tuple[float, float]:
         """(v [m/s], ω [rad/s]) over the last pulse, from the odometry (plain floats: the
@@ -411,7 +423,10 @@ class NavPlanner:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = self._final_turn(pose, vr, vl)
-        if rule is not None:
+        if rule is not None and self.side_moving:
+            stalled = self._sent > self.stall_speed and current[0] < 0.5 * self.stall_speed
+            vr, vl = rule.apply(pose, res.points, vr, vl, points[fresh], stalled)
+        elif rule is not None:
             vr, vl = rule.apply(pose, res.points, vr, vl)
         danger = avoid.threats(live, pos)
         if danger:
@@ -443,6 +458,7 @@ class NavPlanner:
             vr, vl = close.touch(
                 pose, vr, vl, points[fresh], self.radius, current[0], self.accel[1]
             )
+        self._sent = 0.5 * (vr + vl)
         return vr, vl, res
 
 
