@@ -423,11 +423,10 @@ class NavPlanner:
             return 0.0, 0.0, res
         vr, vl = self.controller.control(pose, res.waypoint)
         vr, vl = self._final_turn(pose, vr, vl)
-        if rule is not None and self.side_moving:
-            stalled = self._sent > self.stall_speed and current[0] < 0.5 * self.stall_speed
-            vr, vl = rule.apply(pose, res.points, vr, vl, points[fresh], stalled)
-        elif rule is not None:
-            vr, vl = rule.apply(pose, res.points, vr, vl)
+        if rule is not None:
+            side = points[fresh] if self.side_moving else None
+            stall = self._sent > self.stall_speed and current[0] < 0.5 * self.stall_speed
+            vr, vl = rule.apply(pose, res.points, vr, vl, side, self.side_moving and stall)
         danger = avoid.threats(live, pos)
         if danger:
             nr, nl = avoid.choose(
