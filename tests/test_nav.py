@@ -618,7 +618,7 @@ def test_the_inner_margin_costs_more_than_the_outer() -> None:
     cut round a wall end 0.08 m off it, held there). Cells of the mapped wall end's column
     x = 4.5..4.9 below it, by their centre's distance to the nearest echo."""
     from vtpc.agents.nav.dstar_lite import INF
-    from vtpc.agents.nav.route import NEAR_WEIGHT, SOFT_WEIGHT
+    from vtpc.agents.nav.grid import NEAR_WEIGHT, SOFT_WEIGHT
 
     route = _wall_end_route(near=0.1)
     plain = _wall_end_route()
@@ -701,7 +701,8 @@ def test_a_transient_cell_that_stays_turns_into_a_wall() -> None:
     disc costs TRANSIENT_WEIGHT, not ∞); after `transient_hold` more scans with it still
     there it is a wall (∞)."""
     from vtpc.agents.nav.dstar_lite import INF
-    from vtpc.agents.nav.route import TRANSIENT_WEIGHT, SonarRoute
+    from vtpc.agents.nav.grid import TRANSIENT_WEIGHT
+    from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
     bounds = (-5.0, -5.0, 5.0, 5.0)
@@ -1200,7 +1201,7 @@ def test_a_hard_disc_under_the_radius_keeps_a_neck_open() -> None:
     margin (within radius + `near` = 0.35 m: dear, not blocked), and the route runs through
     the neck."""
     from vtpc.agents.nav.dstar_lite import INF
-    from vtpc.agents.nav.route import SOFT_WEIGHT
+    from vtpc.agents.nav.grid import SOFT_WEIGHT
 
     costs = [_scanned_channel_cost(0.33, exact=True, near=0.1, hard=h) for h in (None, 0.15)]
     assert costs[0] == INF and costs[1] < INF, costs

@@ -1,8 +1,8 @@
 """`dstar`: D* Lite on an occupancy grid built online from the sonar echoes; fuzzy control on
 its path (a baseline; Koenig & Likhachev, "D* Lite", AAAI 2002).
 
-The grid, its inflation and window, and the search are agents/nav/route.py and
-agents/nav/dstar_lite.py (shared with `vtpc-nav`, where the route feeds VTPC's variable
+The grid, its inflation and window, and the search are agents/nav/grid.py, route.py and
+dstar_lite.py (shared with `vtpc-nav`, where the route feeds VTPC's variable
 target). This planner tracks the route's look-ahead point — `lookahead` = 0.6 m, the VTPC
 way-point spacing — with the paper's Sugeno controller (agents/fuzzy.py); with no path the
 robot stops and waits for cells to clear. The grid carves each beam as the scan model says:

@@ -4,7 +4,7 @@ The paper's VTPC (agents/vtpc.py) steers; what it lacks as a purely reactive pla
 from layers around it, each from the robot's own task and scans only (other robots are
 echoes, nothing is shared):
 
-1. **Memory and a route** (agents/nav/route.py): an occupancy grid from the robot's sonar
+1. **Memory and a route** (agents/nav/grid.py, route.py): an occupancy grid from the robot's sonar
    and a D* Lite route on it. The route's way-point `route_lookahead` ahead becomes VTPC's
    variable target, so the paper's force model (eqs. 6-9) still picks the way-point the
    fuzzy controller drives to, but towards a target that leads out of traps, through doors
