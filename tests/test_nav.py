@@ -516,6 +516,71 @@ def _scan_from(
         route_update(p, r)
 
 
+def test_a_robot_near_an_open_side_of_its_window_grows_the_window() -> None:
+    """A first window of 1 m round start (4.2, 2.2) and goal (5.8, 2.2) ends at y = 3.2 (its
+    top row of cells centred at 3.1). The window's edge is no wall, yet no route can use the
+    room beyond it (door swap 8601: a door near the fence lay mostly outside the window, the
+    route led along the jamb and the robot was held there). With `edge_cells` = 2 the
+    window grows (its margin doubles, 1 -> 2 m) once the robot stands within 2 cells of
+    that side (at y = 2.9: row 8 of 10), or once it has stood there `edge_wait` scans after
+    the first; at (4.2, 2.2) it stays; without `edge_cells` it grows only once the robot has
+    left it. A window the fence closes on every side has no open edge."""
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    smap = shapes.build_static_map((0.0, 0.0, 10.0, 8.0), [], [], [])
+    margins = {}
+    for cells in (2, 0):
+        route = SonarRoute(
+            (4.2, 2.2, 0),
+            (5.8, 2.2),
+            0.25,
+            P3DX_SONAR,
+            4.0,
+            CONE,
+            margin=1.0,
+            exact=True,
+            edge_cells=cells,
+        )
+        _scan_from(route.update, smap, [(4.2, 2.2, 0.0)], CONE)
+        assert route.margin == 1.0 and not route.at_edge(route.ds.start, 2)
+        _scan_from(route.update, smap, [(4.2, 2.9, 0.0)], CONE)
+        margins[cells] = route.margin
+        if cells:
+            assert not route.at_edge(route.ds.start, 2)  # the grown window's top is 1 m on
+    assert margins == {2: 2.0, 0: 1.0}
+    # with `edge_wait` = 3 the robot must stand there 3 scans after the first
+    waiting = SonarRoute(
+        (4.2, 2.2, 0),
+        (5.8, 2.2),
+        0.25,
+        P3DX_SONAR,
+        4.0,
+        CONE,
+        margin=1.0,
+        exact=True,
+        edge_cells=2,
+        edge_wait=3,
+    )
+    _scan_from(waiting.update, smap, [(4.2, 2.9, 0.0)] * 3, CONE)
+    assert waiting.margin == 1.0
+    _scan_from(waiting.update, smap, [(4.2, 2.9, 0.0)], CONE)
+    assert waiting.margin == 2.0
+    fenced = SonarRoute(
+        (4.2, 2.2, 0),
+        (5.8, 2.2),
+        0.25,
+        P3DX_SONAR,
+        4.0,
+        CONE,
+        margin=8.0,
+        bounds=(0.0, 0.0, 10.0, 6.0),
+        exact=True,
+        edge_cells=2,
+    )
+    assert not any(fenced.at_edge(c, 2) for c in range(fenced.nx * fenced.ny))
+
+
 def test_the_fence_keeps_every_route_cell_inside_the_site() -> None:
     """A wall from the top edge of a 10 x 6 m site down to y = 1.5 leaves one way round: the
     gap below it. With the site's bounds as the fence the route crosses x = 5 in that gap

@@ -191,6 +191,12 @@ class SonarGrid(GridSight):
         if self.evidence.size:  # the new window always holds the old one
             i0, j0 = min(i0, self.i0), min(j0, self.j0)
             i1, j1 = max(i1, self.i0 + onx), max(j1, self.j0 + ony)
+        # the sides (low x, low y, high x, high y) the fence does not close
+        self._open_sides = (
+            (True, True, True, True)
+            if self.fence is None
+            else (i0 > int(f0[0]), j0 > int(f0[1]), i1 < int(f1[0]), j1 < int(f1[1]))
+        )
         nx, ny = i1 - i0, j1 - j0
         ev = np.zeros((nx, ny), dtype=np.int8)
         carved = np.full((nx, ny), _NEVER, dtype=np.int64)
@@ -225,6 +231,18 @@ class SonarGrid(GridSight):
         for i, j in zip(*np.nonzero(self.occupied), strict=True):
             self._cover(int(i), int(j), +1, bool(self.transient[i, j]))
         self._fence()
+
+    def at_edge(self, cell: int, band: int = 1) -> bool:
+        """Whether `cell` lies within `band` cells of a side of the window that the fence does
+        not close: beyond it lies room the grid does not hold, which no route can use."""
+        i, j = divmod(cell, self.ny)
+        lo_i, lo_j, hi_i, hi_j = self._open_sides
+        return (
+            (lo_i and i <= band)
+            or (lo_j and j <= band)
+            or (hi_i and i >= self.nx - 1 - band)
+            or (hi_j and j >= self.ny - 1 - band)
+        )
 
     def _fence(self) -> None:
         """Cover the cells whose centre lies within `hard_r` of the fence (or beyond it) as

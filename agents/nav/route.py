@@ -16,7 +16,9 @@ What we chose:
   8-connected cells, each entered at its weight; it repairs incrementally as the grid
   reports cells whose weight may have changed.
 - Extent: if the robot leaves the window, the window grows to take it in; if no path
-  exists inside it, the margin doubles (once per pulse, up to `max_margin` = 16 m). Either
+  exists inside it, or the robot has stood within `edge_cells` of a side the fence does
+  not close for `edge_wait` scans (`vtpc-nav`: 2 cells, 5 s), the margin doubles (once per
+  pulse, up to `max_margin` = 16 m). Either
   way the grid copies its evidence into the larger window and D* Lite restarts from
   scratch on it (incremental repair only holds on a fixed graph).
 - Forgetting (`forget_young` > 0, `vtpc-nav`): with no way out on the largest window,
@@ -81,8 +83,12 @@ class SonarRoute(SonarGrid):
         near: float = 0.0,  # [m] beyond the radius: the inner margin, dearer (0: none)
         hard: float | None = None,  # [m] blocked within this of an echo (None: `radius`)
         hard_transient: float | None = None,  # [m] ... of a transient one (None: `hard`)
+        edge_cells: int = 0,  # [cells] a robot this near an open window side ...
+        edge_wait: int = 0,  # [scans] ... for this long grows the window (0 cells: never)
     ) -> None:
         self.sight_wide = sight_wide
+        self.edge_cells, self.edge_wait = edge_cells, edge_wait
+        self._edge_since: int | None = None  # scan since which the robot stands at the edge
         self.forget_young, self.forget_near = forget_young, float(forget_near)
         self.forget_wait = forget_wait
         self._blocked: int | None = None  # scan since which no way out exists
@@ -165,6 +171,9 @@ class SonarRoute(SonarGrid):
             # --step-timeout for this pulse's command (the robot stands still meanwhile)
             self.margin *= 2.0
             self._build(pos)
+        elif self.margin < self.max_margin and self._hugs_edge():
+            self.margin *= 2.0  # as for no path, one doubling per pulse
+            self._build(pos)
         elif self.ds.cost() == INF and self.forget_young > 0:
             if self._blocked is None:
                 self._blocked = self.pulse
@@ -172,6 +181,24 @@ class SonarRoute(SonarGrid):
                 self._forget(pos)
         if self.ds.cost() < INF:
             self._blocked = None
+
+    def _hugs_edge(self) -> bool:
+        """Whether the robot has stood within `edge_cells` cells of a window side the fence
+        does not close for `edge_wait` scans after the first there. The window's edge is no
+        wall, but the route treats the room beyond it as if it were (door swap 8601: a
+        1.1 m door near the fence, 0.35 m of it inside the window; the route led along the
+        jamb and the robot, held there, never left the window, which only then would have
+        grown). A robot that only passes the edge (backing off in a corridor's mouth) keeps
+        its window: a larger one holds more unknown room for the route to try."""
+        if self.edge_cells <= 0 or not self.at_edge(self.ds.start, self.edge_cells):
+            self._edge_since = None
+            return False
+        if self._edge_since is None:
+            self._edge_since = self.pulse
+        if self.pulse - self._edge_since < self.edge_wait:
+            return False
+        self._edge_since = None
+        return True
 
     def _forget(self, pos: npt.NDArray[np.float64]) -> None:
         """No way out even on the largest window: something that came lately blocks every

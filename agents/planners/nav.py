@@ -76,6 +76,11 @@ class NavPlanner:
     route_lookahead = 0.7
     map_every = 2  # [pulses] the grid takes in every second scan (0.1 s: the map barely moves)
     route_keep = 3.0  # [m] of the last route followed on while no route exists
+    # [cells] a robot this near a side of its grid window that the fence does not close
+    # for `edge_wait_s` [s] grows the window (`SonarRoute` `edge_cells`, `edge_wait`), as
+    # one that leaves it does at once
+    edge_cells = 2
+    edge_wait_s = 5.0
     transient_s = 40.0  # [s] a wall where the sonar saw space this recently is transient
     transient_hold_s = 10.0  # [s] ... until it has stood this long
     unknown_weight = 2.0  # [-] a route through space no beam has reached costs this much more
@@ -195,6 +200,8 @@ class NavPlanner:
             sight_wide=self.target_wide,
             near=self.near_margin,
             hard_transient=task.radius - self.route_squeeze,
+            edge_cells=self.edge_cells,
+            edge_wait=round(self.edge_wait_s / (task.dt * self.map_every)),
         )
 
         self.avoid_walled = avoid.AvoidParams()
