@@ -525,23 +525,12 @@ def test_a_robot_near_an_open_side_of_its_window_grows_the_window() -> None:
     that side (at y = 2.9: row 8 of 10), or once it has stood there `edge_wait` scans after
     the first; at (4.2, 2.2) it stays; without `edge_cells` it grows only once the robot has
     left it. A window the fence closes on every side has no open edge."""
-    from vtpc.agents.nav.route import SonarRoute
     from vtpc.world import shapes
 
     smap = shapes.build_static_map((0.0, 0.0, 10.0, 8.0), [], [], [])
     margins = {}
     for cells in (2, 0):
-        route = SonarRoute(
-            (4.2, 2.2, 0),
-            (5.8, 2.2),
-            0.25,
-            P3DX_SONAR,
-            4.0,
-            CONE,
-            margin=1.0,
-            exact=True,
-            edge_cells=cells,
-        )
+        route = _window_route(edge_cells=cells)
         _scan_from(route.update, smap, [(4.2, 2.2, 0.0)], CONE)
         assert route.margin == 1.0 and not route.at_edge(route.ds.start, 2)
         _scan_from(route.update, smap, [(4.2, 2.9, 0.0)], CONE)
@@ -550,34 +539,12 @@ def test_a_robot_near_an_open_side_of_its_window_grows_the_window() -> None:
             assert not route.at_edge(route.ds.start, 2)  # the grown window's top is 1 m on
     assert margins == {2: 2.0, 0: 1.0}
     # with `edge_wait` = 3 the robot must stand there 3 scans after the first
-    waiting = SonarRoute(
-        (4.2, 2.2, 0),
-        (5.8, 2.2),
-        0.25,
-        P3DX_SONAR,
-        4.0,
-        CONE,
-        margin=1.0,
-        exact=True,
-        edge_cells=2,
-        edge_wait=3,
-    )
+    waiting = _window_route(edge_cells=2, edge_wait=3)
     _scan_from(waiting.update, smap, [(4.2, 2.9, 0.0)] * 3, CONE)
     assert waiting.margin == 1.0
     _scan_from(waiting.update, smap, [(4.2, 2.9, 0.0)], CONE)
     assert waiting.margin == 2.0
-    fenced = SonarRoute(
-        (4.2, 2.2, 0),
-        (5.8, 2.2),
-        0.25,
-        P3DX_SONAR,
-        4.0,
-        CONE,
-        margin=8.0,
-        bounds=(0.0, 0.0, 10.0, 6.0),
-        exact=True,
-        edge_cells=2,
-    )
+    fenced = _window_route(8.0, bounds=(0.0, 0.0, 10.0, 6.0), edge_cells=2)
     assert not any(fenced.at_edge(c, 2) for c in range(fenced.nx * fenced.ny))
 
 
@@ -600,27 +567,33 @@ def test_the_fence_keeps_every_route_cell_inside_the_site() -> None:
     assert len(crossing) == 1 and crossing[0] < 1.5, crossing
 
 
-def _wall_end_route(**options: float | bool) -> SonarRoute:
-    """The route of a robot that mapped the left side of a wall from the top of a 10 x 6 m
-    site down to (5, 1.5), from (4.2, y) for y = 3.0, 2.6, 2.2, on its way to (5.8, 2.2);
-    `options` go to SonarRoute."""
+def _window_route(margin: float = 1.0, **options: object) -> SonarRoute:
+    """A cone route from (4.2, 2.2) to (5.8, 2.2) with a first window of `margin` [m] round
+    the two; `options` go to SonarRoute."""
     from vtpc.agents.nav.route import SonarRoute
-    from vtpc.world import shapes
 
-    bounds = (0.0, 0.0, 10.0, 6.0)
-    smap = shapes.build_static_map(bounds, [], [([(5.0, 1.5), (5.0, 6.0)], 0.1)], [])
-    route = SonarRoute(
+    return SonarRoute(
         (4.2, 2.2, 0),
         (5.8, 2.2),
         0.25,
         P3DX_SONAR,
         4.0,
         CONE,
-        bounds=bounds,
+        margin=margin,
         exact=True,
-        sure_range=1.2,
         **options,  # type: ignore[arg-type]
     )
+
+
+def _wall_end_route(**options: float | bool) -> SonarRoute:
+    """The route of a robot that mapped the left side of a wall from the top of a 10 x 6 m
+    site down to (5, 1.5), from (4.2, y) for y = 3.0, 2.6, 2.2, on its way to (5.8, 2.2);
+    `options` go to SonarRoute."""
+    from vtpc.world import shapes
+
+    bounds = (0.0, 0.0, 10.0, 6.0)
+    smap = shapes.build_static_map(bounds, [], [([(5.0, 1.5), (5.0, 6.0)], 0.1)], [])
+    route = _window_route(4.0, bounds=bounds, sure_range=1.2, **options)
     poses = [(4.2, y, k * math.pi / 4) for y in (3.0, 2.6, 2.2) for k in range(8)]
     _scan_from(route.update, smap, poses, CONE)
     return route

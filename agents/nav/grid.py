@@ -232,7 +232,7 @@ class SonarGrid(GridSight):
             self._cover(int(i), int(j), +1, bool(self.transient[i, j]))
         self._fence()
 
-    def at_edge(self, cell: int, band: int = 1) -> bool:
+    def at_edge(self, cell: int, band: int) -> bool:
         """Whether `cell` lies within `band` cells of a side of the window that the fence does
         not close: beyond it lies room the grid does not hold, which no route can use."""
         i, j = divmod(cell, self.ny)
