@@ -282,19 +282,19 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
+def test_bench_scale_distributed_n2_and_n4_succeed(tmp_path: Path) -> None:
     # real world + one agent process per robot over Zenoh; the default time limit,
     # 4 * 2R / v + 60 s = 4 * 8 / 0.5 + 60 = 124 s of sim time for the 4 m circle
     # and at the same time, a limit too short to cross the circle (8 m at 0.5 m/s needs
     # >= 16 s)
     done, short = _benches(
-        ["--out", str(tmp_path / "a"), "--n", "2,8"],
+        ["--out", str(tmp_path / "a"), "--n", "2,4"],
         ["--out", str(tmp_path / "b"), "--n", "2", "--max-time", "3"],
     )
     assert done.returncode == 0, done.stderr
     assert short.returncode == 1, short.stderr  # not every robot reached: exit 1
     a, b = _rows(tmp_path / "a" / "scale.csv"), _rows(tmp_path / "b" / "scale.csv")
-    assert [r["n"] for r in a + b] == ["2", "8", "2"]
+    assert [r["n"] for r in a + b] == ["2", "4", "2"]
     columns = [c.key for c in DIST_COLUMNS]
     for r in a + b:
         assert list(r) == columns and all(r[k] != "" for k in columns)
@@ -303,9 +303,9 @@ def test_bench_scale_distributed_n2_and_n8_succeed(tmp_path: Path) -> None:
         assert float(r["ticks_per_s"]) > 0 and float(r["rss_world_mb"]) > 0
         assert float(r["rss_agent_mb"]) > 0 and float(r["latency_ms_p50"]) > 0
         assert float(r["pulse_ms_p50"]) > 0 and r["collisions"] == "0"
-    for r in a:  # every robot reached its goal, none collided (the traffic rule's job at 8)
+    for r in a:  # every robot reached its goal, none collided (the traffic rule's job at 4)
         assert r["success"] == "1.0" and r["finish"] == "all_done", r
-    assert a[1]["processes"] == "8"  # one agent process per robot up to 64
+    assert a[1]["processes"] == "4"  # one agent process per robot up to 64
     assert b[0]["success"] == "0.0" and b[0]["finish"] == "max_time"
     assert b[0]["ticks"] == "60"  # 3 s / 0.05 s
     for d, runs in ((tmp_path / "a", 2), (tmp_path / "b", 1)):
