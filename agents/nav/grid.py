@@ -13,7 +13,8 @@ What we chose:
   model: on its axis). Every cell the beam's cone passes (sampled every resolution/2 along
   `rays` sub-rays spread over the beam width; one sub-ray, the axis, for an ideal ray) up to
   one cell before its reading — or to the full range with no echo — gets one "miss"; the
-  cell of the echo on the beam's axis gets one "hit" of weight 3. Nothing lies nearer than
+  cell of the echo gets one "hit" of weight 3 (which cells, and what a far echo may place:
+  agents/nav/beams.py; an ideal ray's echo is on its axis). Nothing lies nearer than
   the reading anywhere in the cone, so the whole cone is free up to it; where the echo lies
   across the cone is not known, and the axis is the likeliest place (a wider beam's
   neighbours carve the rest). Evidence is kept in [0, 8] and a cell is occupied at >= 2. One
@@ -53,12 +54,6 @@ What we chose:
 - Unknown space (`unknown_weight` > 1, `vtpc-nav`): entering a cell no beam has carved or
   hit costs that much more, so of two ways the route takes the one the sonar has seen
   open — back through a door it saw, rather than round a wall end it never looked behind.
-- Far echoes (`sure_range` > 0, `vtpc-nav`): a cone echo farther than `sure_range` only
-  confirms cells already occupied on its arc and places no new wall. A far arc is wide
-  (0.63 m at 1.2 m for 30°), and in a corridor the front cones' echo is the side walls at
-  the cone's edge, 1.9 m ahead in a 1.6 m corridor: put on the axis, it was a wall across
-  the corridor, a step ahead of the robot at every pulse. Walls are placed as the robot
-  comes within `sure_range` of them, where the arc is narrow.
 - Forgetting (`_forget_cells`, which the route calls when it has had no way out for a
   while): walls younger than a number of scans, and walls on cells some beam once saw
   empty, farther than a distance from the robot go back to unknown, their evidence,
@@ -73,19 +68,17 @@ from collections.abc import Iterable
 import numpy as np
 import numpy.typing as npt
 
+from vtpc.agents.nav.beams import CENTRE_SLACK, GridBeams, echo_arc, sub_rays
 from vtpc.agents.nav.dstar_lite import INF
 from vtpc.agents.nav.readings import clipped
 from vtpc.agents.nav.sight import GridSight
-from vtpc.protocol.types import FloatArray
 
 # Occupancy evidence and inflation (module docstring).
 _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
 NEAR_WEIGHT = 15.0  # [-] ... of its inner part (`near`), where the body all but touches
 _NEVER = -(1 << 40)  # `carved` of a cell no beam has passed
-RECENT = 40  # [scans taken in] a cell seen empty this recently holds no new wall
 TRANSIENT_WEIGHT = 20.0  # [-] entering a cell blocked only by transient cells
-CENTRE_SLACK = 0.05  # [m] a cone carves cells whose centre is this much nearer than its echo
 
 
 def _disc(r_cells: float) -> list[tuple[int, int]]:
@@ -99,15 +92,7 @@ def _disc(r_cells: float) -> list[tuple[int, int]]:
     ]
 
 
-def sub_rays(beam_width: float, rays: int) -> FloatArray:
-    """(R,) [rad] heading offsets of the sub-rays that carve one beam's cone: `rays` spread
-    evenly over [-beam_width/2, beam_width/2], or the axis alone for an ideal ray."""
-    if beam_width <= 0.0 or rays <= 1:
-        return np.zeros(1)
-    return np.linspace(-0.5 * beam_width, 0.5 * beam_width, rays)
-
-
-class SonarGrid(GridSight):
+class SonarGrid(GridBeams, GridSight):
     """The robot's occupancy grid and its walls' covers (module docstring)."""
 
     def __init__(
@@ -148,11 +133,7 @@ class SonarGrid(GridSight):
         self.margin = float(margin)
         self.beam_width = float(beam_width)
         self._offsets = sub_rays(beam_width, rays)
-        # the echo arc's sample offsets [rad], at most half a cell apart at full range,
-        # sorted nearest the axis first
-        n_arc = math.ceil(max_range * beam_width / (0.5 * resolution)) + 1 if beam_width else 1
-        arc = np.linspace(-0.5 * beam_width, 0.5 * beam_width, n_arc) if n_arc > 1 else np.zeros(1)
-        self._arc = arc[np.argsort(np.abs(arc), kind="stable")]
+        self._arc = echo_arc(self.beam_width, self.max_range, self.res)
         step = 0.5 * self.res
         self._t = step * np.arange(0, math.ceil(self.max_range / step) + 1)
         self.radius, self.inflation = float(radius), float(inflation)
@@ -452,105 +433,6 @@ class SonarGrid(GridSight):
                 flipped.update(self._cover(i, j, +1, False))
                 tr[cell] = False
         return flipped
-
-    def _free_cells(
-        self,
-        f: npt.NDArray[np.float64],
-        o: npt.NDArray[np.float64],
-        hc: npt.NDArray[np.float64],
-        reach: npt.NDArray[np.float64],
-    ) -> npt.NDArray[np.int64]:
-        """The window cells under the cone samples `f` (2, R, N) [m] (sub-ray, sample) whose
-        *centre* lies in the sample's cone (from `o` (2, N) [m], heading's cos and sin
-        `hc` (2, N)) nearer than `reach` (N,) [m], its reading less `CENTRE_SLACK`: no
-        obstacle's inside is ever there, while a sample near a wall seen at a grazing angle
-        may share a cell with it (and would wear the wall away)."""
-        fl = f / self.res
-        np.floor(fl, out=fl)  # (2, R, N) each sample's cell, as floats (exact integers)
-        c = fl + 0.5  # (the same numbers as the int64 cell + 0.5)
-        c *= self.res
-        c -= o[:, None, :]  # (2, R, N) cell centre from the origin
-        cx, cy = c[0], c[1]
-        ch, sh = hc[0], hc[1]
-        along = cx * ch + cy * sh
-        across = np.abs(cy * ch - cx * sh)
-        free = (np.hypot(cx, cy) < reach) & (across <= along * math.tan(0.5 * self.beam_width))
-        i = fl[0][free].astype(np.int64)  # the free samples' cells
-        i -= self.i0
-        j = fl[1][free].astype(np.int64)
-        j -= self.j0
-        ok = (i.view(np.uint64) < self.nx) & (j.view(np.uint64) < self.ny)
-        out: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
-        return out
-
-    def _hit_cells(
-        self,
-        o: npt.NDArray[np.float64],
-        heading: npt.NDArray[np.float64],
-        r: npt.NDArray[np.float64],
-    ) -> tuple[npt.NDArray[np.int64], dict[int, tuple[float, float]]]:
-        """Cells to credit with a hit for echoes at range `r` of beams from `o` (2, H) [m]
-        along `heading` (module docstring, "Occupancy"): the axis cell of an ideal ray; for
-        a cone, the occupied cells of the echo's arc when it has any (the echo is one already
-        on the map), else the arc cell nearest the axis that no beam has seen empty in the
-        last `RECENT` pulses (none if every one has: something moving). Also where in each
-        newly credited cell the echo lies [m] (the point that cell's discs are drawn round).
-
-        x and y go through one (2, H, A) array each step, and array methods stand for the
-        numpy functions that wrap them: at 16 x 22 points a call costs more than its
-        arithmetic (the numbers are the same)."""
-        ox, oy = o[0], o[1]
-        if self._arc.size == 1:
-            ex, ey = ox + np.cos(heading) * r, oy + np.sin(heading) * r
-            i = np.floor(ex / self.res).astype(np.int64) - self.i0
-            j = np.floor(ey / self.res).astype(np.int64) - self.j0
-            ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-            flat1: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
-            where = dict(
-                zip(flat1.tolist(), zip(ex[ok].tolist(), ey[ok].tolist(), strict=True), strict=True)
-            )
-            return flat1, where
-        ang = heading[:, None] + self._arc[None, :]  # (H, A), arc offsets sorted by |offset|
-        e = np.empty((2, *ang.shape))  # (2, H, A) the arcs' points: origin + r (cos, sin)
-        np.cos(ang, out=e[0])
-        np.sin(ang, out=e[1])
-        e *= r[:, None]
-        e += o[:, :, None]
-        fl = e / self.res
-        np.floor(fl, out=fl)
-        ij = fl.astype(np.int64)
-        ij -= np.array([self.i0, self.j0]).reshape(2, 1, 1)
-        inside = ij.view(np.uint64) < np.array([self.nx, self.ny], dtype=np.uint64).reshape(2, 1, 1)
-        ok = inside[0] & inside[1]  # 0 <= i < nx, 0 <= j < ny
-        flat = ij[0] * self.ny
-        flat += ij[1]
-        flat[~ok] = 0
-        occ = self.occupied.reshape(-1)[flat]
-        occ &= ok
-        known = occ.any(axis=1)  # (H,)
-        cand = self.carved.reshape(-1)[flat] < self.pulse - RECENT  # not seen empty lately
-        cand &= ok
-        cand[known] = False
-        if self.sure_range > 0.0:  # a far echo's arc is too wide to place a new wall on
-            cand[r > self.sure_range] = False
-        first = cand.argmax(axis=1)  # the candidate nearest the axis
-        rows = cand.any(axis=1).nonzero()[0]
-        at = first[rows]
-        new = flat[rows, at]
-        cells: npt.NDArray[np.int64] = np.concatenate((flat[occ], new))  # known rows' first
-        px, py = e[:, rows, at].tolist()
-        return cells, dict(zip(new.tolist(), zip(px, py, strict=True), strict=True))
-
-    def _cells(
-        self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]
-    ) -> npt.NDArray[np.int64]:
-        """Flat indices (repeats kept) of the cells holding points (xs, ys) [m] inside the
-        window."""
-        i = np.floor(xs / self.res).astype(np.int64) - self.i0
-        j = np.floor(ys / self.res).astype(np.int64) - self.j0
-        ok = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-        flat: npt.NDArray[np.int64] = i[ok] * self.ny + j[ok]
-        return flat
 
     def _forget_cells(
         self, pos: npt.NDArray[np.float64], young_scans: int, near: float
