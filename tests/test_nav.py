@@ -863,6 +863,93 @@ def test_with_no_way_out_old_walls_where_a_beam_once_saw_space_are_forgotten() -
     assert costs[0] == INF and costs[1] < INF, costs
 
 
+def test_with_no_headway_walls_where_moving_echoes_lay_are_forgotten() -> None:
+    """A robot comes and stops beside the way (a post, 1 m to the left of the start): for
+    scans 1-3 the planner calls every echo moving (`static` False: no wall; 114 cells noted
+    in `moved`), then still (scans 4-8: the post's 2 cells placed). The robot drives 6 m
+    along +x past it and past a wall that never moved (y = -1, x 2-4 m: 8 cells), 0.3 m a
+    scan: its cost (0.2 m a cell along the row) falls 0.2-0.4 a scan, more than
+    `stuck_drop` = 0.5 over every `stuck_scans` = 5, and every cell stays; its side sonars
+    last hit the post at scans 16 and 22. It stops at (6, 0), 6.1 m from the post, cost
+    4.0. The 4th scan there (scan 32) is the first whose last 6 costs (4.4 from the last
+    drive scan but one, then 4.0 five times) never fall 0.5 below the first (3.9; at the
+    3rd: 4.8, 4.4, then 4.0 < 4.3): the post's cells, where a moving echo lay 29 scans
+    before (within `moved_keep` = 40) and no echo hit for 10 (more than `unhit_scans` = 5),
+    go back to unknown; the wall's stay. With `moved_keep` = 20, or `unhit_scans` = 25, or
+    `stuck_scans` = 0, all 10 stay."""
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -4.0, 12.0, 4.0)
+    wall = ([(2.0, -1.0), (4.0, -1.0)], 0.1)
+    post = shapes.build_static_map(bounds, circles=[((0.0, 1.3), 0.25)], walls=[wall])
+    still = np.ones(len(P3DX_SONAR), dtype=bool)
+    up = (0.0, 0.0, math.pi / 2)
+    cases = ((5, 40, 5, True), (5, 20, 5, False), (5, 40, 25, False), (0, 40, 5, False))
+    for stuck, keep, unhit, forgotten in cases:
+        route = SonarRoute(
+            (0.0, 0, 0),
+            (10.0, 0.0),
+            0.25,
+            P3DX_SONAR,
+            4.0,
+            CONE,
+            bounds=bounds,
+            sure_range=1.2,
+            stuck_scans=stuck,
+            moved_keep=keep,
+            unhit_scans=unhit,
+        )
+
+        def scan(pose: tuple[float, float, float], static: np.ndarray, r: SonarRoute) -> None:
+            _scan_from(lambda p, ranges: r.update(p, ranges, static), post, [pose], CONE)
+
+        for _ in range(3):
+            scan(up, ~still, route)  # every echo moving: nothing placed
+        assert int(route.occupied.sum()) == 0 and len(route.moved) == 114
+        for _ in range(5):
+            scan(up, still, route)
+        assert int(route.occupied.sum()) == 2
+        costs = []
+        for k in range(1, 21):
+            scan((0.3 * k, 0.0, 0.0), still, route)
+            costs.append(route.ds.cost())
+        assert all(a - b >= 0.19 for a, b in itertools.pairwise(costs)), costs
+        assert int(route.occupied.sum()) == 10  # the post's 2 and the wall's 8
+        held = []
+        for _ in range(8):
+            scan((6.0, 0.0, 0.0), still, route)
+            held.append(int(route.occupied.sum()))
+        assert held == ([10] * 3 + [8] * 5 if forgotten else [10] * 8), (stuck, keep, held)
+        ys = [route._centre(int(c))[1] for c in np.flatnonzero(route.occupied)]
+        assert sum(y > 0.5 for y in ys) == (0 if forgotten else 2)  # the post's cells
+
+
+def test_a_moving_echo_on_a_wall_does_not_mark_the_wall_as_moved() -> None:
+    """The post of the test above, placed first (5 still scans: cells (-1, 5) and (0, 5) of
+    the 0.2 m grid, and 10 cells of the fence the other beams meet); then a scan whose every
+    echo is called moving notes 84 cells round the echoes in `moved`, the post's
+    neighbours among them, but none of the 12 a wall stands on: a robot driving along a
+    wall does not make it one that moved."""
+    from vtpc.agents.nav.route import SonarRoute
+    from vtpc.world import shapes
+
+    bounds = (-2.0, -4.0, 12.0, 4.0)
+    post = shapes.build_static_map(bounds, circles=[((0.0, 1.3), 0.25)])
+    still = np.ones(len(P3DX_SONAR), dtype=bool)
+    route = SonarRoute(
+        (0.0, 0, 0), (10.0, 0.0), 0.25, P3DX_SONAR, 4.0, CONE, bounds=bounds, moved_keep=40
+    )
+    up = [(0.0, 0.0, math.pi / 2)]
+    for _ in range(5):
+        _scan_from(lambda p, r: route.update(p, r, still), post, up, CONE)
+    walls = {(i + route.i0, j + route.j0) for i, j in zip(*np.nonzero(route.occupied), strict=True)}
+    assert {(-1, 5), (0, 5)} <= walls and len(walls) == 12 and not route.moved
+    _scan_from(lambda p, r: route.update(p, r, ~still), post, up, CONE)
+    assert len(route.moved) == 84 and (-1, 4) in route.moved and (0, 6) in route.moved
+    assert not walls & set(route.moved)
+
+
 def _channel_route(half_width: float) -> SonarRoute:
     """A route along +x in a site `half_width` [m] either side of y = 0: the fence is its
     only wall, hard for cell centres within 0.25 m of it, soft within 0.45 m."""

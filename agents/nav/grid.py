@@ -58,10 +58,16 @@ What we chose:
   while): walls younger than a number of scans, and walls on cells some beam once saw
   empty, farther than a distance from the robot go back to unknown, their evidence,
   carving and covers with them.
+- Moving echoes (`moved_keep` > 0, `vtpc-nav`: 60 s): the cell of each echo the planner
+  calls moving (on its beam's axis) and the eight round it, where no wall stands already,
+  note the scan, in and out of the window (`moved`, by absolute cell), and every hit
+  notes its scan (`hit_at`), so that the route can forget the walls where something
+  moving stood and that the sonar has not seen since (agents/nav/route.py, "No headway").
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 
@@ -73,6 +79,8 @@ from vtpc.agents.nav.dstar_lite import INF
 from vtpc.agents.nav.readings import clipped
 from vtpc.agents.nav.sight import GridSight
 
+# a cell and the eight round it, as (di, dj) offsets: (2, 9)
+_AROUND = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]).T
 # Occupancy evidence and inflation (module docstring).
 _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
@@ -116,7 +124,11 @@ class SonarGrid(GridBeams, GridSight):
         near: float = 0.0,  # [m] beyond the radius: the inner margin, dearer (0: none)
         hard: float | None = None,  # [m] blocked within this of an echo (None: `radius`)
         hard_transient: float | None = None,  # [m] ... of a transient one (None: `hard`)
+        moved_keep: int = 0,  # [scans] where moving echoes lay is kept this long (0: not)
     ) -> None:
+        self.moved_keep = moved_keep
+        # cell (absolute i, j) -> the scan at which a moving echo last lay in it or beside it
+        self.moved: dict[tuple[int, int], int] = {}
         self.sure_range = float(sure_range)
         self.near = float(near)
         self.exact = exact
@@ -148,6 +160,7 @@ class SonarGrid(GridBeams, GridSight):
         self.carved = np.zeros((0, 0), dtype=np.int64)  # pulse of each cell's last miss
         self.transient = np.zeros((0, 0), dtype=bool)  # occupied where seen empty shortly before
         self.since = np.zeros((0, 0), dtype=np.int64)  # scan at which a transient cell filled
+        self.hit_at = np.zeros((0, 0), dtype=np.int64)  # scan of each cell's last hit
         self.seen = np.zeros((0, 0), dtype=bool)  # some beam has carved or hit the cell
         self.echo_x = np.zeros((0, 0))  # [m] where the echo lay that made each cell a wall
         self.echo_y = np.zeros((0, 0))
@@ -183,6 +196,7 @@ class SonarGrid(GridBeams, GridSight):
         carved = np.full((nx, ny), _NEVER, dtype=np.int64)
         transient = np.zeros((nx, ny), dtype=bool)
         since = np.zeros((nx, ny), dtype=np.int64)
+        hit_at = np.full((nx, ny), _NEVER, dtype=np.int64)
         seen = np.zeros((nx, ny), dtype=bool)
         echo_x, echo_y = np.zeros((nx, ny)), np.zeros((nx, ny))
         if self.evidence.size:  # copy the old window's evidence into the new one
@@ -191,11 +205,13 @@ class SonarGrid(GridBeams, GridSight):
             carved[oi : oi + onx, oj : oj + ony] = self.carved
             transient[oi : oi + onx, oj : oj + ony] = self.transient
             since[oi : oi + onx, oj : oj + ony] = self.since
+            hit_at[oi : oi + onx, oj : oj + ony] = self.hit_at
             seen[oi : oi + onx, oj : oj + ony] = self.seen
             echo_x[oi : oi + onx, oj : oj + ony] = self.echo_x
             echo_y[oi : oi + onx, oj : oj + ony] = self.echo_y
         self.transient = transient
         self.since = since
+        self.hit_at = hit_at
         self.seen = seen
         self._seen = self.seen.reshape(-1)
         self.echo_x, self.echo_y = echo_x, echo_y
@@ -389,9 +405,12 @@ class SonarGrid(GridBeams, GridSight):
         touched_mask[hit_cells] = True
         mark[hit_cells] = False  # a hit wins within one scan
         self.pulse += 1
+        if self.moved_keep > 0 and static is not None:
+            self._note_moving(xy, heading, r, echo & ~static)
         free = mark.nonzero()[0]  # unique and sorted, as np.unique would give
         self.carved.reshape(-1)[free] = self.pulse
         hits = (touched_mask & ~mark).nonzero()[0]
+        self.hit_at.reshape(-1)[hits] = self.pulse
         ev = self.evidence.reshape(-1)
         ev[free] = np.maximum(ev[free] - _MISS, 0)
         ev[hits] = np.minimum(ev[hits] + _HIT, _EVIDENCE_MAX)
@@ -434,18 +453,70 @@ class SonarGrid(GridBeams, GridSight):
                 tr[cell] = False
         return flipped
 
+    def _note_moving(
+        self,
+        xy: npt.NDArray[np.float64],
+        heading: npt.NDArray[np.float64],
+        r: npt.NDArray[np.float64],
+        moving: npt.NDArray[np.bool_],
+    ) -> None:
+        """Note this scan in `moved` at the cell of each `moving` (S,) echo — on its beam's
+        axis, at range `r` (S,) [m] from the beam's origin `xy` (2, S) [m] along `heading`
+        (S,) [rad] — and at the eight round it (a robot's body spans two or three), in and
+        out of the window, but not where a wall stands already: a robot that drives along a
+        wall does not make it one that moved (door 9083: a gap opened where one robot had
+        passed, and the other went back to look). Entries older than `moved_keep` scans go
+        every `moved_keep` scans."""
+        if self.pulse % self.moved_keep == 0:
+            old = self.pulse - self.moved_keep
+            self.moved = {c: t for c, t in self.moved.items() if t >= old}
+        if not moving.any():
+            return
+        ex = xy[0, moving] + np.cos(heading[moving]) * r[moving]
+        ey = xy[1, moving] + np.sin(heading[moving]) * r[moving]
+        ci = np.floor(ex / self.res).astype(np.int64)
+        cj = np.floor(ey / self.res).astype(np.int64)
+        i = (ci[:, None] + _AROUND[0]).ravel()  # each echo's cell and the eight round it
+        j = (cj[:, None] + _AROUND[1]).ravel()
+        a, b = i - self.i0, j - self.j0
+        inside = (a >= 0) & (a < self.nx) & (b >= 0) & (b < self.ny)
+        wall = np.zeros(i.size, dtype=bool)
+        wall[inside] = self.occupied.reshape(-1)[a[inside] * self.ny + b[inside]]
+        cells = zip(i[~wall].tolist(), j[~wall].tolist(), strict=True)
+        self.moved.update(zip(cells, itertools.repeat(self.pulse)))
+
+    def moved_unseen(self, unhit: int) -> npt.NDArray[np.bool_]:
+        """(nx * ny,) the window's cells where a moving echo lay within `moved_keep` scans
+        and no echo has hit for more than `unhit` scans: something moving stood there, and
+        the sonar has not seen it there since."""
+        out = np.zeros(self.nx * self.ny, dtype=bool)
+        old = self.pulse - self.moved_keep
+        for (i, j), t in self.moved.items():
+            a, b = i - self.i0, j - self.j0
+            if t >= old and 0 <= a < self.nx and 0 <= b < self.ny:
+                out[a * self.ny + b] = True
+        out &= self.hit_at.reshape(-1) < self.pulse - unhit
+        return out
+
     def _forget_cells(
-        self, pos: npt.NDArray[np.float64], young_scans: int, near: float
+        self,
+        pos: npt.NDArray[np.float64],
+        young_scans: int,
+        near: float,
+        only: npt.NDArray[np.bool_] | None = None,
     ) -> set[int]:
         """Cells occupied in the last `young_scans` scans, and cells some beam once saw empty
-        (whatever stands there came after the sonar saw through it), farther than `near` [m]
-        from `pos`, go back to unknown (module docstring, "Forgetting"). Returns the cells
-        whose weight may have changed (empty when nothing was forgotten)."""
+        (whatever stands there came after the sonar saw through it) — or, given `only`
+        (nx * ny,), the occupied cells it marks — farther than `near` [m] from `pos`, go
+        back to unknown (module docstring, "Forgetting"). Returns the cells whose weight may
+        have changed (empty when nothing was forgotten)."""
         occ = self.occupied.reshape(-1)
-        since = self.since.reshape(-1)
-        young = since > self.pulse - young_scans
-        came = self.carved.reshape(-1) > _NEVER  # some beam once saw the cell empty
-        cells = np.flatnonzero(occ & (young | came))
+        if only is not None:
+            cells = np.flatnonzero(occ & only)
+        else:
+            young = self.since.reshape(-1) > self.pulse - young_scans
+            came = self.carved.reshape(-1) > _NEVER  # some beam once saw the cell empty
+            cells = np.flatnonzero(occ & (young | came))
         if cells.size == 0:
             return set()
         i, j = np.divmod(cells, self.ny)

@@ -29,6 +29,19 @@ What we chose:
   In a site where every goal can be
   reached, no way out means something that came lately blocks it — robots met in a
   corridor the robot then backed out of — and the robot must go and look again.
+- No headway (`stuck_scans` > 0, `vtpc-nav`: 30 s): when the route's cost has not once
+  fallen `stuck_drop` (0.5 m) below where it stood `stuck_scans` scans before, the walls on
+  cells where a moving echo lay within `moved_keep` scans (60 s; `SonarGrid.moved`: the
+  planner's moving echoes and the cells round them, where no wall stood already) and that
+  no echo has hit for `unhit_scans` (5 s) go back to unknown when farther than
+  `forget_near`, and the count starts again. Robots that met head-on in a corridor stood
+  long enough to become each other's walls, backed out, and toured their rooms for
+  60-100 s, the route leading round through the unknown space behind the corridor's
+  walls: no way out never came (corridors 9408, 9455, 9468). Forgetting what no way out
+  forgets instead (young walls and walls some beam once saw empty) cost door swaps and
+  slaloms: real walls went too, and the robot drove to look at them again; forgetting
+  robots the sonar still sees (no `unhit_scans`) cost corridor 9031, four robots jammed
+  in the corridor driving into each other's places for 150 s.
 - Way-point: the point `lookahead` along the path from the robot, the exact goal when the
   path ends closer than that; cell centres are path vertices, the goal replaces the last.
   With `sight` it stays where the robot can drive straight to (`in_sight`); with
@@ -40,6 +53,7 @@ What we chose:
 
 from __future__ import annotations
 
+import collections
 import itertools
 import math
 
@@ -77,6 +91,10 @@ class SonarRoute(SonarGrid):
         forget_young: int = 0,  # [scans] with no way out, forget walls this young (0: never)
         forget_near: float = 1.5,  # [m] ... that lie farther than this from the robot
         forget_wait: int = 0,  # [scans] ... once no way out has lasted this long
+        stuck_scans: int = 0,  # [scans] no headway this long forgets walls that moved (0: not)
+        stuck_drop: float = 0.5,  # [m] headway: the cost fell this much below where it was
+        moved_keep: int = 0,  # [scans] ... walls where a moving echo lay this lately
+        unhit_scans: int = 0,  # [scans] ... and that no echo has hit for longer than this
         exact: bool = False,  # draw a wall cell's discs round where its echo lay
         sure_range: float = 0.0,  # [m] a cone echo farther than this only confirms walls
         sight_wide: bool = False,  # `waypoint(sight=True)` keeps out of soft cover first
@@ -92,6 +110,9 @@ class SonarRoute(SonarGrid):
         self.forget_young, self.forget_near = forget_young, float(forget_near)
         self.forget_wait = forget_wait
         self._blocked: int | None = None  # scan since which no way out exists
+        self.stuck_scans, self.stuck_drop = stuck_scans, float(stuck_drop)
+        self.unhit_scans = unhit_scans
+        self._costs: collections.deque[float] = collections.deque(maxlen=stuck_scans + 1)
         self._forgot = -(1 << 40)
         self.max_margin = float(max_margin)
         self._kept: list[tuple[float, float]] = []  # the last path's first metres
@@ -115,6 +136,7 @@ class SonarRoute(SonarGrid):
             near=near,
             hard=hard,
             hard_transient=hard_transient,
+            moved_keep=moved_keep,
         )
         self._search(self.start)
 
@@ -181,6 +203,22 @@ class SonarRoute(SonarGrid):
                 self._forget(pos)
         if self.ds.cost() < INF:
             self._blocked = None
+        if self.stuck_scans > 0 and self._no_headway():
+            self._costs.clear()  # the count starts again
+            stale = self.moved_unseen(self.unhit_scans)
+            flipped = self._forget_cells(pos, 0, self.forget_near, stale)
+            if flipped:
+                self._reweigh(flipped)
+                self.ds.compute_shortest_path()
+
+    def _no_headway(self) -> bool:
+        """Whether the route's cost, this scan's included, has not once fallen `stuck_drop`
+        below where it stood `stuck_scans` scans ago (module docstring, "Forgetting")."""
+        costs = self._costs
+        costs.append(self.ds.cost())
+        if len(costs) <= self.stuck_scans:
+            return False
+        return min(itertools.islice(costs, 1, None)) >= costs[0] - self.stuck_drop
 
     def _hugs_edge(self) -> bool:
         """Whether the robot has stood within `edge_cells` cells of a window side the fence

@@ -89,6 +89,14 @@ class NavPlanner:
     # closed it for a pulse, and forgetting then opened false gaps all over the map, each
     # a tour (slalom 3004); meanwhile the robot follows its last route and sees through
     forget_wait_s = 5.0
+    # [s] a route whose cost has not fallen `stuck_drop` [m] below where it stood this long
+    # ago forgets the walls where moving echoes lay within `moved_s` and that no echo has
+    # hit for `unhit_s` (SonarRoute, "No headway"): robots that stood in a corridor, then
+    # left while this one was away
+    stuck_s = 30.0
+    stuck_drop = 0.5
+    moved_s = 60.0
+    unhit_s = 5.0
     exact_walls = True  # a wall cell blocks round where its echo lay, not round its centre
     # [m] a cone echo farther than this only confirms walls already on the grid: its arc
     # (0.63 m at 1.2 m) is too wide to place a new one (a corridor's walls, met at the
@@ -195,6 +203,10 @@ class NavPlanner:
             unknown_weight=self.unknown_weight,
             forget_young=round(self.forget_young_s / (task.dt * self.map_every)),
             forget_wait=round(self.forget_wait_s / (task.dt * self.map_every)),
+            stuck_scans=round(self.stuck_s / (task.dt * self.map_every)),
+            stuck_drop=self.stuck_drop,
+            moved_keep=round(self.moved_s / (task.dt * self.map_every)),
+            unhit_scans=round(self.unhit_s / (task.dt * self.map_every)),
             exact=self.exact_walls,
             sure_range=self.sure_range,
             sight_wide=self.target_wide,
