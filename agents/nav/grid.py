@@ -58,16 +58,14 @@ What we chose:
   while): walls younger than a number of scans, and walls on cells some beam once saw
   empty, farther than a distance from the robot go back to unknown, their evidence,
   carving and covers with them.
-- Moving echoes (`moved_keep` > 0, `vtpc-nav`: 60 s): the cell of each echo the planner
-  calls moving (on its beam's axis) and the eight round it, where no wall stands already,
-  note the scan, in and out of the window (`moved`, by absolute cell), and every hit
-  notes its scan (`hit_at`), so that the route can forget the walls where something
-  moving stood and that the sonar has not seen since (agents/nav/route.py, "No headway").
+- Moving echoes (`moved_keep` > 0, `vtpc-nav`: 60 s): where the planner's moving echoes
+  lay is noted (agents/nav/moved.py), and every hit notes its scan (`hit_at`), so that the
+  route can forget the walls where something moving stood and that the sonar has not seen
+  since (agents/nav/route.py, "No headway").
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Iterable
 
@@ -76,11 +74,10 @@ import numpy.typing as npt
 
 from vtpc.agents.nav.beams import CENTRE_SLACK, GridBeams, echo_arc, sub_rays
 from vtpc.agents.nav.dstar_lite import INF
+from vtpc.agents.nav.moved import GridMoved
 from vtpc.agents.nav.readings import clipped
 from vtpc.agents.nav.sight import GridSight
 
-# a cell and the eight round it, as (di, dj) offsets: (2, 9)
-_AROUND = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]).T
 # Occupancy evidence and inflation (module docstring).
 _HIT, _MISS, _EVIDENCE_MAX, _OCCUPIED = 3, 1, 8, 2
 SOFT_WEIGHT = 5.0  # [-] entering a cell of the inflation margin costs 5x its length
@@ -100,7 +97,7 @@ def _disc(r_cells: float) -> list[tuple[int, int]]:
     ]
 
 
-class SonarGrid(GridBeams, GridSight):
+class SonarGrid(GridBeams, GridMoved, GridSight):
     """The robot's occupancy grid and its walls' covers (module docstring)."""
 
     def __init__(
@@ -452,51 +449,6 @@ class SonarGrid(GridBeams, GridSight):
                 flipped.update(self._cover(i, j, +1, False))
                 tr[cell] = False
         return flipped
-
-    def _note_moving(
-        self,
-        xy: npt.NDArray[np.float64],
-        heading: npt.NDArray[np.float64],
-        r: npt.NDArray[np.float64],
-        moving: npt.NDArray[np.bool_],
-    ) -> None:
-        """Note this scan in `moved` at the cell of each `moving` (S,) echo — on its beam's
-        axis, at range `r` (S,) [m] from the beam's origin `xy` (2, S) [m] along `heading`
-        (S,) [rad] — and at the eight round it (a robot's body spans two or three), in and
-        out of the window, but not where a wall stands already: a robot that drives along a
-        wall does not make it one that moved (door 9083: a gap opened where one robot had
-        passed, and the other went back to look). Entries older than `moved_keep` scans go
-        every `moved_keep` scans."""
-        if self.pulse % self.moved_keep == 0:
-            old = self.pulse - self.moved_keep
-            self.moved = {c: t for c, t in self.moved.items() if t >= old}
-        if not moving.any():
-            return
-        ex = xy[0, moving] + np.cos(heading[moving]) * r[moving]
-        ey = xy[1, moving] + np.sin(heading[moving]) * r[moving]
-        ci = np.floor(ex / self.res).astype(np.int64)
-        cj = np.floor(ey / self.res).astype(np.int64)
-        i = (ci[:, None] + _AROUND[0]).ravel()  # each echo's cell and the eight round it
-        j = (cj[:, None] + _AROUND[1]).ravel()
-        a, b = i - self.i0, j - self.j0
-        inside = (a >= 0) & (a < self.nx) & (b >= 0) & (b < self.ny)
-        wall = np.zeros(i.size, dtype=bool)
-        wall[inside] = self.occupied.reshape(-1)[a[inside] * self.ny + b[inside]]
-        cells = zip(i[~wall].tolist(), j[~wall].tolist(), strict=True)
-        self.moved.update(zip(cells, itertools.repeat(self.pulse)))
-
-    def moved_unseen(self, unhit: int) -> npt.NDArray[np.bool_]:
-        """(nx * ny,) the window's cells where a moving echo lay within `moved_keep` scans
-        and no echo has hit for more than `unhit` scans: something moving stood there, and
-        the sonar has not seen it there since."""
-        out = np.zeros(self.nx * self.ny, dtype=bool)
-        old = self.pulse - self.moved_keep
-        for (i, j), t in self.moved.items():
-            a, b = i - self.i0, j - self.j0
-            if t >= old and 0 <= a < self.nx and 0 <= b < self.ny:
-                out[a * self.ny + b] = True
-        out &= self.hit_at.reshape(-1) < self.pulse - unhit
-        return out
 
     def _forget_cells(
         self,
