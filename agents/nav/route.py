@@ -31,7 +31,7 @@ What we chose:
   corridor the robot then backed out of — and the robot must go and look again.
 - No headway (`stuck_scans` > 0, `vtpc-nav`: 30 s): when the route's cost has not once
   fallen `stuck_drop` (0.5 m) below where it stood `stuck_scans` scans before, the walls on
-  cells where a moving echo lay within `moved_keep` scans (60 s; `SonarGrid.moved`: the
+  cells where a moving echo lay within `moved_keep` scans (60 s; agents/nav/moved.py: the
   planner's moving echoes and the cells round them, where no wall stood already) and that
   no echo has hit for `unhit_scans` (5 s) go back to unknown when farther than
   `forget_near`, and the count starts again. Robots that met head-on in a corridor stood
@@ -213,7 +213,7 @@ class SonarRoute(SonarGrid):
 
     def _no_headway(self) -> bool:
         """Whether the route's cost, this scan's included, has not once fallen `stuck_drop`
-        below where it stood `stuck_scans` scans ago (module docstring, "Forgetting")."""
+        below where it stood `stuck_scans` scans ago (module docstring, "No headway")."""
         costs = self._costs
         costs.append(self.ds.cost())
         if len(costs) <= self.stuck_scans:
