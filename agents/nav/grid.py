@@ -66,6 +66,7 @@ What we chose:
 
 from __future__ import annotations
 
+import collections
 import math
 from collections.abc import Iterable
 
@@ -124,8 +125,7 @@ class SonarGrid(GridBeams, GridMoved, GridSight):
         moved_keep: int = 0,  # [scans] where moving echoes lay is kept this long (0: not)
     ) -> None:
         self.moved_keep = moved_keep
-        # cell (absolute i, j) -> the scan at which a moving echo last lay in it or beside it
-        self.moved: dict[tuple[int, int], int] = {}
+        self._notes = collections.deque()  # where moving echoes lay, a note a scan (moved.py)
         self.sure_range = float(sure_range)
         self.near = float(near)
         self.exact = exact
